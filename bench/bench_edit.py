@@ -1,0 +1,75 @@
+"""Edit commands must feel instant in a Makefile.
+
+Goals (issue: editing): ``btuf add-action`` on a 20-node tree within 8x ``python -c pass``;
+an edit of a 10,000-node tree within 6x the 20-node edit. Also reported: a trivial
+Typer app with one command, the floor any Typer CLI pays. All measured interleaved
+in one run, median of N rounds, through real subprocesses of this interpreter.
+"""
+
+from __future__ import annotations
+
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROUNDS = int(os.environ.get("BTUF_BENCH_ROUNDS", "21"))
+TRIVIAL = "import typer\napp = typer.Typer()\n@app.command()\ndef hello(name: str): pass\napp()\n"
+
+
+def _tree_text(leaves: int) -> str:
+    from btuf_cli import edits, store
+
+    tree = edits.new_guided("bench")
+    tree, _ = edits.add_leaf(tree, "condition", "FactHolds")
+    for i in range(leaves):
+        tree, _ = edits.add_leaf(tree, "action", "Wait", {"ticks": i % 5})
+    return store.dumps(tree)
+
+
+def _time(cmd, cwd, before=None) -> float:
+    if before:
+        before()
+    start = time.perf_counter()
+    subprocess.run(cmd, cwd=cwd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    return time.perf_counter() - start
+
+
+def run() -> list[dict]:
+    btuf = str(Path(sys.executable).with_name("btuf"))
+    with tempfile.TemporaryDirectory() as folder:
+        folder = Path(folder)
+        os.environ.setdefault("BTUF_CACHE_DIR", str(folder / "cache"))
+        small, big = _tree_text(13), _tree_text(9993)  # 20 and 10,000 nodes
+        (folder / "trivial.py").write_text(TRIVIAL)
+
+        def restore(name, text):
+            return lambda: ((folder / name).write_text(text), (folder / f".{name}.history").unlink(missing_ok=True))
+
+        cases = {
+            "python -c pass": ([sys.executable, "-c", "pass"], None),
+            "trivial typer app": ([sys.executable, "trivial.py", "x"], None),
+            "edit 20 nodes": ([btuf, "add-action", "small.toml", "Wait"], restore("small.toml", small)),
+            "edit 10,000 nodes": ([btuf, "add-action", "big.toml", "Wait"], restore("big.toml", big)),
+        }
+        for cmd, before in cases.values():  # warm caches (registry cache, page cache)
+            _time(cmd, folder, before)
+        times = {name: [] for name in cases}
+        for _ in range(ROUNDS):
+            for name, (cmd, before) in cases.items():
+                times[name].append(_time(cmd, folder, before))
+    med = {name: statistics.median(values) for name, values in times.items()}
+    ms = ", ".join(f"{name} {value * 1000:.1f} ms" for name, value in med.items())
+    return [
+        {"name": "edit (20 nodes) vs python -c pass", "ratio": med["edit 20 nodes"] / med["python -c pass"], "goal": 8, "detail": ms},
+        {"name": "edit (10,000 nodes) vs edit (20 nodes)", "ratio": med["edit 10,000 nodes"] / med["edit 20 nodes"], "goal": 6, "detail": ""},
+        {"name": "trivial typer app vs python -c pass (reference)", "ratio": med["trivial typer app"] / med["python -c pass"], "goal": 8, "detail": ""},
+    ]
+
+
+if __name__ == "__main__":
+    for result in run():
+        print(result)

@@ -1,0 +1,158 @@
+"""What a plugin author needs: the hook marker and the records a plugin registers.
+
+A btuf plugin is a Python distribution with an entry point in the group ``btuf``
+pointing at a module (or object) with hook implementations::
+
+    # pyproject.toml
+    [project.entry-points.btuf]
+    my_skills = "my_skills"
+
+    # my_skills.py
+    from btuf_cli.api import Param, Skill, hookimpl
+
+    @hookimpl
+    def btuf_register_skills(register):
+        register(Skill(
+            name="WaveHand",
+            description="Wave the hand twice.",
+            factory="my_skills.behaviours:WaveHand",   # imported only when a run starts
+            params=(Param("times", int, 2, "how often to wave"),),
+            simulators=("pybullet",),
+            achieves=("HandWaved",),
+        ))
+
+Registering must stay cheap: name behaviours by a ``"module:attribute"`` string
+(or pass a callable defined in a light module) so that listing skills or
+editing a tree never imports py_trees, numpy or a simulator.
+
+A factory is called as ``factory(sim, **params)`` when a run starts, with the
+simulator instance and the node's parameters (typed, defaults filled in), and
+returns a ``py_trees.behaviour.Behaviour``. Actions return RUNNING while they
+work; conditions return SUCCESS or FAILURE, never RUNNING.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable, Union
+
+import pluggy
+
+from .errors import BtufError, SimulatorError  # re-exported for plugins
+
+hookimpl = pluggy.HookimplMarker("btuf")
+
+#: A factory: a callable, or a lazy ``"package.module:attribute"`` reference.
+Factory = Union[str, Callable[..., Any]]
+
+#: Parameter types a tree file can store.
+PARAM_TYPES = {int: "int", float: "float", bool: "bool", str: "str"}
+
+
+@dataclass(frozen=True)
+class Param:
+    """One declared parameter of a skill or condition."""
+
+    name: str
+    type: type = str
+    default: Any = None
+    help: str = ""
+
+    def __post_init__(self):
+        if self.type not in PARAM_TYPES:
+            raise TypeError(f"parameter {self.name!r}: type must be one of int, float, bool, str")
+
+    @property
+    def type_name(self) -> str:
+        return PARAM_TYPES[self.type]
+
+
+@dataclass(frozen=True)
+class Skill:
+    """An action (a robot skill): a leaf that returns RUNNING while it works.
+
+    ``requires``, ``achieves`` and ``violates`` name facts (condition names without
+    the ``?``) for run suggestions and static checks (Ögren's design criteria).
+    """
+
+    name: str
+    description: str
+    factory: Factory
+    params: tuple[Param, ...] = ()
+    simulators: tuple[str, ...] = ()
+    requires: tuple[str, ...] = ()
+    achieves: tuple[str, ...] = ()
+    violates: tuple[str, ...] = ()
+
+    kind = "action"
+
+
+@dataclass(frozen=True)
+class Condition:
+    """A condition: a check of world state that returns SUCCESS or FAILURE in one tick."""
+
+    name: str
+    description: str
+    factory: Factory
+    params: tuple[Param, ...] = ()
+    simulators: tuple[str, ...] = ()
+    requires: tuple[str, ...] = ()
+    achieves: tuple[str, ...] = ()
+    violates: tuple[str, ...] = ()
+
+    kind = "condition"
+
+
+@dataclass(frozen=True)
+class Simulator:
+    """A simulator: ``factory(gui=False, **options)`` returns an object with the
+    simulator interface (see :class:`SimulatorInterface`)."""
+
+    name: str
+    description: str
+    factory: Factory
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A named scene file that a simulator can load."""
+
+    name: str
+    path: str
+    simulator: str
+    description: str = ""
+
+
+class SimulatorInterface:
+    """The methods btuf's engine calls on a simulator instance (documentation only).
+
+    ``tick_period``  simulated seconds between two ticks of the tree (e.g. 1/30).
+    ``time``         simulated seconds since the last ``reset``.
+    ``reset(scene, seed)``  build the world from a scene file path (``str``) and a seed;
+                     raise ``BtufError`` (exit 2) for a bad scene file.
+    ``step()``       advance the world by one ``tick_period``; skills never step it.
+    ``snapshot(path)``  write a PNG picture of the scene (optional).
+    ``close()``      release everything; called once, also after errors.
+    Skills and conditions receive the instance and read or command the world through it.
+    """
+
+
+def hookspecs_module():
+    """The module holding the hook specifications (kept separate so plugins import little)."""
+    from . import hookspecs
+
+    return hookspecs
+
+
+__all__ = [
+    "BtufError",
+    "Condition",
+    "Factory",
+    "Param",
+    "Scene",
+    "Simulator",
+    "SimulatorError",
+    "SimulatorInterface",
+    "Skill",
+    "hookimpl",
+]

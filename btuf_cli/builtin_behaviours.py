@@ -1,0 +1,99 @@
+"""Behaviours of the built-in ``null`` world (imported only when a run starts)."""
+
+from __future__ import annotations
+
+import py_trees
+from py_trees.common import Status
+
+from .errors import BtufError
+
+
+class NullWorld:
+    """A simulator with no physics: a clock and a set of named facts."""
+
+    tick_period = 1.0 / 30.0
+
+    def __init__(self, gui: bool = False):
+        self.time = 0.0
+        self.steps = 0
+        self.facts: dict[str, bool] = {}
+
+    def reset(self, scene: str | None, seed: int) -> None:
+        self.time, self.steps, self.facts = 0.0, 0, {}
+
+    def step(self) -> None:
+        self.steps += 1
+        self.time = self.steps * self.tick_period
+
+    def close(self) -> None:
+        pass
+
+
+class _Timed(py_trees.behaviour.Behaviour):
+    """RUNNING for ``ticks`` ticks after it starts, then ``finish()``'s status."""
+
+    def __init__(self, world: NullWorld, ticks: int = 1):
+        super().__init__(type(self).__name__)
+        if ticks < 0:
+            raise BtufError(f"{type(self).__name__}: ticks must be >= 0")
+        self.world, self.ticks, self.count = world, ticks, 0
+
+    def initialise(self) -> None:
+        self.count = 0
+
+    def update(self) -> Status:
+        if self.count < self.ticks:
+            self.count += 1
+            return Status.RUNNING
+        return self.finish()
+
+    def finish(self) -> Status:
+        return Status.SUCCESS
+
+
+class Idler(_Timed):
+    def __init__(self, world: NullWorld):
+        super().__init__(world, 0)
+
+
+class Wait(_Timed):
+    def __init__(self, world: NullWorld, ticks: int = 1, result: str = "SUCCESS"):
+        super().__init__(world, ticks)
+        if result not in ("SUCCESS", "FAILURE"):
+            raise BtufError("Wait: result must be SUCCESS or FAILURE")
+        self.result = Status.SUCCESS if result == "SUCCESS" else Status.FAILURE
+
+    def finish(self) -> Status:
+        if self.result is Status.FAILURE:
+            self.feedback_message = "scripted failure"
+        return self.result
+
+
+class SetFact(_Timed):
+    def __init__(self, world: NullWorld, fact: str = "done", value: bool = True, ticks: int = 1):
+        super().__init__(world, ticks)
+        self.fact, self.value = fact, value
+
+    def finish(self) -> Status:
+        self.world.facts[self.fact] = self.value
+        return Status.SUCCESS
+
+
+class Raise(py_trees.behaviour.Behaviour):
+    def __init__(self, world: NullWorld, message: str = "scripted failure"):
+        super().__init__("Raise")
+        self.message = message
+
+    def update(self) -> Status:
+        raise RuntimeError(self.message)
+
+
+class FactHolds(py_trees.behaviour.Behaviour):
+    def __init__(self, world: NullWorld, fact: str = "done"):
+        super().__init__("FactHolds")
+        self.world, self.fact = world, fact
+
+    def update(self) -> Status:
+        holds = self.world.facts.get(self.fact, False)
+        self.feedback_message = f"{self.fact} {'holds' if holds else 'does not hold'}"
+        return Status.SUCCESS if holds else Status.FAILURE

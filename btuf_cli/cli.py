@@ -1,0 +1,432 @@
+"""The command line: parse, call pure functions, print, exit. Nothing else lives here.
+
+stdout carries only what a script captures (ids, JSON, DOT); people get stderr.
+Heavy modules (py_trees, pybullet, numpy, graphviz) are imported inside the
+commands that need them, never at module level.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import os
+import sys
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+from . import __version__, edits, history, store
+from .errors import BAD_INPUT, BtufError
+
+app = typer.Typer(
+    name="btuf",
+    help="Build and adapt robot behaviour trees step by step (Behaviour Tree Update Framework).",
+    no_args_is_help=True,
+    add_completion=True,
+    pretty_exceptions_enable=False,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+
+_state = {"no_plugins": None, "debug": False}
+
+
+def _version(value: bool):
+    if value:
+        print(f"btuf {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(
+    version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version."),
+    no_plugins: bool = typer.Option(
+        False, "--no-plugins", help="Load no third-party plugins (also BTUF_NO_PLUGINS=1); built-ins stay."
+    ),
+    debug: bool = typer.Option(False, "--debug", help="Show tracebacks of internal errors and failing skills."),
+):
+    """btuf: build and adapt robot behaviour trees step by step."""
+    if no_plugins:
+        _state["no_plugins"] = True
+    _state["debug"] = debug or bool(os.environ.get("BTUF_DEBUG"))
+
+
+def command(name: str, **kwargs):
+    """Register a command whose BtufError becomes one line on stderr and its exit code."""
+
+    def wrap(fn):
+        @functools.wraps(fn)
+        def run(*args, **kw):
+            try:
+                return fn(*args, **kw)
+            except BtufError as exc:
+                error(str(exc))
+                raise typer.Exit(exc.code) from None
+
+        return app.command(name, **kwargs)(run)
+
+    return wrap
+
+
+def error(message: str) -> None:
+    print(f"btuf: error: {message}", file=sys.stderr)
+
+
+def tell(message: str) -> None:
+    """Human feedback: stderr, and only when someone is looking."""
+    if sys.stderr.isatty():
+        print(message, file=sys.stderr)
+
+
+# --- shared options ---------------------------------------------------------
+
+TreeArg = typer.Argument(..., help="The tree file (TOML).", metavar="TREE")
+
+
+def _complete(kind: str):
+    def complete(incomplete: str):
+        from .plugins import registry_cached
+
+        try:
+            names = registry_cached(_state["no_plugins"]).names(kind)
+        except Exception:
+            return []
+        bare = incomplete.rstrip("?")
+        return [n for n in names if n.startswith(bare)]
+
+    return complete
+
+
+RenderOpt = typer.Option(None, "--render", help="Re-render the tree to this picture after the edit (or BTUF_RENDER).")
+AtOpt = typer.Option(None, "--at", help="0-based position in the list (default: append).")
+InOpt = typer.Option(None, "--in", help="Add inside this node (id) instead of the guided list.")
+ParamOpt = typer.Option(None, "--param", "-p", help="key=value, repeatable; stored typed.")
+
+
+def _invocation(ctx: typer.Context) -> str:
+    import shlex
+
+    words = [ctx.command_path]
+    for param in ctx.command.params:
+        value = ctx.params.get(param.name)
+        if value in (None, False, (), []) or value == param.default or param.name == "render":
+            continue
+        if getattr(param, "param_type_name", "") == "argument":
+            words.append(shlex.quote(str(value)))
+            continue
+        flag = param.opts[0]
+        if value is True:
+            words.append(flag)
+        elif isinstance(value, (list, tuple)):
+            for item in value:
+                words += [flag, shlex.quote(str(item))]
+        else:
+            words += [flag, shlex.quote(str(value))]
+    return " ".join(words)
+
+
+def _edit(ctx: typer.Context, path: Path, change, render: Optional[Path]) -> None:
+    """Load, change, record and atomically replace a tree under its lock; print new ids."""
+    with store.locked(path):
+        before = store.read_text(path)
+        tree = store.loads(before, str(path))
+        new_tree, created = change(tree)
+        after = store.dumps(new_tree)
+        history.record_edit(path, _invocation(ctx), created, before, after)
+        store.write_atomic(path, after)
+    for node_id in created:
+        print(node_id)
+    tell(f"{path}: {ctx.info_name} done" + (f" ({', '.join(created)})" if created else ""))
+    _maybe_render(new_tree, render)
+
+
+def _maybe_render(tree, render: Optional[Path]) -> None:
+    target = render or os.environ.get("BTUF_RENDER")
+    if not target:
+        return
+    from .render import render_to_file
+
+    render_to_file(tree, Path(target))
+
+
+def _checked_leaf(kind: str, text: str, params: dict) -> tuple[str, dict]:
+    """Validate a leaf's name and parameters against the installed plugins."""
+    from .model import split_name
+    from .plugins import registry_cached, warn_broken
+
+    plugin, name = split_name(text, kind)
+    registry = registry_cached(_state["no_plugins"])
+    warn_broken(registry)
+    entry = registry.find("skills" if kind == "action" else "conditions", name, plugin)
+    return text.rstrip("?"), registry.check_params(entry, params)
+
+
+def _parse_params(pairs):
+    from .params import parse
+
+    return parse(pairs)
+
+
+# --- creating ---------------------------------------------------------------
+
+
+@command("new")
+def new(
+    ctx: typer.Context,
+    tree: Path = TreeArg,
+    name: Optional[str] = typer.Option(None, "--name", help="The tree's name (default: the file's stem)."),
+    force: bool = typer.Option(False, "--force", help="Overwrite an existing file."),
+    free: bool = typer.Option(False, "--free", help="Start with an empty root instead of the guided structure."),
+    root: str = typer.Option("sequence", "--root", help="Kind of the free tree's root: sequence, fallback, parallel."),
+    render: Optional[Path] = RenderOpt,
+):
+    """Create a tree: the guided base structure (R0, S0, F0, S1, I1, I0), or a free one."""
+    name = name or tree.stem
+    if free:
+        if root not in ("sequence", "fallback", "parallel"):
+            raise BtufError(f"--root must be sequence, fallback or parallel, not {root!r}")
+        new_tree = edits.new_free(name, root)
+    else:
+        new_tree = edits.new_guided(name)
+    text = store.dumps(new_tree)
+    with store.locked(tree):
+        if tree.exists() and not force:
+            raise BtufError(f"{tree} already exists (use --force to overwrite it)")
+        if tree.is_dir():
+            raise BtufError(f"{tree} is a folder")
+        history.start(tree, _invocation(ctx), text)
+        store.write_atomic(tree, text)
+    tell(f"{tree}: new {'free' if free else 'guided'} tree {name!r}")
+    _maybe_render(new_tree, render)
+
+
+@command("add-action")
+def add_action(
+    ctx: typer.Context,
+    tree: Path = TreeArg,
+    skill: str = typer.Argument(..., help="Skill name (plugin:Name picks a plugin).", autocompletion=_complete("skills")),
+    at: Optional[int] = AtOpt,
+    into: Optional[str] = InOpt,
+    param: Optional[List[str]] = ParamOpt,
+    render: Optional[Path] = RenderOpt,
+):
+    """Add an action (a robot skill) to the action list S1, or --in a branch or node."""
+    name, params = _checked_leaf("action", skill, _parse_params(param))
+    _edit(ctx, tree, lambda t: edits.add_leaf(t, "action", name, params, at, into), render)
+
+
+@command("add-condition")
+def add_condition(
+    ctx: typer.Context,
+    tree: Path = TreeArg,
+    condition: str = typer.Argument(..., help="Condition name (a trailing ? is fine).", autocompletion=_complete("conditions")),
+    at: Optional[int] = AtOpt,
+    into: Optional[str] = InOpt,
+    param: Optional[List[str]] = ParamOpt,
+    render: Optional[Path] = RenderOpt,
+):
+    """Add a condition (goal check) to F0 before the actions, or --in a branch or node."""
+    name, params = _checked_leaf("condition", condition, _parse_params(param))
+    _edit(ctx, tree, lambda t: edits.add_leaf(t, "condition", name, params, at, into), render)
+
+
+@command("add-node")
+def add_node(
+    ctx: typer.Context,
+    tree: Path = TreeArg,
+    kind: str = typer.Argument(..., help="sequence, fallback, parallel, or a decorator (inverter, retry, …)."),
+    into: Optional[str] = InOpt,
+    at: Optional[int] = AtOpt,
+    label: Optional[str] = typer.Option(None, "--label", help="A label shown instead of the kind."),
+    memory: Optional[bool] = typer.Option(
+        None, "--memory/--reactive", help="Keep progress between ticks, or re-tick from the first child."
+    ),
+    policy: Optional[str] = typer.Option(None, "--policy", help="Parallel: all, one, or a threshold M."),
+    count: Optional[int] = typer.Option(None, "--count", help="repeat/retry: how many times."),
+    duration: Optional[float] = typer.Option(None, "--duration", help="timeout: simulated seconds."),
+    render: Optional[Path] = RenderOpt,
+):
+    """Add a control node anywhere: sequence, fallback, parallel or a decorator."""
+    options = {k: v for k, v in (("count", count), ("duration", duration)) if v is not None}
+    _edit(ctx, tree, lambda t: edits.add_node(t, kind, into, at, label, memory, policy, options), render)
+
+
+@command("chain")
+def chain(
+    ctx: typer.Context,
+    tree: Path = TreeArg,
+    condition: str = typer.Option(..., "--condition", "-c", help="The check the branch achieves.", autocompletion=_complete("conditions")),
+    action: List[str] = typer.Option(..., "--action", "-a", help="An action that achieves it (repeatable, in order).", autocompletion=_complete("skills")),
+    replace: Optional[str] = typer.Option(None, "--replace", help="Put the branch in place of this action or branch."),
+    at: Optional[int] = AtOpt,
+    into: Optional[str] = InOpt,
+    render: Optional[Path] = RenderOpt,
+):
+    """Backward chaining: add fallback[CONDITION?, sequence[ACTION…]]; prints the branch id, then its children's."""
+    cond, _ = _checked_leaf("condition", condition, {})
+    actions = [_checked_leaf("action", a, {}) for a in action]
+    _edit(ctx, tree, lambda t: edits.chain(t, cond, actions, replace, at, into), render)
+
+
+@command("remove")
+def remove(
+    ctx: typer.Context,
+    tree: Path = TreeArg,
+    target: str = typer.Argument(..., help="Id (or unique name) of a condition, action or branch."),
+    render: Optional[Path] = RenderOpt,
+):
+    """Remove a condition, an action, or a chained or attached branch in full."""
+    _edit(ctx, tree, lambda t: edits.remove(t, target), render)
+
+
+@command("attach")
+def attach(
+    ctx: typer.Context,
+    tree: Path = TreeArg,
+    other: Path = typer.Argument(..., help="A saved tree whose behaviour becomes an alternative branch."),
+    name: Optional[str] = typer.Option(None, "--name", help="The branch's name (default: OTHER's name)."),
+    at: Optional[int] = typer.Option(None, "--at", help="Position among the alternatives (0 = first)."),
+    into: Optional[str] = InOpt,
+    render: Optional[Path] = RenderOpt,
+):
+    """Attach a copy of another tree's behaviour as an alternative, before the reset Idler."""
+    if other.resolve() == tree.resolve():
+        raise BtufError(f"cannot attach {tree} into itself")
+    other_tree = store.load(other)
+    _edit(ctx, tree, lambda t: edits.attach(t, other_tree, name or other_tree.name, str(other), into, at), render)
+
+
+@command("undo")
+def undo(
+    tree: Path = TreeArg,
+    force: bool = typer.Option(False, "--force", help="Undo even if the file was changed outside btuf."),
+    render: Optional[Path] = RenderOpt,
+):
+    """Revert the last edit (repeatable, back to the tree's creation); the file is restored byte for byte."""
+    with store.locked(tree):
+        current = store.read_text(tree)
+        before = history.undo(tree, current, force)
+        store.write_atomic(tree, before)
+    tell(f"{tree}: undone")
+    if render or os.environ.get("BTUF_RENDER"):
+        _maybe_render(store.loads(before, str(tree)), render)
+
+
+# --- reading ----------------------------------------------------------------
+
+
+@command("show")
+def show(
+    tree: Path = TreeArg,
+    as_json: bool = typer.Option(False, "--json", help="Nested JSON objects instead of a picture."),
+):
+    """Print the tree (→ sequence, ? fallback, ⇒ parallel, conditions with ?), each node with its id."""
+    from . import view
+
+    loaded = store.load(tree)
+    if as_json:
+        print(json.dumps(view.as_json(loaded), indent=2, ensure_ascii=False))
+    else:
+        view.print_tree(loaded)
+
+
+@command("log")
+def log(
+    tree: Path = TreeArg,
+    as_json: bool = typer.Option(False, "--json", help="One JSON object per line."),
+):
+    """List the edits, undos and runs recorded for the tree."""
+    store.read_text(tree)  # a clear error for a missing tree
+    for number, item in enumerate(history.entries(tree), 1):
+        item = {k: v for k, v in item.items() if k != "before"}
+        if as_json:
+            print(json.dumps(item, ensure_ascii=False, sort_keys=True))
+        elif item.get("op") == "run":
+            print(f"{number}\t{item.get('time', '')}\trun\t{item.get('result', '')} ({item.get('ticks', '?')} ticks)")
+        else:
+            print(f"{number}\t{item.get('time', '')}\t{item.get('op')}\t{item.get('command', '')}")
+
+
+@command("stats")
+def stats(
+    tree: Path = TreeArg,
+    as_json: bool = typer.Option(False, "--json", help="JSON with tbtn, ac, rc, depth, kinds."),
+):
+    """The thesis's objective metrics: TBTN (nodes), AC (edits), RC (runs), depth, counts per kind."""
+    from .metrics import metrics
+
+    numbers = metrics(store.load(tree), history.entries(tree))
+    if as_json:
+        print(json.dumps(numbers, sort_keys=True))
+    else:
+        kinds = ", ".join(f"{k} {v}" for k, v in numbers["kinds"].items())
+        print(f"TBTN {numbers['tbtn']}\nAC {numbers['ac']}\nRC {numbers['rc']}\ndepth {numbers['depth']}\nkinds {kinds}")
+
+
+# --- plugins ----------------------------------------------------------------
+
+
+@command("plugins")
+def plugins_cmd(as_json: bool = typer.Option(False, "--json", help="JSON instead of a table.")):
+    """List installed plugins, their versions and what each provides (broken ones with their error)."""
+    from . import view
+    from .plugins import load_registry
+
+    registry = load_registry(_state["no_plugins"])
+    if as_json:
+        print(json.dumps(view.plugins_json(registry), indent=2))
+    else:
+        view.print_plugins(registry)
+
+
+@command("skills")
+def skills_cmd(
+    as_json: bool = typer.Option(False, "--json", help="JSON instead of a table."),
+    simulator: Optional[str] = typer.Option(None, "--simulator", help="Only those that work with this simulator."),
+):
+    """List actions and conditions with descriptions, parameters and simulators."""
+    from . import view
+    from .plugins import load_registry, warn_broken
+
+    registry = load_registry(_state["no_plugins"])
+    warn_broken(registry)
+    if as_json:
+        print(json.dumps(view.skills_json(registry, simulator), indent=2))
+    else:
+        view.print_skills(registry, simulator)
+
+
+def main() -> None:
+    """Console entry point: one line and exit 2 for usage errors, exit 3 for internal ones."""
+    from typer._click.exceptions import ClickException
+    from typer.exceptions import Abort
+    from typer.main import get_command
+
+    try:
+        code = get_command(app).main(prog_name="btuf", standalone_mode=False)
+    except ClickException as exc:  # usage errors
+        hint = ""
+        ctx = getattr(exc, "ctx", None)
+        if ctx is not None:
+            hint = f" (see `{ctx.command_path} --help`)"
+        error(exc.format_message() + hint)
+        sys.exit(getattr(exc, "exit_code", BAD_INPUT) or BAD_INPUT)
+    except Abort:
+        print("btuf: interrupted", file=sys.stderr)
+        sys.exit(130)
+    except KeyboardInterrupt:
+        print("btuf: interrupted", file=sys.stderr)
+        sys.exit(130)
+    except BrokenPipeError:
+        sys.stderr.close()
+        sys.exit(1)
+    except Exception as exc:
+        if _state["debug"]:
+            raise
+        error(f"internal error: {type(exc).__name__}: {exc} (run with --debug for the traceback)")
+        sys.exit(3)
+    sys.exit(code or 0)
+
+
+# Commands that live in their own modules register themselves on ``app`` (cheap imports only).
+from . import cli_render, cli_run  # noqa: E402,F401

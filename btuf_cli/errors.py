@@ -1,0 +1,26 @@
+"""btuf's one error type: raised anywhere, turned into one line and an exit code at the top."""
+
+# Exit codes, shared by every command.
+OK = 0
+TREE_FAILED = 1
+BAD_INPUT = 2
+INTERNAL = 3
+
+
+class BtufError(Exception):
+    """An error a user can act on. ``code`` is the exit status: 2 bad input, 3 internal/simulator."""
+
+    def __init__(self, message: str, code: int = BAD_INPUT):
+        super().__init__(message)
+        self.message = message
+        self.code = code
+
+    def __str__(self) -> str:
+        return self.message
+
+
+class SimulatorError(BtufError):
+    """The simulator died or misbehaved: exit 3."""
+
+    def __init__(self, message: str):
+        super().__init__(message, INTERNAL)

@@ -1,0 +1,103 @@
+"""The tree's history beside it (``trees/.pick.toml.history``): one JSON line per edit,
+undo or run. Edits carry the file's previous bytes, so undo restores them exactly.
+
+The history is append-only and never part of the tree: deleting it loses only undo
+and the counts of ``log`` and ``stats``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import time
+from pathlib import Path
+
+from .errors import BtufError
+from .store import sidecar, write_atomic
+
+
+def path_for(tree_path: Path) -> Path:
+    return sidecar(tree_path, "history")
+
+
+def digest(text: str) -> str:
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def _append(tree_path: Path, entry: dict) -> None:
+    entry = {"time": time.strftime("%Y-%m-%dT%H:%M:%S%z"), **entry}
+    line = json.dumps(entry, ensure_ascii=False, separators=(",", ":")) + "\n"
+    with open(path_for(tree_path), "a", encoding="utf-8") as handle:
+        handle.write(line)
+        handle.flush()
+        os.fsync(handle.fileno())
+
+
+def record_edit(tree_path: Path, command: str, created: list[str], before: str | None, after: str) -> None:
+    """Append an edit; call before replacing the file, so a crash in between is detectable."""
+    _append(tree_path, {"op": "edit", "command": command, "created": created, "before": before, "after": digest(after)})
+
+
+def record_run(tree_path: Path, summary: dict) -> None:
+    _append(tree_path, {"op": "run", **summary})
+
+
+def start(tree_path: Path, command: str, text: str) -> None:
+    """A new tree starts a new history."""
+    write_atomic(path_for(tree_path), "")
+    _append(tree_path, {"op": "new", "command": command, "after": digest(text)})
+
+
+def entries(tree_path: Path) -> list[dict]:
+    try:
+        lines = path_for(tree_path).read_text(encoding="utf-8").splitlines()
+    except FileNotFoundError:
+        return []
+    result = []
+    for number, line in enumerate(lines, 1):
+        if not line.strip():
+            continue
+        try:
+            result.append(json.loads(line))
+        except json.JSONDecodeError:
+            raise BtufError(f"{path_for(tree_path)}:{number}: damaged history line") from None
+    return result
+
+
+def undo_stack(items: list[dict]) -> list[int]:
+    """Indexes of the edits that are in effect, oldest first."""
+    stack: list[int] = []
+    for index, item in enumerate(items):
+        if item.get("op") == "edit":
+            stack.append(index)
+        elif item.get("op") == "undo" and stack:
+            stack.pop()
+        elif item.get("op") == "new":
+            stack.clear()
+    return stack
+
+
+def undo(tree_path: Path, current: str, force: bool = False) -> str:
+    """Return the text before the last edit in effect, and record the undo."""
+    items = entries(tree_path)
+    stack = undo_stack(items)
+    current_digest = digest(current)
+    while stack:
+        index = stack.pop()
+        item = items[index]
+        if item.get("after") == current_digest or force:
+            before = item.get("before")
+            if before is None:
+                break
+            _append(tree_path, {"op": "undo", "undid": index, "command": item.get("command", "")})
+            return before
+        if item.get("before") is not None and digest(item["before"]) == current_digest:
+            # That edit was recorded but never landed (the writer was killed): skip it.
+            _append(tree_path, {"op": "undo", "undid": index, "command": item.get("command", "")})
+            continue
+        raise BtufError(
+            f"{tree_path} was changed outside btuf after `{item.get('command', '?')}`; "
+            "undo would lose that change (use --force to undo anyway)"
+        )
+    raise BtufError(f"{tree_path}: nothing to undo (the tree is as it was created)")

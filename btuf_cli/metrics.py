@@ -1,0 +1,19 @@
+"""The thesis's objective metrics that a tool can know (4.1.2): TBTN, AC, RC."""
+
+from __future__ import annotations
+
+from collections import Counter
+
+from .model import KINDS, Tree
+
+
+def metrics(tree: Tree, entries: list[dict]) -> dict:
+    """TBTN total nodes; AC actions taken (edits and undos in the log); RC runs in the log."""
+    kinds = Counter(node.kind for node in tree.nodes.values())
+    return {
+        "tbtn": len(tree.nodes),
+        "ac": sum(1 for e in entries if e.get("op") in ("edit", "undo")),
+        "rc": sum(1 for e in entries if e.get("op") == "run"),
+        "depth": tree.depth(),
+        "kinds": {kind: kinds.get(kind, 0) for kind in KINDS},
+    }

@@ -1,0 +1,61 @@
+"""``--param key=value`` parsing: values are stored typed (int, float, bool, string)."""
+
+from __future__ import annotations
+
+import re
+
+from .errors import BtufError
+
+_KEY = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+_INT = re.compile(r"^[+-]?\d+$")
+_FLOAT = re.compile(r"^[+-]?(\d+\.\d*|\.\d+|\d+)([eE][+-]?\d+)?$")
+
+
+def parse_value(text: str):
+    """The typed value of a string as a user writes it; quotes force a string."""
+    if len(text) >= 2 and text[0] == text[-1] and text[0] in "\"'":
+        return text[1:-1]
+    lowered = text.lower()
+    if lowered in ("true", "false"):
+        return lowered == "true"
+    if _INT.match(text):
+        return int(text)
+    if _FLOAT.match(text):
+        return float(text)
+    return text
+
+
+def parse(pairs: list[str] | None) -> dict:
+    """``["speed=0.5", "name=box"]`` → ``{"speed": 0.5, "name": "box"}``."""
+    result: dict = {}
+    for pair in pairs or []:
+        key, sep, value = pair.partition("=")
+        key = key.strip()
+        if not sep or not _KEY.match(key):
+            raise BtufError(f"--param {pair!r}: expected key=value with key made of letters, digits and _")
+        if key in result:
+            raise BtufError(f"--param {key!r} given twice")
+        result[key] = parse_value(value.strip())
+    return result
+
+
+def coerce(value, type_name: str, key: str, owner: str):
+    """Check a parsed value against a declared type (an int is a fine float)."""
+    if type_name == "str":
+        return value if isinstance(value, str) else _as_text(value)
+    if type_name == "float" and isinstance(value, (int, float)) and not isinstance(value, bool):
+        return float(value)
+    if type_name == "int" and isinstance(value, int) and not isinstance(value, bool):
+        return value
+    if type_name == "bool" and isinstance(value, bool):
+        return value
+    raise BtufError(f"{owner}: parameter {key!r} must be {_A[type_name]}, not {value!r}")
+
+
+def _as_text(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    return str(value)
+
+
+_A = {"int": "an integer", "float": "a number", "bool": "true or false", "str": "a string"}

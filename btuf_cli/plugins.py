@@ -1,0 +1,324 @@
+"""Finding plugins (entry-point group ``btuf``) and building the registry through pluggy.
+
+Order, as in pytest: built-in plugins first, then entry points (unless
+``--no-plugins`` / ``BTUF_NO_PLUGINS=1``). Each plugin's hooks are called on their
+own, so a plugin that fails to import or raises is recorded and shown by
+``btuf plugins`` while everything else keeps working.
+
+Edit commands only need names, descriptions and parameters: they read a cached
+copy of the registry (``registry_cached``) that is rebuilt when an installed
+distribution changes, so an edit never pays for importing plugins or scanning
+entry points.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from . import __version__
+from .errors import BtufError
+
+GROUP = "btuf"
+BUILTIN_PLUGINS = (("builtin", "btuf_cli.builtin"),)
+HOOKS = {
+    "skills": "btuf_register_skills",
+    "conditions": "btuf_register_conditions",
+    "simulators": "btuf_register_simulators",
+    "scenes": "btuf_register_scenes",
+}
+CACHE_FORMAT = 1
+
+
+def plugins_disabled() -> bool:
+    return os.environ.get("BTUF_NO_PLUGINS", "") not in ("", "0")
+
+
+@dataclass
+class PluginInfo:
+    name: str
+    module: str
+    distribution: str | None = None
+    version: str | None = None
+    builtin: bool = False
+    error: str | None = None
+    provides: dict = field(default_factory=dict)  # kind → [names]
+    file: str | None = None
+
+
+@dataclass
+class Entry:
+    """One registered skill, condition, simulator or scene, as plain data (cacheable)."""
+
+    kind: str
+    name: str
+    plugin: str
+    description: str = ""
+    factory: str | None = None  # "module:attr", or None when only a callable was given
+    params: list = field(default_factory=list)  # [{"name", "type", "default", "help"}]
+    simulators: list = field(default_factory=list)
+    requires: list = field(default_factory=list)
+    achieves: list = field(default_factory=list)
+    violates: list = field(default_factory=list)
+    path: str | None = None  # scenes
+    simulator: str | None = None  # scenes
+    record: object = None  # the live record (not cached)
+
+    def as_json(self) -> dict:
+        data = {k: v for k, v in self.__dict__.items() if k != "record"}
+        return {k: v for k, v in data.items() if v not in (None, [])}
+
+    def works_with(self, simulator: str) -> bool:
+        return not self.simulators or simulator in self.simulators
+
+
+@dataclass
+class Registry:
+    plugins: list[PluginInfo] = field(default_factory=list)
+    entries: dict = field(default_factory=lambda: {k: {} for k in HOOKS})  # kind → name → [Entry]
+    live: bool = False  # built from loaded plugins (factories usable), not the cache
+
+    # --- queries --------------------------------------------------------
+
+    def names(self, kind: str) -> list[str]:
+        return sorted(self.entries[kind])
+
+    def broken(self) -> list[PluginInfo]:
+        return [p for p in self.plugins if p.error]
+
+    def incomplete_simulators(self) -> list[str]:
+        """Simulators without an ``Idler`` skill (the guided structure needs one)."""
+        idlers = self.entries["skills"].get("Idler", [])
+        return [name for name in self.names("simulators") if not any(e.works_with(name) for e in idlers)]
+
+    def find(self, kind: str, name: str, plugin: str | None = None, simulator: str | None = None) -> Entry:
+        """The one entry a tree's name means; BtufError (exit 2) with close names otherwise."""
+        what = {"skills": "skill", "conditions": "condition", "simulators": "simulator", "scenes": "scene"}[kind]
+        found = self.entries[kind].get(name, [])
+        if not found:
+            raise BtufError(self._unknown(kind, what, name))
+        if plugin is not None:
+            chosen = [e for e in found if e.plugin == plugin]
+            if not chosen:
+                owners = ", ".join(sorted(e.plugin for e in found))
+                raise BtufError(f"plugin {plugin!r} provides no {what} {name!r} (it comes from {owners})")
+            found = chosen
+        if simulator is not None:
+            usable = [e for e in found if e.works_with(simulator)]
+            if not usable:
+                sims = ", ".join(sorted({s for e in found for s in e.simulators}))
+                raise BtufError(f"{what} {name!r} does not work with simulator {simulator!r} (only {sims})")
+            found = usable
+        if len(found) > 1 and _overlap(found):
+            owners = " and ".join(sorted(e.plugin for e in found))
+            choices = " or ".join(f"{e.plugin}:{name}" for e in sorted(found, key=lambda e: e.plugin))
+            raise BtufError(f"{what} {name!r} is registered by both {owners}; write {choices}")
+        return found[0]
+
+    def _unknown(self, kind: str, what: str, name: str) -> str:
+        import difflib
+
+        other = {"skills": "conditions", "conditions": "skills"}.get(kind)
+        if other and name in self.entries[other]:
+            command = "add-condition" if other == "conditions" else "add-action"
+            return f"{name!r} is a {other[:-1]}, not a {what} (use `btuf {command}`)"
+        close = difflib.get_close_matches(name, self.names(kind), n=3, cutoff=0.5)
+        lowered = [n for n in self.names(kind) if n.lower() == name.lower()]
+        close = lowered + [c for c in close if c not in lowered]
+        hint = f"; did you mean {', '.join(close)}?" if close else f" (see `btuf {'skills' if kind in ('skills', 'conditions') else 'plugins'}`)"
+        return f"unknown {what} {name!r}{hint}"
+
+    def check_params(self, entry: Entry, params: dict) -> dict:
+        """Typed parameters with defaults left to the plugin; unknown keys and wrong types are errors."""
+        from .params import coerce
+
+        declared = {p["name"]: p for p in entry.params}
+        owner = f"{entry.name}"
+        checked = {}
+        for key, value in params.items():
+            if key not in declared:
+                names = ", ".join(declared) or "none"
+                raise BtufError(f"{owner} has no parameter {key!r} (its parameters: {names})")
+            checked[key] = coerce(value, declared[key]["type"], key, owner)
+        return checked
+
+
+def _overlap(entries: list[Entry]) -> bool:
+    """Two registrations clash unless they declare disjoint simulators."""
+    for i, a in enumerate(entries):
+        for b in entries[i + 1 :]:
+            if not a.simulators or not b.simulators or set(a.simulators) & set(b.simulators):
+                return True
+    return False
+
+
+# --- building the registry from plugins -----------------------------------
+
+
+def _entry_from_record(kind: str, plugin: str, record) -> Entry:
+    from .api import Condition, Scene, Simulator, Skill
+
+    expected = {"skills": Skill, "conditions": Condition, "simulators": Simulator, "scenes": Scene}[kind]
+    if not isinstance(record, expected):
+        raise TypeError(f"register() for {kind} takes a btuf_cli.api.{expected.__name__}, got {type(record).__name__}")
+    entry = Entry(kind=kind, name=record.name, plugin=plugin, description=record.description, record=record)
+    if kind == "scenes":
+        entry.path = str(record.path)
+        entry.simulator = record.simulator
+        return entry
+    entry.factory = record.factory if isinstance(record.factory, str) else None
+    if kind in ("skills", "conditions"):
+        entry.params = [
+            {"name": p.name, "type": p.type_name, "default": p.default, "help": p.help} for p in record.params
+        ]
+        entry.simulators = list(record.simulators)
+        entry.requires = list(record.requires)
+        entry.achieves = list(record.achieves)
+        entry.violates = list(record.violates)
+    return entry
+
+
+def load_registry(no_plugins: bool | None = None, extra: tuple = ()) -> Registry:
+    """Import plugins and call their hooks (the expensive, live path: used by run, plugins, skills).
+
+    ``extra`` adds in-process plugins as ``(name, object)`` pairs (tests, embedding).
+    """
+    import pluggy
+
+    from . import hookspecs
+
+    if no_plugins is None:
+        no_plugins = plugins_disabled()
+    manager = pluggy.PluginManager(GROUP)
+    manager.add_hookspecs(hookspecs)
+    if os.environ.get("BTUF_TRACE_HOOKS"):
+        manager.trace.root.setwriter(sys.stderr.write)
+        manager.enable_tracing()
+    registry = Registry(live=True)
+    loaded: list[tuple[PluginInfo, object]] = []
+    for name, module_name in BUILTIN_PLUGINS:
+        import importlib
+
+        module = importlib.import_module(module_name)
+        loaded.append((PluginInfo(name, module_name, "btuf-cli", __version__, builtin=True), module))
+    for name, obj in extra:
+        loaded.append((PluginInfo(name, getattr(obj, "__name__", repr(obj))), obj))
+    if not no_plugins:
+        from importlib.metadata import entry_points
+
+        for ep in sorted(entry_points(group=GROUP), key=lambda ep: ep.name):
+            info = PluginInfo(ep.name, ep.value)
+            if ep.dist is not None:
+                info.distribution, info.version = ep.dist.name, ep.dist.version
+            try:
+                loaded.append((info, ep.load()))
+            except Exception as exc:  # a broken plugin must never take btuf down
+                info.error = f"import failed: {type(exc).__name__}: {exc}"
+                registry.plugins.append(info)
+    for info, obj in loaded:
+        try:
+            manager.register(obj, name=info.name)
+        except Exception as exc:
+            info.error = f"cannot register: {type(exc).__name__}: {exc}"
+            registry.plugins.append(info)
+            continue
+        info.file = getattr(obj, "__file__", None)
+        registry.plugins.append(info)
+    registry.plugins.sort(key=lambda p: (not p.builtin, p.name))
+    all_plugins = manager.get_plugins()
+    for info in registry.plugins:
+        if info.error:
+            continue
+        plugin = manager.get_plugin(info.name)
+        others = [p for p in all_plugins if p is not plugin]
+        for kind, hook_name in HOOKS.items():
+            found: list[Entry] = []
+
+            def register(record, kind=kind, found=found, info=info):
+                found.append(_entry_from_record(kind, info.name, record))
+
+            try:
+                manager.subset_hook_caller(hook_name, remove_plugins=others)(register=register)
+            except Exception as exc:
+                info.error = f"hook {hook_name} raised {type(exc).__name__}: {exc}"
+                break
+            for entry in found:
+                registry.entries[kind].setdefault(entry.name, []).append(entry)
+                info.provides.setdefault(kind, []).append(entry.name)
+    return registry
+
+
+def warn_broken(registry: Registry) -> None:
+    for info in registry.broken():
+        print(f"btuf: warning: plugin {info.name!r} is broken and was skipped: {info.error}", file=sys.stderr)
+
+
+# --- the cache used by edit commands --------------------------------------
+
+
+def _cache_path(no_plugins: bool) -> Path:
+    base = os.environ.get("BTUF_CACHE_DIR") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "btuf"
+    )
+    key = hashlib.sha256(f"{sys.prefix}|{sys.version}|{__version__}|{no_plugins}".encode()).hexdigest()[:16]
+    return Path(base) / f"registry-{key}.json"
+
+
+def _fingerprint(files: list[str]) -> list:
+    """What installing or removing a distribution changes: the mtimes of sys.path folders,
+    and of the plugin modules themselves (editable installs)."""
+    stamps = []
+    cwd = os.getcwd()
+    # The current folder is on sys.path with `python -m`; tree writes change its mtime.
+    folders = [p for p in sys.path if p not in ("", cwd)]
+    for entry in folders + files:
+        try:
+            stamps.append([entry, os.stat(entry).st_mtime_ns])
+        except OSError:
+            stamps.append([entry, None])
+    return stamps
+
+
+def registry_cached(no_plugins: bool | None = None) -> Registry:
+    """The registry's plain data, from the cache when nothing installed has changed."""
+    if no_plugins is None:
+        no_plugins = plugins_disabled()
+    path = _cache_path(no_plugins)
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+        if data.get("format") == CACHE_FORMAT and data.get("fingerprint") == _fingerprint(data.get("files", [])):
+            return _from_json(data)
+    except (OSError, ValueError, KeyError, TypeError):
+        pass
+    registry = load_registry(no_plugins)
+    files = sorted(p.file for p in registry.plugins if p.file)
+    data = {"format": CACHE_FORMAT, "fingerprint": _fingerprint(files), "files": files, **_to_json(registry)}
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(json.dumps(data), encoding="utf-8")
+        os.replace(tmp, path)
+    except OSError:
+        pass  # a read-only home only costs speed
+    return registry
+
+
+def _to_json(registry: Registry) -> dict:
+    return {
+        "plugins": [p.__dict__ for p in registry.plugins],
+        "entries": {
+            kind: {name: [e.as_json() for e in entries] for name, entries in by_name.items()}
+            for kind, by_name in registry.entries.items()
+        },
+    }
+
+
+def _from_json(data: dict) -> Registry:
+    registry = Registry(plugins=[PluginInfo(**p) for p in data["plugins"]])
+    for kind, by_name in data["entries"].items():
+        registry.entries[kind] = {name: [Entry(**e) for e in entries] for name, entries in by_name.items()}
+    return registry

@@ -1,0 +1,153 @@
+"""Human and JSON views of trees and plugins (rich is imported only here)."""
+
+from __future__ import annotations
+
+from .model import Node, Tree
+
+SYMBOL = {"sequence": "→", "fallback": "?", "parallel": "⇒"}
+
+
+def label(node: Node) -> str:
+    """A node in the thesis's vocabulary, without its id."""
+    if node.kind == "decorator":
+        options = ", ".join(f"{k}={v}" for k, v in sorted(node.params.items()))
+        text = f"◇ {node.name}" + (f" ({options})" if options else "")
+    elif node.kind in SYMBOL:
+        text = f"{SYMBOL[node.kind]} {node.label or node.name}"
+        if node.kind == "parallel":
+            text += f" (success: {node.policy})"
+    else:
+        text = (f"{node.plugin}:" if node.plugin else "") + node.display_name
+        if node.label:
+            text += f" ({node.label})"
+        if node.params:
+            text += " " + " ".join(f"{k}={_value(v)}" for k, v in sorted(node.params.items()))
+    return text
+
+
+def _value(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    return str(value)
+
+
+def _note(node: Node) -> str:
+    if node.role == "chained":
+        return " chained"
+    if node.role == "attached":
+        return f" attached from {node.source}" if node.source else " attached"
+    return ""
+
+
+def as_json(tree: Tree) -> dict:
+    def build(node_id: str) -> dict:
+        node = tree.nodes[node_id]
+        data = {"id": node.id, "kind": node.kind, "name": node.display_name if node.is_leaf else node.name}
+        for key in ("plugin", "role", "label", "memory", "policy", "source"):
+            value = getattr(node, key)
+            if value is not None:
+                data[key] = value
+        if node.params:
+            data["params"] = dict(sorted(node.params.items()))
+        data["children"] = [build(c) for c in node.children]
+        return data
+
+    return {"name": tree.name, "structure": tree.structure, "root": build(tree.root)}
+
+
+def print_tree(tree: Tree) -> None:
+    from rich.console import Console
+    from rich.markup import escape
+    from rich.tree import Tree as RichTree
+
+    def text(node: Node) -> str:
+        structural = node.role in ("root", "behaviour", "goal", "actions", "idle", "reset")
+        style = "dim" if structural else ("bold" if node.kind in SYMBOL or node.kind == "decorator" else "")
+        if node.kind == "condition":
+            style = "cyan"
+        body = escape(label(node))
+        body = f"[{style}]{body}[/]" if style else body
+        return f"{body} [dim]\\[{escape(node.id)}]{escape(_note(node))}[/]"
+
+    root = tree.nodes[tree.root]
+    top = RichTree(f"[bold]{escape(tree.name)}[/] [dim]({tree.structure})[/]")
+    stack = [(top.add(text(root)), root)]
+    while stack:
+        branch, node = stack.pop()
+        for child_id in node.children:
+            child = tree.nodes[child_id]
+            stack.append((branch.add(text(child)), child))
+    Console(highlight=False, soft_wrap=True).print(top)
+
+
+# --- plugins and skills ---------------------------------------------------
+
+
+def plugins_json(registry) -> list[dict]:
+    incomplete = set(registry.incomplete_simulators())
+    result = []
+    for info in registry.plugins:
+        item = {
+            "name": info.name,
+            "module": info.module,
+            "distribution": info.distribution,
+            "version": info.version,
+            "builtin": info.builtin,
+            "error": info.error,
+            "provides": info.provides,
+        }
+        sims = [s for s in info.provides.get("simulators", []) if s in incomplete]
+        if sims:
+            item["incomplete"] = [f"simulator {s!r} has no Idler skill" for s in sims]
+        result.append(item)
+    return result
+
+
+def print_plugins(registry) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table("plugin", "version", "provides", box=None, header_style="bold")
+    for item in plugins_json(registry):
+        version = item["version"] or ""
+        if item["error"]:
+            provides = f"[red]broken: {item['error']}[/]"
+        else:
+            provides = "; ".join(f"{kind}: {', '.join(names)}" for kind, names in item["provides"].items()) or "nothing"
+            for note in item.get("incomplete", []):
+                provides += f" [yellow](incomplete: {note})[/]"
+        name = item["name"] + (" (built-in)" if item["builtin"] else "")
+        table.add_row(name, version, provides)
+    Console(highlight=False).print(table)
+
+
+def skills_json(registry, simulator: str | None = None) -> dict:
+    result = {}
+    for kind in ("skills", "conditions"):
+        items = []
+        for name in registry.names(kind):
+            for entry in registry.entries[kind][name]:
+                if simulator and not entry.works_with(simulator):
+                    continue
+                data = entry.as_json()
+                data.pop("kind", None)
+                data.setdefault("params", [])
+                data.setdefault("simulators", [])
+                items.append(data)
+        result["actions" if kind == "skills" else "conditions"] = items
+    return result
+
+
+def print_skills(registry, simulator: str | None = None) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    console = Console(highlight=False)
+    data = skills_json(registry, simulator)
+    for title, items in (("Actions", data["actions"]), ("Conditions", data["conditions"])):
+        table = Table("name", "description", "parameters", "simulators", "plugin", title=title, box=None, title_justify="left", header_style="bold")
+        for item in items:
+            params = ", ".join(f"{p['name']}: {p['type']} = {p['default']!r}" for p in item["params"])
+            name = item["name"] + ("?" if title == "Conditions" else "")
+            table.add_row(name, item.get("description", ""), params, ", ".join(item["simulators"]) or "any", item["plugin"])
+        console.print(table)

@@ -1,0 +1,48 @@
+"""Shared fixtures: every test gets its own registry cache and no inherited btuf settings."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture(autouse=True)
+def _isolated_env(tmp_path_factory, monkeypatch):
+    monkeypatch.setenv("BTUF_CACHE_DIR", str(tmp_path_factory.mktemp("cache")))
+    for name in ("BTUF_NO_PLUGINS", "BTUF_RENDER", "BTUF_DEBUG", "BTUF_TRACE_HOOKS"):
+        monkeypatch.delenv(name, raising=False)
+
+
+def btuf_executable() -> str:
+    """The installed console script beside this interpreter."""
+    candidate = Path(sys.executable).with_name("btuf")
+    return str(candidate) if candidate.exists() else shutil.which("btuf")
+
+
+@pytest.fixture
+def btuf(tmp_path):
+    """Run the installed ``btuf`` in a subprocess inside tmp_path."""
+
+    def run(*args, check=None, env=None, input=None, cwd=None):
+        full_env = dict(os.environ)
+        full_env.update(env or {})
+        proc = subprocess.run(
+            [btuf_executable(), *map(str, args)],
+            cwd=cwd or tmp_path,
+            capture_output=True,
+            text=True,
+            env=full_env,
+            input=input,
+        )
+        if check is not None:
+            assert proc.returncode == check, (proc.returncode, proc.stdout, proc.stderr)
+        return proc
+
+    return run

@@ -1,0 +1,146 @@
+"""The installed ``btuf`` in real processes: scripts, parallel edits, killed writers, rebuilds."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import textwrap
+import time
+from concurrent.futures import ThreadPoolExecutor
+
+from btuf_cli import edits, store
+from conftest import btuf_executable
+
+SCRIPT = """
+set -e
+btuf new pick.toml --name pick-and-place
+btuf add-condition pick.toml 'FactHolds?' --param fact=placed
+a1=$(btuf add-action pick.toml SetFact --param fact=free)
+btuf add-action pick.toml Wait
+btuf add-action pick.toml Wait --param ticks=2
+btuf add-action pick.toml SetFact --param fact=placed --at 2
+bc=$(btuf chain pick.toml --at 1 --condition FactHolds --action SetFact | head -1)
+btuf chain pick.toml --replace a3 --condition FactHolds --action Wait
+btuf remove pick.toml "$bc"
+btuf new further.toml
+btuf add-action further.toml Wait --param ticks=5
+btuf attach pick.toml further.toml --name place-further
+btuf add-action pick.toml Wait --in p1
+echo "a1=$a1 bc=$bc"
+"""
+
+
+def run_script(folder, script=SCRIPT):
+    env = dict(os.environ, PATH=f"{os.path.dirname(btuf_executable())}:{os.environ['PATH']}")
+    return subprocess.run(["bash", "-c", textwrap.dedent(script)], cwd=folder, env=env, capture_output=True, text=True)
+
+
+def test_script_of_edits_builds_the_tree(tmp_path, btuf):
+    proc = run_script(tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip().splitlines()[-1] == "a1=a1 bc=bc1"
+    data = json.loads(btuf("show", "pick.toml", "--json", check=0).stdout)
+    top = [c["id"] for c in data["root"]["children"]]
+    assert top == ["S0", "p1", "I0"]
+    s1 = data["root"]["children"][0]["children"][0]["children"][-1]
+    assert [c["id"] for c in s1["children"]] == ["a1", "a2", "a4", "bc2"]
+    assert btuf("undo", "pick.toml").returncode == 0
+    assert len(btuf("log", "pick.toml").stdout.splitlines()) == 12
+
+
+def test_same_commands_give_byte_identical_files(tmp_path):
+    one, two = tmp_path / "one", tmp_path / "two"
+    one.mkdir(), two.mkdir()
+    assert run_script(one).returncode == 0
+    assert run_script(two).returncode == 0
+    assert (one / "pick.toml").read_bytes() == (two / "pick.toml").read_bytes()
+
+
+def test_parallel_edits_lose_nothing(tmp_path, btuf):
+    btuf("new", "t.toml", check=0)
+    n = 16
+    with ThreadPoolExecutor(8) as pool:
+        procs = list(pool.map(lambda i: btuf("add-action", "t.toml", "Wait", "--param", f"ticks={i}"), range(n)))
+    assert all(p.returncode == 0 for p in procs), [p.stderr for p in procs]
+    ids = sorted(p.stdout.strip() for p in procs)
+    assert ids == sorted(f"a{i}" for i in range(1, n + 1))
+    tree = store.load(tmp_path / "t.toml")
+    assert sorted(tree.nodes["S1"].children) == ids
+    assert sorted(tree.nodes[i].params["ticks"] for i in ids) == list(range(n))
+    assert not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
+
+
+def test_killed_writer_leaves_old_or_new_file_and_no_stale_lock(tmp_path, btuf):
+    tree = edits.new_guided("big")
+    for i in range(4000):
+        tree, _ = edits.add_leaf(tree, "action", "Wait")
+    path = tmp_path / "big.toml"
+    text = store.dumps(tree)
+    path.write_text(text)
+    valid = {text}
+    for delay in (0.05, 0.15, 0.3, 0.45):
+        proc = subprocess.Popen([btuf_executable(), "add-action", str(path), "Wait"], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        time.sleep(delay)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+        current = path.read_text()
+        store.loads(current)  # never a broken file
+        valid.add(current)
+    # The next command just works: no stale lock, no clean-up.
+    done = btuf("add-action", "big.toml", "Wait", check=0)
+    assert done.stdout.strip().startswith("a")
+    assert btuf("undo", "big.toml").returncode == 0
+
+
+def test_interrupted_writer_sigint(tmp_path, btuf):
+    btuf("new", "t.toml", check=0)
+    proc = subprocess.Popen([btuf_executable(), "add-action", "t.toml", "Wait"], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    time.sleep(0.04)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate()
+    assert b"Traceback" not in err
+    assert proc.returncode in (0, 130)
+    store.load(tmp_path / "t.toml")
+    btuf("add-action", "t.toml", "Wait", check=0)
+
+
+def test_unwritable_folder_is_exit_2(tmp_path, btuf):
+    path = tmp_path / "t.toml"
+    btuf("new", path, check=0)
+    before = path.read_bytes()
+    # Root ignores permission bits, so make the folder's sidecar paths impossible instead:
+    # a directory where the lock file must go.
+    (tmp_path / ".t.toml.lock").unlink()
+    (tmp_path / ".t.toml.lock").mkdir()
+    result = btuf("add-action", path, "Wait")
+    assert result.returncode == 2 and result.stderr.startswith("btuf: error:") and "Traceback" not in result.stderr
+    assert path.read_bytes() == before
+    result = btuf("new", tmp_path / "nowhere" / "t.toml")
+    assert result.returncode == 2 and "no such folder" in result.stderr
+
+
+def test_python_m_and_no_traceback_on_usage_errors(tmp_path):
+    import sys
+
+    proc = subprocess.run([sys.executable, "-m", "btuf_cli", "--version"], capture_output=True, text=True, cwd=tmp_path)
+    assert proc.returncode == 0 and proc.stdout.startswith("btuf ")
+    proc = subprocess.run([sys.executable, "-m", "btuf_cli", "add-action"], capture_output=True, text=True, cwd=tmp_path)
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "Missing argument" in proc.stderr
+
+
+def test_editing_imports_no_heavy_modules(tmp_path):
+    import sys
+
+    code = (
+        "import sys, runpy; sys.argv=['btuf','add-action','t.toml','Wait'];"
+        "from btuf_cli.cli import main\n"
+        "try: main()\n"
+        "except SystemExit: pass\n"
+        "print(' '.join(m for m in ('py_trees','pybullet','numpy','graphviz','pydantic','rich') if m in sys.modules), file=sys.stderr)"
+    )
+    subprocess.run([btuf_executable(), "new", "t.toml"], cwd=tmp_path, check=True)
+    proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True)
+    assert proc.stdout.strip() == "a1"
+    assert proc.stderr.strip().splitlines()[-1:] in ([], [""]), proc.stderr

@@ -1,0 +1,127 @@
+"""The tree file: canonical TOML, validation, atomic writes, history and undo."""
+
+from __future__ import annotations
+
+import os
+import stat
+
+import pytest
+
+from btuf_cli import edits, history, store
+from btuf_cli.errors import BtufError
+
+
+def sample():
+    tree = edits.new_guided("pick")
+    tree, _ = edits.add_leaf(tree, "condition", "Placed")
+    tree, _ = edits.add_leaf(tree, "action", "Reach", {"speed": 0.5})
+    tree, _ = edits.chain(tree, "Removed", [("Remove", {})], at=0)
+    return tree
+
+
+def test_round_trip_is_byte_identical():
+    text = store.dumps(sample())
+    assert store.dumps(store.loads(text)) == text
+    assert text.startswith(store.HEADER)
+    assert "format = 1" in text
+
+
+def test_file_lists_nodes_in_tick_order_and_has_no_timestamps():
+    text = store.dumps(sample())
+    order = [line for line in text.splitlines() if line.startswith("[nodes.") and ".params" not in line]
+    assert order == [f"[nodes.{i}]" for i in ("R0", "S0", "F0", "c1", "S1", "bc1", "c2", "bs1", "a2", "a1", "I1", "I0")]
+    assert "20" not in text.split("[nodes.")[0].replace("format", "")  # no dates in the header part
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("x = ", "not valid TOML"),
+        ("a = 1\n", "not a btuf tree"),
+        ("format = 99\nnodes = {}\n", "newer btuf"),
+        ('format = 1\nname = "t"\nstructure = "guided"\nroot = "R0"\nnodes = {}\n', "root 'R0' is not a node"),
+        ('format = 1\nname = "t"\nstructure = "guided"\nroot = "R0"\nextra = 1\nnodes = {}\n', "unknown key 'extra'"),
+        (
+            'format = 1\nname = "t"\nstructure = "free"\nroot = "R0"\n[nodes.R0]\nkind = "sequence"\nname = "s"\nchildren = ["x"]\n',
+            "not a node",
+        ),
+        (
+            'format = 1\nname = "t"\nstructure = "free"\nroot = "R0"\n[nodes.R0]\nkind = "sequence"\nname = "s"\nchildren = ["R0"]\n',
+            "appears twice",
+        ),
+        (
+            'format = 1\nname = "t"\nstructure = "free"\nroot = "R0"\n[nodes.R0]\nkind = "blob"\nname = "s"\n',
+            "unknown kind",
+        ),
+        (
+            'format = 1\nname = "t"\nstructure = "free"\nroot = "R0"\n[nodes.R0]\nkind = "sequence"\nname = "s"\n[nodes.z]\nkind = "action"\nname = "A"\n',
+            "not reachable",
+        ),
+        (
+            'format = 1\nname = "t"\nstructure = "free"\nroot = "R0"\n[nodes.R0]\nkind = "sequence"\nname = 3\n',
+            "wrong type",
+        ),
+    ],
+)
+def test_bad_files_give_one_line_errors(text, message):
+    with pytest.raises(BtufError, match=message) as info:
+        store.loads(text, "t.toml")
+    assert "\n" not in str(info.value)
+    assert str(info.value).startswith("t.toml: ")
+
+
+def test_atomic_write_keeps_mode_and_leaves_no_temp(tmp_path):
+    path = tmp_path / "t.toml"
+    path.write_text("old")
+    os.chmod(path, 0o640)
+    store.write_atomic(path, "new")
+    assert path.read_text() == "new"
+    assert stat.S_IMODE(path.stat().st_mode) == 0o640
+    assert [p.name for p in tmp_path.iterdir()] == ["t.toml"]
+
+
+def test_undo_restores_each_previous_version(tmp_path):
+    path = tmp_path / "t.toml"
+    tree = edits.new_guided("t")
+    versions = [store.dumps(tree)]
+    history.start(path, "new", versions[0])
+    store.write_atomic(path, versions[0])
+    for name in ("A", "B", "C"):
+        tree, _ = edits.add_leaf(tree, "action", name)
+        text = store.dumps(tree)
+        history.record_edit(path, f"add {name}", [], path.read_text(), text)
+        store.write_atomic(path, text)
+        versions.append(text)
+    for expected in reversed(versions[:-1]):
+        restored = history.undo(path, path.read_text())
+        store.write_atomic(path, restored)
+        assert path.read_text() == expected
+    with pytest.raises(BtufError, match="nothing to undo"):
+        history.undo(path, path.read_text())
+
+
+def test_undo_refuses_to_lose_a_hand_edit(tmp_path):
+    path = tmp_path / "t.toml"
+    text = store.dumps(edits.new_guided("t"))
+    history.start(path, "new", text)
+    store.write_atomic(path, text)
+    tree, _ = edits.add_leaf(edits.new_guided("t"), "action", "A")
+    history.record_edit(path, "add A", [], text, store.dumps(tree))
+    store.write_atomic(path, store.dumps(tree) + "# hand edit\n")
+    with pytest.raises(BtufError, match="changed outside btuf"):
+        history.undo(path, path.read_text())
+    assert history.undo(path, path.read_text(), force=True) == text
+
+
+def test_undo_skips_an_edit_that_never_landed(tmp_path):
+    """A writer killed between recording and replacing leaves the old file: undo skips that entry."""
+    path = tmp_path / "t.toml"
+    v0 = store.dumps(edits.new_guided("t"))
+    history.start(path, "new", v0)
+    t1, _ = edits.add_leaf(edits.new_guided("t"), "action", "A")
+    v1 = store.dumps(t1)
+    history.record_edit(path, "add A", [], v0, v1)
+    store.write_atomic(path, v1)
+    t2, _ = edits.add_leaf(t1, "action", "B")
+    history.record_edit(path, "add B", [], v1, store.dumps(t2))  # never written
+    assert history.undo(path, path.read_text()) == v0
