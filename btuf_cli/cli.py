@@ -7,6 +7,7 @@ commands that need them, never at module level.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 import os
@@ -178,11 +179,16 @@ def new(
     force: bool = typer.Option(False, "--force", help="Overwrite an existing file."),
     free: bool = typer.Option(False, "--free", help="Start with an empty root instead of the guided structure."),
     root: str = typer.Option("sequence", "--root", help="Kind of the free tree's root: sequence, fallback, parallel."),
+    from_tree: Optional[Path] = typer.Option(None, "--from", help="Start as a copy of this saved tree (the thesis's load)."),
     render: Optional[Path] = RenderOpt,
 ):
-    """Create a tree: the guided base structure (R0, S0, F0, S1, I1, I0), or a free one."""
+    """Create a tree: the guided base structure (R0, S0, F0, S1, I1, I0), a free one, or a copy."""
     name = name or tree.stem
-    if free:
+    if from_tree is not None:
+        if free:
+            raise BtufError("--from copies a tree as it is; it cannot be combined with --free")
+        new_tree = dataclasses.replace(store.load(from_tree), name=name)
+    elif free:
         if root not in ("sequence", "fallback", "parallel"):
             raise BtufError(f"--root must be sequence, fallback or parallel, not {root!r}")
         new_tree = edits.new_free(name, root)
@@ -194,9 +200,9 @@ def new(
             raise BtufError(f"{tree} already exists (use --force to overwrite it)")
         if tree.is_dir():
             raise BtufError(f"{tree} is a folder")
-        history.start(tree, _invocation(ctx), text)
+        history.start(tree, _invocation(ctx), text, copied_from=str(from_tree) if from_tree else None)
         store.write_atomic(tree, text)
-    tell(f"{tree}: new {'free' if free else 'guided'} tree {name!r}")
+    tell(f"{tree}: new {new_tree.structure} tree {name!r}" + (f" copied from {from_tree}" if from_tree else ""))
     _maybe_render(new_tree, render)
 
 

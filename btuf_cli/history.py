@@ -43,10 +43,13 @@ def record_run(tree_path: Path, summary: dict) -> None:
     _append(tree_path, {"op": "run", **summary})
 
 
-def start(tree_path: Path, command: str, text: str) -> None:
-    """A new tree starts a new history."""
+def start(tree_path: Path, command: str, text: str, copied_from: str | None = None) -> None:
+    """A new tree starts a new history (a copy of a saved tree notes where it came from)."""
     write_atomic(path_for(tree_path), "")
-    _append(tree_path, {"op": "new", "command": command, "after": digest(text)})
+    entry = {"op": "new", "command": command, "after": digest(text)}
+    if copied_from:
+        entry["from"] = copied_from
+    _append(tree_path, entry)
 
 
 def entries(tree_path: Path) -> list[dict]:

@@ -195,7 +195,8 @@ def load_registry(no_plugins: bool | None = None, extra: tuple = ()) -> Registry
         no_plugins = plugins_disabled()
     manager = pluggy.PluginManager(GROUP)
     manager.add_hookspecs(hookspecs)
-    if os.environ.get("BTUF_TRACE_HOOKS"):
+    tracing = bool(os.environ.get("BTUF_TRACE_HOOKS"))
+    if tracing:
         manager.trace.root.setwriter(sys.stderr.write)
         manager.enable_tracing()
     registry = Registry(live=True)
@@ -215,7 +216,9 @@ def load_registry(no_plugins: bool | None = None, extra: tuple = ()) -> Registry
             if ep.dist is not None:
                 info.distribution, info.version = ep.dist.name, ep.dist.version
             try:
-                loaded.append((info, ep.load()))
+                obj = ep.load()
+                info.file = getattr(sys.modules.get(ep.module), "__file__", None)
+                loaded.append((info, obj))
             except Exception as exc:  # a broken plugin must never take btuf down
                 info.error = f"import failed: {type(exc).__name__}: {exc}"
                 registry.plugins.append(info)
@@ -226,7 +229,10 @@ def load_registry(no_plugins: bool | None = None, extra: tuple = ()) -> Registry
             info.error = f"cannot register: {type(exc).__name__}: {exc}"
             registry.plugins.append(info)
             continue
-        info.file = getattr(obj, "__file__", None)
+        info.file = info.file or getattr(obj, "__file__", None)
+        unknown = [h.name for h in manager.get_hookcallers(obj) or [] if not h.has_spec()]
+        if unknown:
+            info.error = f"unknown hook {', '.join(sorted(unknown))} (see btuf_cli/hookspecs.py)"
         registry.plugins.append(info)
     registry.plugins.sort(key=lambda p: (not p.builtin, p.name))
     all_plugins = manager.get_plugins()
@@ -235,6 +241,8 @@ def load_registry(no_plugins: bool | None = None, extra: tuple = ()) -> Registry
             continue
         plugin = manager.get_plugin(info.name)
         others = [p for p in all_plugins if p is not plugin]
+        if tracing:
+            sys.stderr.write(f"btuf: calling the hooks of plugin {info.name!r}\n")
         for kind, hook_name in HOOKS.items():
             found: list[Entry] = []
 
@@ -295,7 +303,9 @@ def registry_cached(no_plugins: bool | None = None) -> Registry:
     except (OSError, ValueError, KeyError, TypeError):
         pass
     registry = load_registry(no_plugins)
-    files = sorted(p.file for p in registry.plugins if p.file)
+    if registry.broken():
+        return registry  # not cached: a fix to the plugin must be noticed at once
+    files = _plugin_files(registry)
     data = {"format": CACHE_FORMAT, "fingerprint": _fingerprint(files), "files": files, **_to_json(registry)}
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -305,6 +315,17 @@ def registry_cached(no_plugins: bool | None = None) -> Registry:
     except OSError:
         pass  # a read-only home only costs speed
     return registry
+
+
+def _plugin_files(registry: Registry) -> list[str]:
+    """Every loaded module file of each third-party plugin's package, so that edits to an
+    editable install (a new skill in a submodule, say) invalidate the cache."""
+    packages = {p.module.split(":")[0].split(".")[0] for p in registry.plugins if not p.builtin}
+    files = {p.file for p in registry.plugins if p.file}
+    for name, module in list(sys.modules.items()):
+        if name.split(".")[0] in packages and getattr(module, "__file__", None):
+            files.add(module.__file__)
+    return sorted(files)
 
 
 def _to_json(registry: Registry) -> dict:

@@ -105,19 +105,21 @@ def plugins_json(registry) -> list[dict]:
 
 def print_plugins(registry) -> None:
     from rich.console import Console
+    from rich.markup import escape
     from rich.table import Table
 
     table = Table("plugin", "version", "provides", box=None, header_style="bold")
     for item in plugins_json(registry):
         version = item["version"] or ""
         if item["error"]:
-            provides = f"[red]broken: {item['error']}[/]"
+            provides = f"[red]broken: {escape(item['error'])}[/]"
         else:
             provides = "; ".join(f"{kind}: {', '.join(names)}" for kind, names in item["provides"].items()) or "nothing"
+            provides = escape(provides)
             for note in item.get("incomplete", []):
-                provides += f" [yellow](incomplete: {note})[/]"
+                provides += f" [yellow](incomplete: {escape(note)})[/]"
         name = item["name"] + (" (built-in)" if item["builtin"] else "")
-        table.add_row(name, version, provides)
+        table.add_row(escape(name), escape(version), provides)
     Console(highlight=False).print(table)
 
 
@@ -140,6 +142,7 @@ def skills_json(registry, simulator: str | None = None) -> dict:
 
 def print_skills(registry, simulator: str | None = None) -> None:
     from rich.console import Console
+    from rich.markup import escape
     from rich.table import Table
 
     console = Console(highlight=False)
@@ -149,5 +152,6 @@ def print_skills(registry, simulator: str | None = None) -> None:
         for item in items:
             params = ", ".join(f"{p['name']}: {p['type']} = {p['default']!r}" for p in item["params"])
             name = item["name"] + ("?" if title == "Conditions" else "")
-            table.add_row(name, item.get("description", ""), params, ", ".join(item["simulators"]) or "any", item["plugin"])
+            cells = (name, item.get("description", ""), params, ", ".join(item["simulators"]) or "any", item["plugin"])
+            table.add_row(*map(escape, cells))
         console.print(table)

@@ -178,3 +178,15 @@ def test_free_tree_commands(tmp_path):
 def test_version():
     result = btuf("--version")
     assert result.exit_code == 0 and result.stdout.startswith("btuf ")
+
+
+def test_new_from_copies_a_saved_tree_and_counts_as_one_action(tree, tmp_path):
+    btuf("add-action", tree, "Wait")
+    copy = tmp_path / "copy.toml"
+    assert btuf("new", copy, "--from", tree).exit_code == 0
+    assert btuf("show", copy).stdout == btuf("show", tree).stdout.replace("pick-and-place", "copy")
+    assert btuf("add-action", copy, "Wait").stdout == "a2\n"  # ids continue, never reused
+    stats = json.loads(btuf("stats", copy, "--json").stdout)
+    assert stats["ac"] == 2
+    result = btuf("new", tmp_path / "x.toml", "--from", tmp_path / "nope.toml")
+    assert result.exit_code == 2 and "no such file" in result.stderr

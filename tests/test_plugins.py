@@ -223,3 +223,27 @@ def test_completion_of_partial_names(tmp_path):
 def test_trace_hooks_switch(site):
     proc = run(site, "plugins", env={"BTUF_TRACE_HOOKS": "1"})
     assert "btuf_register_skills" in proc.stderr
+
+
+def test_misspelled_hook_marks_the_plugin_broken():
+    def btuf_register_skill(register):  # missing "s"
+        register(WAVE)
+
+    module = types.ModuleType("typo")
+    module.btuf_register_skill = hookimpl(btuf_register_skill)
+    reg = load_registry(no_plugins=True, extra=[("typo", module)])
+    assert "unknown hook btuf_register_skill" in [p for p in reg.plugins if p.name == "typo"][0].error
+
+
+def test_fixed_plugin_is_noticed_at_once(site):
+    make_dist(site, "good_plugin", "raise ImportError('not yet')\n")
+    assert run(site, "new", "t.toml").returncode == 0
+    assert run(site, "add-action", "t.toml", "Wave").returncode == 2
+    (site / "good_plugin.py").write_text(textwrap.dedent(GOOD))
+    assert run(site, "add-action", "t.toml", "Wave").stdout == "a1\n"
+
+
+def test_markup_in_plugin_errors_is_shown_verbatim(site):
+    make_dist(site, "odd_plugin", "raise ImportError('needs list[int] and [/bold]')\n")
+    proc = run(site, "plugins")
+    assert proc.returncode == 0 and "list[int]" in proc.stdout.replace("\n", " ")

@@ -1,0 +1,220 @@
+"""The example plugin end to end, as a user would meet it: build its wheel, install it
+into a fresh virtual environment next to btuf, use it, uninstall it.
+
+Nothing is mocked: discovery goes through the real entry-point group ``btuf`` of the
+new environment, and every command runs that environment's own ``btuf`` script.
+
+To avoid downloading btuf's dependencies, the new environment borrows the running
+environment's installed packages through a ``.pth`` file pointing at a folder of
+symlinks, leaving out btuf itself and every distribution that declares ``btuf`` entry
+points (so plugins installed for development here do not leak into the test).
+``--system-site-packages`` would not do: it exposes the base interpreter's packages,
+not those of the virtual environment pytest runs in.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import venv
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.slow
+
+REPO = Path(__file__).resolve().parents[1]
+EXAMPLE = REPO / "plugins" / "btuf-example"
+DEPENDENCIES = ("typer", "rich", "pluggy", "tomli_w", "py_trees")
+IGNORE = shutil.ignore_patterns("build", "dist", "*.egg-info", "__pycache__", ".*")
+
+
+def _check(proc: subprocess.CompletedProcess, what: str) -> subprocess.CompletedProcess:
+    assert proc.returncode == 0, f"{what} failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr}"
+    return proc
+
+
+def _build_wheel(source: Path, out: Path) -> Path:
+    """A wheel of ``source``: without build isolation when the installed setuptools can,
+    otherwise isolated (pip fetches the backend from its configured index)."""
+    for isolation in (["--no-isolation"], []):
+        proc = subprocess.run(
+            [sys.executable, "-m", "build", "--wheel", *isolation, "--outdir", str(out), str(source)],
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+        wheels = sorted(out.glob("*.whl"))
+        if proc.returncode == 0 and wheels:
+            return wheels[-1]
+    pytest.fail(f"cannot build a wheel of {source.name}:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}")
+
+
+def _borrowed_packages(target: Path) -> Path:
+    """A folder of symlinks to the packages btuf needs, minus btuf and any btuf plugin."""
+    target.mkdir()
+    folders = []
+    for name in DEPENDENCIES:
+        module = __import__(name)
+        folder = Path(module.__file__).resolve().parent.parent
+        if folder not in folders:
+            folders.append(folder)
+    for folder in folders:
+        for item in sorted(folder.iterdir()):
+            lowered = item.name.lower()
+            if lowered.startswith(("btuf", "__editable__", "__pycache__")) or lowered.endswith(".pth"):
+                continue
+            if lowered.endswith((".dist-info", ".egg-info")):
+                eps = item / "entry_points.txt"
+                if eps.is_file() and "[btuf]" in eps.read_text(encoding="utf-8", errors="replace"):
+                    continue
+            if not (target / item.name).exists():
+                os.symlink(item, target / item.name)
+    return target
+
+
+@pytest.fixture(scope="module")
+def env(tmp_path_factory):
+    """A fresh virtual environment with btuf installed (not editable) and no plugins."""
+    pytest.importorskip("build")
+    base = tmp_path_factory.mktemp("example-plugin")
+    src = base / "src"
+    shutil.copytree(EXAMPLE, src / "btuf-example", ignore=IGNORE)
+    (src / "btuf-cli").mkdir()
+    for name in ("pyproject.toml", "README.md"):
+        shutil.copy2(REPO / name, src / "btuf-cli" / name)
+    shutil.copytree(REPO / "btuf_cli", src / "btuf-cli" / "btuf_cli", ignore=IGNORE)
+    btuf_wheel = _build_wheel(src / "btuf-cli", base / "wheels-btuf")
+    example_wheel = _build_wheel(src / "btuf-example", base / "wheels-example")
+
+    home = base / "venv"
+    venv.EnvBuilder(with_pip=True).create(home)
+    python = home / "bin" / "python"
+    site = Path(
+        subprocess.run(
+            [str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+            capture_output=True, text=True, check=True,
+        ).stdout.strip()
+    )
+    deps = _borrowed_packages(base / "borrowed")
+    (site / "_btuf_test_borrowed.pth").write_text(f"{deps}\n", encoding="utf-8")
+
+    environ = {k: v for k, v in os.environ.items() if not k.startswith("BTUF_") and k not in ("PYTHONPATH", "VIRTUAL_ENV", "PYTHONHOME")}
+    environ.update(
+        PATH=f"{home / 'bin'}{os.pathsep}{environ.get('PATH', '')}",
+        VIRTUAL_ENV=str(home),
+        BTUF_CACHE_DIR=str(base / "cache"),
+        PIP_DISABLE_PIP_VERSION_CHECK="1",
+        COLUMNS="200",
+    )
+    work = base / "work"
+    work.mkdir()
+
+    def run(*args, extra_env=None, timeout=120):
+        return subprocess.run(
+            [str(a) for a in args], cwd=work, env={**environ, **(extra_env or {})},
+            capture_output=True, text=True, timeout=timeout,
+        )
+
+    _check(run(python, "-m", "pip", "install", "--no-deps", "--no-index", btuf_wheel), "installing btuf")
+    return {"python": python, "btuf": home / "bin" / "btuf", "run": run, "work": work, "wheel": example_wheel, "site": site}
+
+
+def _names(items) -> set[str]:
+    return {item["name"] for item in items}
+
+
+def _refused(proc, name: str) -> None:
+    assert proc.returncode == 2, f"expected exit 2, got {proc.returncode}:\n{proc.stdout}\n{proc.stderr}"
+    assert repr(name) in proc.stderr, proc.stderr
+    assert "Traceback" not in proc.stderr, proc.stderr
+
+
+def test_example_plugin_install_use_uninstall(env):
+    run, python, btuf, work = env["run"], env["python"], env["btuf"], env["work"]
+    tree, other = work / "t.toml", work / "u.toml"
+
+    # The environment's btuf is its own copy, and it sees no plugin but the built-in one.
+    where = _check(run(python, "-c", "import btuf_cli; print(btuf_cli.__file__)"), "import btuf_cli").stdout
+    assert Path(where.strip()).resolve().is_relative_to(env["site"].resolve()), where
+    plugins = json.loads(_check(run(btuf, "plugins", "--json"), "btuf plugins").stdout)
+    assert [p["name"] for p in plugins] == ["builtin"], plugins
+    _check(run(btuf, "new", other), "btuf new")
+    _refused(run(btuf, "add-action", other, "Knock"), "Knock")  # fills the edit cache without it
+    has_run = run(btuf, "run", "--help").returncode == 0
+
+    _check(run(python, "-m", "pip", "install", "--no-deps", "--no-index", env["wheel"]), "pip install btuf-example")
+
+    # Registering is light: importing the plugin module does not import py_trees.
+    _check(run(python, "-c", "import sys, btuf_example; assert 'py_trees' not in sys.modules, 'py_trees imported'"),
+           "light registration")
+
+    # Discovered ...
+    plugins = {p["name"]: p for p in json.loads(_check(run(btuf, "plugins", "--json"), "btuf plugins").stdout)}
+    example = plugins.get("example")
+    assert example is not None, plugins
+    assert example["distribution"] == "btuf-example" and example["version"] == "0.1.0", example
+    assert example["error"] is None and example["builtin"] is False, example
+    assert example["provides"] == {"skills": ["Knock"], "conditions": ["Knocked"]}, example
+
+    # ... listed with its parameters ...
+    skills = json.loads(_check(run(btuf, "skills", "--json"), "btuf skills").stdout)
+    knock = [s for s in skills["actions"] if s["name"] == "Knock"]
+    assert len(knock) == 1, skills["actions"]
+    assert knock[0]["plugin"] == "example" and knock[0]["simulators"] == ["null"], knock
+    assert knock[0]["params"] == [
+        {"name": "times", "type": "int", "default": 2, "help": "how many knocks (one tick each)"}
+    ], knock
+    assert knock[0]["achieves"] == ["Knocked"], knock
+    assert "Knocked" in _names(skills["conditions"]), skills["conditions"]
+    assert {"Wait", "Idler"} <= _names(skills["actions"])  # built-ins stay
+
+    # ... and usable in a tree (the edit cache notices the new distribution).
+    _check(run(btuf, "new", tree), "btuf new")
+    cond_id = _check(run(btuf, "add-condition", tree, "Knocked"), "add-condition Knocked").stdout.split()
+    act_id = _check(run(btuf, "add-action", tree, "Knock", "--param", "times=3"), "add-action Knock").stdout.split()
+    assert len(cond_id) == 1 and len(act_id) == 1
+    text = tree.read_text(encoding="utf-8")
+    assert 'name = "Knock"' in text and "times = 3" in text and 'name = "Knocked"' in text, text
+    shown = _check(run(btuf, "show", tree), "btuf show").stdout
+    assert "Knock" in shown and "Knocked?" in shown, shown
+
+    # A parameter of the wrong type is refused, and the tree is left alone.
+    bad = run(btuf, "add-action", tree, "Knock", "--param", "times=abc")
+    assert bad.returncode == 2 and "times" in bad.stderr and "Traceback" not in bad.stderr, bad.stderr
+    bad = run(btuf, "add-action", tree, "Knock", "--param", "loudly=true")
+    assert bad.returncode == 2 and "loudly" in bad.stderr and "Traceback" not in bad.stderr, bad.stderr
+    assert tree.read_text(encoding="utf-8") == text
+
+    if has_run:  # `btuf run` exists: the tree succeeds in the null world
+        done = _check(run(btuf, "run", tree, "--simulator", "null", "--json"), "btuf run")
+        assert "success" in done.stdout.lower(), done.stdout
+
+    # --no-plugins and BTUF_NO_PLUGINS=1 hide it; built-ins stay (list and edit paths).
+    for flags, extra in ((["--no-plugins"], None), ([], {"BTUF_NO_PLUGINS": "1"})):
+        skills = json.loads(_check(run(btuf, *flags, "skills", "--json", extra_env=extra), "skills").stdout)
+        assert "Knock" not in _names(skills["actions"]) and "Knocked" not in _names(skills["conditions"])
+        assert {"Wait", "Idler", "SetFact"} <= _names(skills["actions"]), skills
+        plugins = json.loads(_check(run(btuf, *flags, "plugins", "--json", extra_env=extra), "plugins").stdout)
+        assert [p["name"] for p in plugins] == ["builtin"], plugins
+        _refused(run(btuf, *flags, "add-action", other, "Knock", extra_env=extra), "Knock")
+        _check(run(btuf, *flags, "add-action", other, "Wait", extra_env=extra), "add-action Wait")
+
+    _check(run(python, "-m", "pip", "uninstall", "-y", "btuf-example"), "pip uninstall")
+
+    # Gone again: unknown everywhere, with one clear line and exit 2.
+    plugins = json.loads(_check(run(btuf, "plugins", "--json"), "btuf plugins").stdout)
+    assert [p["name"] for p in plugins] == ["builtin"], plugins
+    skills = json.loads(_check(run(btuf, "skills", "--json"), "btuf skills").stdout)
+    assert "Knock" not in _names(skills["actions"])
+    _refused(run(btuf, "add-action", other, "Knock"), "Knock")
+    _refused(run(btuf, "add-condition", other, "Knocked"), "Knocked")
+    _check(run(btuf, "show", tree), "btuf show of a tree naming an unknown skill")
+    if has_run:  # the tree still names Knock (and Knocked): run refuses it by name
+        gone = run(btuf, "run", tree, "--simulator", "null")
+        assert gone.returncode == 2, f"expected exit 2, got {gone.returncode}:\n{gone.stdout}\n{gone.stderr}"
+        assert "'Knock'" in gone.stderr or "'Knocked'" in gone.stderr, gone.stderr
+        assert "Traceback" not in gone.stderr, gone.stderr
