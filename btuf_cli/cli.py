@@ -147,7 +147,10 @@ def _maybe_render(tree, render: Optional[Path]) -> None:
         return
     from .render import render_to_file
 
-    render_to_file(tree, Path(target))
+    try:
+        render_to_file(tree, Path(target))
+    except BtufError as exc:  # the edit itself is saved; say so rather than fail it
+        print(f"btuf: warning: the edit was saved, but the picture was not drawn: {exc}", file=sys.stderr)
 
 
 def _checked_leaf(kind: str, text: str, params: dict) -> tuple[str, dict]:

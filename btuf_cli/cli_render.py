@@ -1,0 +1,73 @@
+"""The `render` command (registered on btuf's app).
+
+``btuf render TREE -o FILE`` draws a tree in the thesis's notation; the format comes
+from FILE's suffix (.png, .svg, .pdf through Graphviz's ``dot``; .dot needs no binary);
+``-o -`` writes the DOT text to stdout. ``--trace`` colours nodes by a run's statuses.
+The render module itself is imported only inside the command.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from .cli import TreeArg, command
+from .errors import BtufError
+
+
+@command("render")
+def render(
+    tree: Path = TreeArg,
+    output: str = typer.Option(
+        "-",
+        "--output",
+        "-o",
+        help="Picture to write: .png, .svg, .pdf (need Graphviz's dot) or .dot; - for DOT on stdout.",
+    ),
+    trace: Optional[Path] = typer.Option(
+        None, "--trace", help="A JSON Lines trace from `btuf run --trace`: colour nodes by their last status."
+    ),
+    tick: Optional[int] = typer.Option(None, "--tick", help="With --trace: show the statuses at tick N."),
+    episode: Optional[int] = typer.Option(
+        None, "--episode", help="With --trace of several episodes or runs: which one (default: the last)."
+    ),
+    rankdir: str = typer.Option(
+        "auto", "--rankdir", help="TB (top down), LR (left to right) or auto (LR for trees with many leaves)."
+    ),
+):
+    """Draw the tree in the thesis's notation (→ ? ⇒, shaded actions, oval conditions?), ids under labels.
+
+    --trace colours every node by its last status in a run."""
+    from . import render as r
+    from . import store
+
+    if rankdir.upper() not in ("TB", "LR", "AUTO"):
+        raise BtufError(f"--rankdir must be TB, LR or auto, not {rankdir!r}")
+    r.output_format(output)  # a bad suffix fails before any work
+    if (tick is not None or episode is not None) and trace is None:
+        raise BtufError(f"{'--tick' if tick is not None else '--episode'} needs --trace FILE")
+    if tick is not None and tick < 0:
+        raise BtufError("--tick must be 0 or more")
+    loaded = store.load(tree)
+    states = caption = None
+    if trace is not None:
+        every = r.read_trace(trace)
+        changes, which = r.select_episode(every, episode, str(trace))
+        if which is not None and episode is None:
+            print(f"btuf: note: {trace} holds {len(r.episodes(every))} episodes; showing the last "
+                  f"({which}); pick one with --episode N", file=sys.stderr)
+        unknown = r.check_trace(loaded, changes, str(trace))
+        if unknown:
+            print(
+                f"btuf: warning: {trace} names {len(unknown)} node(s) not in {tree} ({r.few(unknown)}); "
+                "was the tree edited after the run? They are left out.",
+                file=sys.stderr,
+            )
+        states = r.states_at(changes, tick)
+        caption = r.trace_caption(changes, tick)
+        if which is not None:
+            caption = f"{which}, {caption}"
+    r.render_to_file(loaded, Path(output), states=states, caption=caption, rankdir=rankdir)
