@@ -1,0 +1,77 @@
+"""The six conditions: one tick, SUCCESS or FAILURE, decided from physics (and history).
+
+Each is a thin Behaviour around a predicate in state.py; on FAILURE the
+feedback message says why, so btuf can report it.
+"""
+
+from __future__ import annotations
+
+import py_trees
+from py_trees.common import Status
+
+from . import board, state
+
+
+class _Condition(py_trees.behaviour.Behaviour):
+    """A check of world state. ``test`` returns None when the condition holds, else a reason."""
+
+    def __init__(self, world, name=None):
+        super().__init__(name=name or type(self).__name__)
+        self.world = world
+
+    def test(self):
+        raise NotImplementedError
+
+    def update(self):
+        reason = self.test()
+        if reason is None:
+            self.feedback_message = "yes"
+            return Status.SUCCESS
+        self.feedback_message = reason
+        return Status.FAILURE
+
+
+class ObstacleRemoved(_Condition):
+    """No obstacle, or it stands at least 11 cm from the object and the robot is away from it."""
+
+    def test(self):
+        return state.obstacle_removed(self.world)
+
+
+class ObjectReachedWithArm(_Condition):
+    """The open gripper points down around the object's centre."""
+
+    def test(self):
+        return state.object_reached(self.world)
+
+
+class ObjectGraspedWithGripper(_Condition):
+    """Both fingers press on the object with more than 1 N."""
+
+    def test(self):
+        return state.object_grasped(self.world)
+
+
+class ObjectInspectedWhileLiftedFromTable(_Condition):
+    """History: an inspection turned at least three faces to the camera since the last grasp."""
+
+    def test(self):
+        faces = board.read(board.INSPECTED_FACES, [])
+        if board.read(board.OBJECT_INSPECTED, False) and len(faces) >= 3:
+            return None
+        return f"the object has not been inspected ({len(faces)} faces seen while lifted)"
+
+
+class ObjectPlacedOnTable(_Condition):
+    """History and state: a place skill succeeded, and the object rests on the table where it was put."""
+
+    def test(self):
+        return state.object_placed(self.world)
+
+
+class ArmBlockedByTable(_Condition):
+    """The arm (a link from the elbow on) is below the table top, under or next to it."""
+
+    def test(self):
+        reason = state.arm_blocked_by_table(self.world)
+        return "the arm is free" if reason is None else None

@@ -1,0 +1,191 @@
+"""Non-blocking motion segments: each tick a segment sets targets and says whether it is done.
+
+A skill's plan is a list of segments built from the arm's *current* state, so a
+re-ticked skill continues from where it is instead of restarting from rest.
+Segments never step the simulation; the engine does, between ticks.
+"""
+
+from __future__ import annotations
+
+from . import geom
+
+RUNNING = None  # a segment's update returns None while running, True when done, or a failure reason
+
+JOINT_SPEED = 2.0    # rad/s peak joint speed at speed scale 1
+LINEAR_SPEED = 0.25  # m/s peak Cartesian speed at speed scale 1
+SETTLE_TIME = 1.5    # s allowed after the trajectory to come to rest
+
+
+class Segment:
+    """One piece of a plan; ``start`` runs on its first tick."""
+
+    def start(self, world):
+        pass
+
+    def update(self, world):
+        return True
+
+
+class JointMove(Segment):
+    """Smooth joint-space motion to ``q_goal`` (a list, or a callable(world) giving one)."""
+
+    def __init__(self, q_goal, speed=1.0, label="move"):
+        self.q_goal_spec = q_goal
+        self.speed = speed
+        self.label = label
+
+    def start(self, world):
+        robot = world.robot
+        self.q_goal = self.q_goal_spec(world) if callable(self.q_goal_spec) else list(self.q_goal_spec)
+        self.q0 = robot.q()
+        span = max(abs(g - s) for g, s in zip(self.q_goal, self.q0))
+        self.duration = max(0.3, 1.875 * span / (JOINT_SPEED * self.speed))
+        self.t0 = world.time
+        self.ee_goal = robot.fk(self.q_goal)[0]
+
+    def update(self, world):
+        robot = world.robot
+        t = world.time - self.t0
+        s = geom.min_jerk(t / self.duration)
+        robot.command([a + s * (b - a) for a, b in zip(self.q0, self.q_goal)])
+        if t < self.duration:
+            return RUNNING
+        q = robot.q()
+        joint_err = max(abs(a - b) for a, b in zip(q, self.q_goal))
+        ee_err = geom.norm(geom.sub(robot.ee()[0], self.ee_goal))
+        if joint_err < 0.01 or ee_err < 0.004:
+            return True
+        if t > self.duration + SETTLE_TIME:
+            if ee_err < 0.01:
+                return True
+            return f"{self.label}: the arm did not reach its target ({ee_err * 100:.1f} cm off)"
+        return RUNNING
+
+
+class LinearMove(Segment):
+    """Straight-line end-effector motion at a fixed orientation, IK every tick.
+
+    ``until(world)`` may end the motion early (e.g. on contact); the arm then holds.
+    """
+
+    def __init__(self, goal, orn, speed=1.0, until=None, label="move", tolerance=0.003):
+        self.goal_spec = goal
+        self.orn_spec = orn
+        self.speed = speed
+        self.until = until
+        self.label = label
+        self.tolerance = tolerance
+
+    def start(self, world):
+        robot = world.robot
+        self.goal = self.goal_spec(world) if callable(self.goal_spec) else list(self.goal_spec)
+        self.orn = self.orn_spec(world) if callable(self.orn_spec) else list(self.orn_spec)
+        self.p0 = robot.ee()[0]
+        self.seed = robot.q()
+        dist = geom.norm(geom.sub(self.goal, self.p0))
+        self.duration = max(0.2, 1.875 * dist / (LINEAR_SPEED * self.speed))
+        self.t0 = world.time
+
+    def update(self, world):
+        robot = world.robot
+        if self.until is not None and self.until(world):
+            robot.hold()
+            return True
+        t = world.time - self.t0
+        s = geom.min_jerk(t / self.duration)
+        pos = geom.add(self.p0, geom.scale(geom.sub(self.goal, self.p0), s))
+        q, _ = robot.ik_local(pos, self.orn, self.seed)
+        self.seed = q
+        robot.command(q)
+        if t < self.duration:
+            return RUNNING
+        err = geom.norm(geom.sub(robot.ee()[0], self.goal))
+        if err < self.tolerance:
+            return True
+        if t > self.duration + SETTLE_TIME:
+            if err < 0.01:
+                return True
+            return f"{self.label}: the hand did not reach its target ({err * 100:.1f} cm off)"
+        return RUNNING
+
+
+class Grip(Segment):
+    """Open or close the fingers and wait until they stop moving."""
+
+    def __init__(self, width, min_time=0.15, max_time=1.5):
+        self.width = width
+        self.min_time = min_time
+        self.max_time = max_time
+
+    def start(self, world):
+        world.robot.grip(self.width)
+        self.t0 = world.time
+
+    def update(self, world):
+        t = world.time - self.t0
+        if t < self.min_time:
+            return RUNNING
+        f = world.robot.fingers()
+        at_target = abs(f[0] - self.width) < 0.001 and abs(f[1] - self.width) < 0.001
+        if at_target or world.robot.finger_speed() < 0.002 or t > self.max_time:
+            return True
+        return RUNNING
+
+
+class Wait(Segment):
+    """Let the world settle for a while (the arm holds its last targets)."""
+
+    def __init__(self, duration):
+        self.duration = duration
+
+    def start(self, world):
+        self.t0 = world.time
+
+    def update(self, world):
+        return True if world.time - self.t0 >= self.duration else RUNNING
+
+
+class Check(Segment):
+    """Fail the plan with a reason unless ``test(world)`` returns None."""
+
+    def __init__(self, test):
+        self.test = test
+
+    def update(self, world):
+        reason = self.test(world)
+        return True if reason is None else reason
+
+
+class Do(Segment):
+    """Run a side effect (e.g. record a position) once, at this point of the plan."""
+
+    def __init__(self, action):
+        self.action = action
+
+    def update(self, world):
+        self.action(world)
+        return True
+
+
+class Plan:
+    """Run segments in order; ``update`` returns RUNNING, True (all done) or a failure reason."""
+
+    def __init__(self, segments):
+        self.segments = list(segments)
+        self.index = 0
+        self.started = False
+
+    def update(self, world):
+        while self.index < len(self.segments):
+            seg = self.segments[self.index]
+            if not self.started:
+                seg.start(world)
+                self.started = True
+            result = seg.update(world)
+            if result is RUNNING:
+                return RUNNING
+            if result is not True:
+                return result
+            self.index += 1
+            self.started = False
+        return True

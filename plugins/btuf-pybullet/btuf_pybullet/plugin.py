@@ -1,0 +1,109 @@
+"""btuf hook implementations: what this plugin offers, registered without importing physics.
+
+Only btuf_cli.api and the standard library are imported here; every factory is a
+lazy ``"module:attribute"`` string, so `btuf` can list skills or edit a tree
+without loading pybullet, numpy or py_trees.
+"""
+
+from __future__ import annotations
+
+import os
+
+from btuf_cli.api import Condition, Param, Scene, Simulator, Skill, hookimpl
+
+SIM = ("pybullet",)
+_HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def _common(timeout: float) -> tuple[Param, ...]:
+    return (
+        Param("speed", float, 1.0, "motion speed scale (1.0 = normal)"),
+        Param("timeout", float, timeout, "give up after this many simulated seconds"),
+    )
+
+
+def _skill(name, description, timeout, extra=(), **facts):
+    return Skill(
+        name=name,
+        description=description,
+        factory=f"btuf_pybullet.skills:{name}",
+        params=_common(timeout) + tuple(extra),
+        simulators=SIM,
+        **facts,
+    )
+
+
+SKILLS = (
+    _skill("FreeArmFromUnderneathTable", "Swing the tucked arm out from under the table and unfold it to home.",
+           15.0, achieves=("!ArmBlockedByTable",)),
+    _skill("ReachObjectWithArm", "Move the open gripper above the object and down around it.", 10.0,
+           (Param("hover", float, 0.12, "height above the object before the final descent (m)"),),
+           requires=("!ArmBlockedByTable", "ObstacleRemoved"), achieves=("ObjectReachedWithArm",)),
+    _skill("GraspObjectWithGripper", "Close the fingers on the object; fails when they close on nothing.", 4.0,
+           requires=("ObjectReachedWithArm",), achieves=("ObjectGraspedWithGripper",)),
+    _skill("LiftObjectFromTableWithArm", "Lift the grasped object straight up from the table.", 6.0,
+           (Param("height", float, 0.15, "lift the object's bottom this far above the table (m)"),),
+           requires=("ObjectGraspedWithGripper",), violates=("ObjectPlacedOnTable",)),
+    _skill("InspectObjectWhileLiftedFromTable", "Turn and tilt the lifted object in front of the inspection camera.",
+           25.0, requires=("ObjectGraspedWithGripper",), achieves=("ObjectInspectedWhileLiftedFromTable",)),
+    _skill("PlaceObjectOnTable", "Put the held object back where it was picked, let go, retreat upwards.", 15.0,
+           (Param("dx", float, 0.0, "offset from the pick position, away from the robot (m)"),
+            Param("dy", float, 0.0, "sideways offset from the pick position (m)")),
+           requires=("ObjectGraspedWithGripper",), achieves=("ObjectPlacedOnTable",),
+           violates=("ObjectGraspedWithGripper", "ObjectReachedWithArm")),
+    _skill("PlaceObjectFurtherAwayOnTable", "Put the held object down 10 cm further from the robot, let go, retreat.",
+           15.0,
+           (Param("dx", float, 0.10, "offset from the pick position, away from the robot (m)"),
+            Param("dy", float, 0.0, "sideways offset from the pick position (m)")),
+           requires=("ObjectGraspedWithGripper",), achieves=("ObjectPlacedOnTable",),
+           violates=("ObjectGraspedWithGripper", "ObjectReachedWithArm")),
+    _skill("RemoveObstacleWithGripper", "Grasp the obstacle, carry it aside and put it down; at once if none.", 30.0,
+           (Param("aside", float, 0.25, "how far sideways to carry the obstacle (m)"),),
+           requires=("!ArmBlockedByTable",), achieves=("ObstacleRemoved",),
+           violates=("ObjectReachedWithArm",)),
+    _skill("Idler", "Back to rest: open the gripper, retreat upwards, go home (at once if at rest).", 20.0,
+           violates=("ObjectReachedWithArm", "ObjectGraspedWithGripper")),
+)
+
+CONDITIONS = tuple(
+    Condition(name=name, description=description, factory=f"btuf_pybullet.conditions:{name}", simulators=SIM)
+    for name, description in (
+        ("ObstacleRemoved", "No obstacle, or it stands at least 11 cm from the object, away from the robot."),
+        ("ObjectReachedWithArm", "The open gripper points down around the object's centre."),
+        ("ObjectGraspedWithGripper", "Both fingers press on the object with more than 1 N."),
+        ("ObjectInspectedWhileLiftedFromTable", "An inspection showed three faces while lifted, since the last grasp."),
+        ("ObjectPlacedOnTable", "A place skill succeeded and the object rests on the table where it was put."),
+        ("ArmBlockedByTable", "Part of the arm is below the table top, under or next to it."),
+    )
+)
+
+
+@hookimpl
+def btuf_register_skills(register):
+    for skill in SKILLS:
+        register(skill)
+
+
+@hookimpl
+def btuf_register_conditions(register):
+    for condition in CONDITIONS:
+        register(condition)
+
+
+@hookimpl
+def btuf_register_simulators(register):
+    register(Simulator(
+        name="pybullet",
+        description="PyBullet physics: a Franka Panda, a table and a cube (30 Hz ticks, 240 Hz physics).",
+        factory="btuf_pybullet.world:World",
+    ))
+
+
+@hookimpl
+def btuf_register_scenes(register):
+    for name, description in (
+        ("pick_place", "The thesis's pick-and-place task: arm tucked under the table, a cube on it."),
+        ("pick_place_obstacle", "pick_place with a box between robot and cube that blocks the plain reach."),
+    ):
+        register(Scene(name=name, path=os.path.join(_HERE, "scenes", f"{name}.toml"),
+                       simulator="pybullet", description=description))

@@ -1,0 +1,164 @@
+"""The Franka Panda: loading, inverse kinematics, joint and gripper commands.
+
+Motions are position-controlled joint targets; nothing here resets a joint of
+the physics body during a run. IK runs on a second DIRECT client with its own
+Panda, so ``resetJointState`` for IK seeding never touches the simulated arm.
+"""
+
+from __future__ import annotations
+
+import math
+
+import pybullet as p
+
+from . import geom
+
+ARM = tuple(range(7))
+FINGERS = (9, 10)
+HAND = 8
+EE = 11  # panda_grasptarget, between the finger pads
+LOWER = [-2.9671, -1.8326, -2.9671, -3.1416, -2.9671, -0.0873, -2.9671]
+UPPER = [2.9671, 1.8326, 2.9671, 0.0, 2.9671, 3.8223, 2.9671]
+FORCES = [87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0]
+POSITION_GAIN = 0.3
+FINGER_OPEN = 0.04
+
+
+def _ik_rest(q7: float) -> list[float]:
+    return [0.0, -0.3, 0.0, -1.9, 0.0, 1.6, q7]
+
+
+class Panda:
+    """One Panda in the physics client plus its IK twin."""
+
+    def __init__(self, client: int, ik_client: int, urdf: str, base, grip_force: float):
+        self.client = client
+        self.ik_client = ik_client
+        self.grip_force = grip_force
+        flags = p.URDF_ENABLE_CACHED_GRAPHICS_SHAPES
+        self.body = p.loadURDF(urdf, base, useFixedBase=True, flags=flags, physicsClientId=client)
+        self.ik_body = p.loadURDF(urdf, base, useFixedBase=True, flags=flags, physicsClientId=ik_client)
+        # Couple the fingers so a held object stays centred (see PYBULLET_NOTES: gear constraint).
+        gear = p.createConstraint(
+            self.body, FINGERS[0], self.body, FINGERS[1], p.JOINT_GEAR, [1, 0, 0], [0, 0, 0], [0, 0, 0],
+            physicsClientId=client,
+        )
+        p.changeConstraint(gear, gearRatio=-1, erp=0.1, maxForce=50, physicsClientId=client)
+        for link in FINGERS:
+            p.changeDynamics(self.body, link, lateralFriction=1.0, physicsClientId=client)
+        self.target = [0.0] * 7
+        self.finger_target = FINGER_OPEN
+
+    # -- set-up (only during World.reset) ---------------------------------
+    def place_joints(self, q, fingers: float):
+        """Put the arm in a pose at reset time and hold it there."""
+        for i, v in enumerate(q):
+            p.resetJointState(self.body, i, v, physicsClientId=self.client)
+        for j in FINGERS:
+            p.resetJointState(self.body, j, fingers, physicsClientId=self.client)
+        self.command(list(q))
+        self.grip(fingers)
+
+    # -- state ------------------------------------------------------------
+    def q(self) -> list[float]:
+        return [s[0] for s in p.getJointStates(self.body, ARM, physicsClientId=self.client)]
+
+    def qd(self) -> list[float]:
+        return [s[1] for s in p.getJointStates(self.body, ARM, physicsClientId=self.client)]
+
+    def fingers(self) -> tuple[float, float]:
+        s = p.getJointStates(self.body, FINGERS, physicsClientId=self.client)
+        return s[0][0], s[1][0]
+
+    def finger_speed(self) -> float:
+        s = p.getJointStates(self.body, FINGERS, physicsClientId=self.client)
+        return max(abs(s[0][1]), abs(s[1][1]))
+
+    def ee(self) -> tuple[list[float], list[float]]:
+        s = p.getLinkState(self.body, EE, computeForwardKinematics=True, physicsClientId=self.client)
+        return list(s[4]), list(s[5])
+
+    def link_aabb(self, link: int):
+        return p.getAABB(self.body, link, physicsClientId=self.client)
+
+    def pointing_down(self, tolerance: float = 0.15) -> bool:
+        _, orn = self.ee()
+        z = geom.rotate(orn, (0.0, 0.0, 1.0))
+        return z[2] < -math.cos(tolerance)
+
+    # -- commands ---------------------------------------------------------
+    def command(self, q):
+        """Send joint position targets (clamped to the limits)."""
+        q = [min(UPPER[i], max(LOWER[i], v)) for i, v in enumerate(q)]
+        self.target = q
+        p.setJointMotorControlArray(
+            self.body, ARM, p.POSITION_CONTROL, targetPositions=q, forces=FORCES,
+            positionGains=[POSITION_GAIN] * 7, velocityGains=[1.0] * 7, physicsClientId=self.client,
+        )
+
+    def hold(self):
+        """Stop where the arm is now."""
+        self.command(self.q())
+
+    def grip(self, width: float):
+        """Finger target per finger (0 closed .. 0.04 open) at the configured force."""
+        self.finger_target = width
+        p.setJointMotorControlArray(
+            self.body, FINGERS, p.POSITION_CONTROL, targetPositions=[width, width],
+            forces=[self.grip_force, self.grip_force], physicsClientId=self.client,
+        )
+
+    # -- kinematics -------------------------------------------------------
+    def _ik_fk(self, q) -> tuple[list[float], list[float]]:
+        for i, v in enumerate(q):
+            p.resetJointState(self.ik_body, i, v, physicsClientId=self.ik_client)
+        s = p.getLinkState(self.ik_body, EE, computeForwardKinematics=True, physicsClientId=self.ik_client)
+        return list(s[4]), list(s[5])
+
+    def fk(self, q) -> tuple[list[float], list[float]]:
+        """End-effector pose for joint values q (on the IK twin)."""
+        return self._ik_fk(q)
+
+    def ik(self, pos, orn, seed=None, q7_rest=None) -> tuple[list[float], float]:
+        """Joint values reaching (pos, orn) and the remaining position error in metres.
+
+        Null-space IK keeps the arm near a comfortable posture; a few plain IK
+        passes seeded from that answer remove its millimetre bias.
+        """
+        seed = list(seed if seed is not None else self.target)
+        q7 = seed[6] if q7_rest is None else q7_rest
+        c, b = self.ik_client, self.ik_body
+        self._ik_fk(seed)
+        lower, upper = LOWER + [0.0, 0.0], UPPER + [0.04, 0.04]
+        sol = p.calculateInverseKinematics(
+            b, EE, pos, orn, lowerLimits=lower, upperLimits=upper,
+            jointRanges=[u - lo for u, lo in zip(upper, lower)], restPoses=_ik_rest(q7) + [0.04, 0.04],
+            maxNumIterations=100, residualThreshold=1e-5, physicsClientId=c,
+        )
+        q = [min(UPPER[i], max(LOWER[i], v)) for i, v in enumerate(sol[:7])]
+        for _ in range(3):
+            self._ik_fk(q)
+            sol = p.calculateInverseKinematics(
+                b, EE, pos, orn, maxNumIterations=50, residualThreshold=1e-6, physicsClientId=c
+            )
+            q = [min(UPPER[i], max(LOWER[i], v)) for i, v in enumerate(sol[:7])]
+        return q, self._error(q, pos, orn)
+
+    def ik_local(self, pos, orn, seed) -> tuple[list[float], float]:
+        """IK seeded from ``seed`` without the null-space pull: for small, continuous steps."""
+        q = list(seed)
+        for _ in range(2):
+            self._ik_fk(q)
+            sol = p.calculateInverseKinematics(
+                self.ik_body, EE, pos, orn, maxNumIterations=50, residualThreshold=1e-6,
+                physicsClientId=self.ik_client,
+            )
+            q = [min(UPPER[i], max(LOWER[i], v)) for i, v in enumerate(sol[:7])]
+        return q, None
+
+    def _error(self, q, pos, orn) -> float:
+        reached, reached_orn = self._ik_fk(q)
+        err = geom.norm(geom.sub(reached, pos))
+        if geom.angle_between(reached_orn, orn) > 0.05:
+            err = max(err, 1.0)  # orientation not reached: treat as unreachable
+        return err

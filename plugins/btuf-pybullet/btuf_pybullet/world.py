@@ -1,0 +1,242 @@
+"""The simulator btuf's engine drives: build a scene, step physics, take pictures.
+
+The engine calls ``reset(scene, seed)`` once, then ``root.tick_once(); step()``
+in a loop. Skills only set targets; ``step`` advances ``steps_per_tick`` physics
+steps and, after every physics step, records robot contacts and checks the
+active skill's proximity guard, so a motion stops before it hits something.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+from types import SimpleNamespace
+
+import pybullet as p
+
+from btuf_cli.api import BtufError, SimulatorError
+
+from . import board, geom, png
+from .robot import Panda
+from .scene import load_scene
+
+
+class Guard:
+    """Stop the arm when one of its links comes within ``distance`` of a body."""
+
+    def __init__(self, entries):
+        # entries: (body id, distance in metres, set of robot links or None for all, name)
+        self.entries = [e for e in entries if e[0] is not None]
+
+
+class World:
+    """A PyBullet world with the thesis's Panda, table, object and optional obstacle."""
+
+    def __init__(self, gui: bool = False, **options):
+        if options:
+            raise BtufError(f"pybullet simulator: unknown option(s) {', '.join(sorted(options))}")
+        self.gui = gui
+        self.client = p.connect(p.GUI if gui else p.DIRECT)
+        if self.client < 0:
+            raise SimulatorError("cannot connect to PyBullet (GUI needs a display)")
+        self.ik_client = p.connect(p.DIRECT)
+        self.steps_per_tick = 8
+        self.tick_period = 8 / 240
+        self.time = 0.0
+        self.steps = 0
+        self.scene = None
+        self.robot = None
+        self.guard = None
+        self.guard_trip = None
+        self.active_skill = None
+        self.contacts: dict[tuple[int, int], float] = {}
+
+    # -- building ---------------------------------------------------------
+    def reset(self, scene_path: str, seed: int) -> None:
+        """Build the world from a scene file; the seed draws every random offset."""
+        scene = load_scene(scene_path)  # a bad file leaves the current world as it was
+        self._require_connected()
+        self.robot = None  # until the new world is complete, step() refuses
+        try:
+            self._build(scene, random.Random(seed))
+        except BaseException:
+            self.scene = self.robot = None
+            raise
+
+    def _build(self, scene, rng):
+        self.scene = scene
+        c = self.client
+        p.resetSimulation(physicsClientId=c)
+        p.resetSimulation(physicsClientId=self.ik_client)
+        if self.gui:
+            p.configureDebugVisualizer(p.COV_ENABLE_RENDERING, 0, physicsClientId=c)
+        rate = scene.physics.rate_hz
+        self.steps_per_tick = scene.physics.steps_per_tick
+        self.tick_period = self.steps_per_tick / rate
+        p.setTimeStep(1.0 / rate, physicsClientId=c)
+        p.setGravity(0, 0, -scene.physics.gravity, physicsClientId=c)
+
+        self.plane = p.loadURDF(scene.plane.urdf_path, physicsClientId=c)
+        self.pedestal = self._box(scene.pedestal.size, scene.pedestal.position, 0.0, 0.0, 0.8, scene.pedestal.color)
+        self.table = p.loadURDF(scene.table.urdf_path, scene.table.position, useFixedBase=True, physicsClientId=c)
+        p.changeDynamics(self.table, -1, lateralFriction=scene.table.friction, physicsClientId=c)
+        lo, hi = p.getAABB(self.table, physicsClientId=c)
+        self.table_top = hi[2]
+        self.table_bottom = lo[2]
+        self.table_footprint = (lo[0], hi[0], lo[1], hi[1])
+
+        self.robot = Panda(c, self.ik_client, scene.robot.urdf_path, scene.robot.base, scene.robot.grip_force)
+        start = scene.robot.tucked if scene.robot.start == "tucked" else scene.robot.home
+        self.robot.place_joints(start, 0.0 if scene.robot.start == "tucked" else 0.04)
+
+        self.object_size = scene.object.size
+        self.object = self._load_object(scene, rng)
+        self.obstacle = self._load_obstacle(scene, rng)
+        self.names = {self.plane: "floor", self.pedestal: "pedestal", self.table: "table", self.object: "object"}
+        if self.obstacle is not None:
+            self.names[self.obstacle] = "obstacle"
+        self.object_start = self.object_pose()[0]
+
+        self.time = 0.0
+        self.steps = 0
+        self.guard = None
+        self.guard_trip = None
+        self.active_skill = None
+        self.contacts = {}
+        board.clear()
+        board.publish(board.ARM_FREE, scene.robot.start == "home")
+        if self.gui:
+            cam = scene.camera
+            p.resetDebugVisualizerCamera(cam.distance, cam.yaw, cam.pitch, cam.target, physicsClientId=c)
+            p.configureDebugVisualizer(p.COV_ENABLE_GUI, 0, physicsClientId=c)
+            p.configureDebugVisualizer(p.COV_ENABLE_RENDERING, 1, physicsClientId=c)
+
+    def _box(self, size, position, yaw, mass, friction, color):
+        c = self.client
+        half = [s / 2 for s in size]
+        col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=c)
+        vis = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=color, physicsClientId=c)
+        body = p.createMultiBody(mass, col, vis, position, p.getQuaternionFromEuler([0, 0, yaw]), physicsClientId=c)
+        p.changeDynamics(body, -1, lateralFriction=friction, physicsClientId=c)
+        return body
+
+    def _load_object(self, scene, rng):
+        c, o = self.client, scene.object
+        body = p.loadURDF(o.urdf_path, [0, 0, -5], physicsClientId=c)
+        lo, hi = p.getAABB(body, physicsClientId=c)
+        edge = hi[0] - lo[0]
+        if abs(edge - o.size) > 0.005:
+            name = os.path.basename(scene.path)
+            raise BtufError(f"{name}: object.size = {o.size} but {o.urdf} is {edge:.3f} m wide")
+        x = o.xy[0] + rng.uniform(*o.randomize.x)
+        y = o.xy[1] + rng.uniform(*o.randomize.y)
+        yaw = o.yaw + rng.uniform(*o.randomize.yaw)
+        pos = [x, y, self.table_top + o.size / 2 + 0.0005]
+        p.resetBasePositionAndOrientation(body, pos, p.getQuaternionFromEuler([0, 0, yaw]), physicsClientId=c)
+        p.changeDynamics(body, -1, mass=o.mass, lateralFriction=o.friction, physicsClientId=c)
+        p.changeVisualShape(body, -1, rgbaColor=o.color, physicsClientId=c)
+        return body
+
+    def _load_obstacle(self, scene, rng):
+        ob = scene.obstacle
+        if ob is None:
+            return None
+        draws = [rng.random(), rng.uniform(*ob.gap), rng.uniform(*ob.lateral), rng.uniform(*ob.yaw)]
+        if draws[0] >= ob.probability:
+            return None
+        obj = self.object_pose()[0]
+        x = obj[0] - self.object_size / 2 - draws[1] - ob.size[0] / 2
+        pos = [x, obj[1] + draws[2], self.table_top + ob.size[2] / 2 + 0.0005]
+        return self._box(ob.size, pos, draws[3], ob.mass, ob.friction, ob.color)
+
+    # -- running ----------------------------------------------------------
+    def step(self) -> None:
+        """Advance one tick: ``steps_per_tick`` physics steps with contact and guard checks."""
+        self._require_connected()
+        if self.robot is None:
+            raise SimulatorError("step before reset: no scene loaded")
+        c, robot = self.client, self.robot.body
+        contacts = {}
+        for _ in range(self.steps_per_tick):
+            p.stepSimulation(physicsClientId=c)
+            self.steps += 1
+            for pt in p.getContactPoints(bodyA=robot, physicsClientId=c):
+                k = (pt[2], pt[3])
+                if pt[9] > contacts.get(k, -1.0):
+                    contacts[k] = pt[9]
+            if self.guard is not None and self.guard_trip is None:
+                self._check_guard()
+        self.contacts = contacts
+        self.time += self.tick_period
+
+    def _check_guard(self):
+        robot = self.robot.body
+        for body, distance, links, _name in self.guard.entries:
+            for pt in p.getClosestPoints(robot, body, distance, physicsClientId=self.client):
+                if links is None or pt[3] in links:
+                    self.guard_trip = SimpleNamespace(body=body, name=self.names.get(body, str(body)),
+                                                      link=pt[3], distance=pt[8])
+                    self.robot.hold()
+                    return
+
+    def set_guard(self, entries) -> None:
+        """Arm a proximity guard for the running skill (None to disarm)."""
+        self.guard = Guard(entries) if entries else None
+        self.guard_trip = None
+
+    def contact_force(self, body: int, links=None):
+        """Largest robot contact force on ``body`` during the last tick; None when no contact."""
+        forces = [f for (b, link), f in self.contacts.items() if b == body and (links is None or link in links)]
+        return max(forces) if forces else None
+
+    # -- reading ----------------------------------------------------------
+    def object_pose(self, body=None):
+        pos, orn = p.getBasePositionAndOrientation(self.object if body is None else body, physicsClientId=self.client)
+        return list(pos), list(orn)
+
+    def body_speed(self, body) -> float:
+        lin, _ = p.getBaseVelocity(body, physicsClientId=self.client)
+        return geom.norm(lin)
+
+    def normal_force(self, body_a, body_b, link_a=-2) -> float:
+        """Summed normal force between two bodies at the current state."""
+        kwargs = {} if link_a == -2 else {"linkIndexA": link_a}
+        pts = p.getContactPoints(bodyA=body_a, bodyB=body_b, physicsClientId=self.client, **kwargs)
+        return sum(pt[9] for pt in pts)
+
+    def closest(self, body_a, body_b, max_distance=0.2, link_a=None) -> float:
+        """Smallest distance between two bodies (max_distance when farther)."""
+        kwargs = {} if link_a is None else {"linkIndexA": link_a}
+        pts = p.getClosestPoints(body_a, body_b, max_distance, physicsClientId=self.client, **kwargs)
+        return min((pt[8] for pt in pts), default=max_distance)
+
+    # -- pictures and shutdown --------------------------------------------
+    def snapshot(self, path: str) -> None:
+        """Write a PNG of the scene from the scene's camera (TinyRenderer, works headless)."""
+        if self.scene is None:
+            raise SimulatorError("snapshot before reset: no scene loaded")
+        self._require_connected()
+        cam = self.scene.camera
+        view = p.computeViewMatrixFromYawPitchRoll(cam.target, cam.distance, cam.yaw, cam.pitch, 0, 2)
+        proj = p.computeProjectionMatrixFOV(50, cam.width / cam.height, 0.05, 20.0)
+        w, h, rgba, _, _ = p.getCameraImage(cam.width, cam.height, view, proj, renderer=p.ER_TINY_RENDERER,
+                                            physicsClientId=self.client)
+        if hasattr(rgba, "tobytes"):
+            raw = rgba.astype("uint8").tobytes()
+        else:
+            raw = bytes(int(v) & 0xFF for v in rgba)
+        with open(path, "wb") as handle:
+            handle.write(png.encode_rgb(w, h, png.rgba_to_rgb(raw)))
+
+    def close(self) -> None:
+        for client in (self.client, self.ik_client):
+            try:
+                if p.isConnected(physicsClientId=client):
+                    p.disconnect(physicsClientId=client)
+            except p.error:
+                pass
+
+    def _require_connected(self):
+        if not p.isConnected(physicsClientId=self.client):
+            raise SimulatorError("the PyBullet simulation is no longer connected (GUI window closed?)")
+
