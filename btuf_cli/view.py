@@ -141,17 +141,20 @@ def skills_json(registry, simulator: str | None = None) -> dict:
 
 
 def print_skills(registry, simulator: str | None = None) -> None:
+    """One entry per skill: its name as typed, then description and parameters indented
+    (readable at any terminal width, unlike a table of long names)."""
     from rich.console import Console
     from rich.markup import escape
-    from rich.table import Table
 
     console = Console(highlight=False)
     data = skills_json(registry, simulator)
     for title, items in (("Actions", data["actions"]), ("Conditions", data["conditions"])):
-        table = Table("name", "description", "parameters", "simulators", "plugin", title=title, box=None, title_justify="left", header_style="bold")
+        console.print(f"[bold]{title}[/]")
         for item in items:
-            params = ", ".join(f"{p['name']}: {p['type']} = {p['default']!r}" for p in item["params"])
             name = item["name"] + ("?" if title == "Conditions" else "")
-            cells = (name, item.get("description", ""), params, ", ".join(item["simulators"]) or "any", item["plugin"])
-            table.add_row(*map(escape, cells))
-        console.print(table)
+            where = ", ".join(item["simulators"]) or "any simulator"
+            console.print(f"  [bold]{escape(name)}[/]  [dim](plugin {escape(item['plugin'])}; for {escape(where)})[/]")
+            console.print(f"      {escape(item.get('description', ''))}")
+            for p in item["params"]:
+                help_text = f"  {p['help']}" if p.get("help") else ""
+                console.print(f"      [cyan]{escape(p['name'])}[/]: {escape(p['type'])} = {escape(repr(p['default']))}{escape(help_text)}")
