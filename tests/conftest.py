@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import os
-import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+
+from btuf_testing import btuf_executable
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -18,12 +18,6 @@ def _isolated_env(tmp_path_factory, monkeypatch):
     monkeypatch.setenv("BTUF_CACHE_DIR", str(tmp_path_factory.mktemp("cache")))
     for name in ("BTUF_NO_PLUGINS", "BTUF_RENDER", "BTUF_DEBUG", "BTUF_TRACE_HOOKS"):
         monkeypatch.delenv(name, raising=False)
-
-
-def btuf_executable() -> str:
-    """The installed console script beside this interpreter."""
-    candidate = Path(sys.executable).with_name("btuf")
-    return str(candidate) if candidate.exists() else shutil.which("btuf")
 
 
 @pytest.fixture

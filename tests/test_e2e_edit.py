@@ -11,7 +11,7 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 
 from btuf_cli import edits, store
-from conftest import btuf_executable
+from btuf_testing import btuf_executable
 
 SCRIPT = """
 set -e

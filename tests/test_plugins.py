@@ -14,7 +14,7 @@ import pytest
 from btuf_cli.api import Condition, Param, Simulator, Skill, hookimpl
 from btuf_cli.errors import BtufError
 from btuf_cli.plugins import load_registry, registry_cached
-from conftest import btuf_executable
+from btuf_testing import btuf_executable
 
 
 def plugin(name, **hooks):

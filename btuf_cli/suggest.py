@@ -1,0 +1,142 @@
+"""Asking the operator for help: concrete adaptation commands for a failed run.
+
+The suggestions come from the plugins' metadata (``requires``/``achieves`` of skills;
+facts are condition names, a ``!`` prefix negates) and from the world at the moment
+the run failed: each fact the failed action requires is checked by building its
+condition and ticking it once (:func:`evaluate_facts`). Nothing here changes the tree.
+"""
+
+from __future__ import annotations
+
+import shlex
+
+from .model import Tree
+
+
+def _fact(requirement: str) -> tuple[str, bool]:
+    """``"!ArmBlockedByTable"`` → ("ArmBlockedByTable", True)."""
+    return (requirement[1:], True) if requirement.startswith("!") else (requirement, False)
+
+
+def check_condition(registry, simulator: str, sim, name: str):
+    """Build condition ``name`` against the live world and tick it once: True, False, or None (unknown)."""
+    from .compile import resolve_factory
+
+    try:
+        entry = registry.find("conditions", name, None, simulator)
+        factory = resolve_factory(entry.record.factory if entry.record else entry.factory, name)
+        behaviour = factory(sim)
+        behaviour.tick_once()
+        status = behaviour.status.value
+        behaviour.stop(behaviour.status)  # let it release what it holds
+    except Exception:  # noqa: BLE001 - a check for advice must never break a run
+        return None
+    if status == "SUCCESS":
+        return True
+    if status == "FAILURE":
+        return False
+    return None
+
+
+def evaluate_facts(compiled, registry, simulator: str, sim, failure) -> None:
+    """Fill ``failure.facts`` with the facts the failed action requires, as they are now."""
+    if failure.kind not in ("action", "error") or failure.node not in compiled.plan.leaves:
+        return
+    entry = compiled.plan.leaves[failure.node].entry
+    for requirement in entry.requires:
+        fact, _ = _fact(requirement)
+        if fact not in failure.facts:
+            failure.facts[fact] = check_condition(registry, simulator, sim, fact)
+
+
+def _achievers(registry, simulator: str, fact: str, exclude: str | None = None) -> list[str]:
+    names = []
+    for name, entries in sorted(registry.entries["skills"].items()):
+        if name == exclude:
+            continue
+        if any(fact in e.achieves and e.works_with(simulator) for e in entries):
+            names.append(name)
+    return names
+
+
+def _has_condition(registry, simulator: str, fact: str) -> bool:
+    return any(e.works_with(simulator) for e in registry.entries["conditions"].get(fact, []))
+
+
+def _where(tree: Tree, node_id: str) -> tuple[str, int] | None:
+    """(parent id, index) of a node inside a sequence, or None."""
+    parent_id = tree.parents().get(node_id)
+    if parent_id is None:
+        return None
+    parent = tree.nodes[parent_id]
+    if parent.kind != "sequence":
+        return None
+    return parent_id, parent.children.index(node_id)
+
+
+def _add_action(tree: Tree, target: str, skill: str, parent_id: str, index: int | None) -> str:
+    words = ["btuf", "add-action", target, skill]
+    guided_list = tree.guided and parent_id == "S1" and tree.nodes.get("S1") is not None and tree.nodes["S1"].role == "actions"
+    if not guided_list:
+        words += ["--in", parent_id]
+    if index is not None:
+        words += ["--at", str(index)]
+    return " ".join(shlex.quote(w) for w in words)
+
+
+def suggest(tree: Tree, target: str, registry, simulator: str, failure) -> list[tuple[str, str]]:
+    """``[(command, why), …]`` for a failed run; empty when there is nothing concrete to say."""
+    if failure is None:
+        return []
+    quote = shlex.quote
+    out: list[tuple[str, str]] = []
+    node = tree.nodes.get(failure.node) if failure.node else None
+
+    if failure.kind in ("action", "error") and node is not None and node.kind == "action":
+        entries = registry.entries["skills"].get(node.name, [])
+        entry = next((e for e in entries if e.works_with(simulator)), entries[0] if entries else None)
+        where = _where(tree, node.id)
+        posts = [f for f in (entry.achieves if entry else []) if not f.startswith("!") and _has_condition(registry, simulator, f)]
+        for requirement in entry.requires if entry else []:
+            fact, negated = _fact(requirement)
+            holds = failure.facts.get(fact)
+            if holds is not None and holds != negated:
+                continue  # the requirement was met
+            state = "unknown" if holds is None else ("held" if holds else "did not hold")
+            need = f"{node.name} needs {'not ' if negated else ''}{fact}, which {state} when it failed"
+            for skill in _achievers(registry, simulator, requirement, exclude=node.name):
+                if where is not None:
+                    parent_id, index = where
+                    out.append((_add_action(tree, target, skill, parent_id, index),
+                                f"{need}; {skill} achieves {requirement}: run it first"))
+                if posts:
+                    command = (f"btuf chain {quote(target)} --replace {quote(node.id)} --condition {quote(posts[0])} "
+                               f"--action {quote(skill)} --action {quote(node.name)}")
+                    out.append((command, f"{need}; backward chaining: when {posts[0]}? does not hold, "
+                                         f"run {skill} and then {node.name}"))
+        if not out and failure.kind == "error":
+            out.append((f"btuf --debug run {quote(target)}", f"{node.name} raised an exception; see its traceback"))
+    elif failure.kind in ("goal", "condition") and node is not None and node.kind == "condition":
+        achievers = _achievers(registry, simulator, node.name)
+        goal = tree.nodes.get(failure.goal) if failure.goal else None
+        for skill in achievers:
+            if goal is not None:
+                words = ["btuf", "add-action", target, skill]
+                if not (tree.guided and goal.role == "goal" and goal.id == "F0"):
+                    words += ["--in", goal.id]
+                out.append((" ".join(quote(w) for w in words),
+                            f"{node.display_name} does not hold and no action achieves it; {skill} does"))
+            else:
+                where = _where(tree, node.id)
+                if where is not None:
+                    out.append((_add_action(tree, target, skill, *where),
+                                f"{node.display_name} does not hold; {skill} achieves it: run it before the check"))
+        if not achievers:
+            out.append(("btuf skills", f"no installed skill declares that it achieves {node.name}; pick one by hand"))
+    elif failure.kind == "goal":
+        out.append((f"btuf add-action {quote(target)} SKILL", "the tree has no actions yet (see `btuf skills`)"))
+    elif failure.kind == "limit" and failure.reason.startswith("stopped"):
+        flag = "--max-ticks" if "--max-ticks" in failure.reason else "--timeout"
+        out.append((f"btuf run {quote(target)} {flag} N",
+                    f"the run hit its {flag} limit; give it longer if the running action was making progress"))
+    return out

@@ -1,0 +1,89 @@
+"""End to end: `btuf run` with the btuf-pybullet plugin (headless PyBullet episodes; slow)."""
+
+from __future__ import annotations
+
+import json
+import shlex
+
+import pytest
+
+pytest.importorskip("btuf_pybullet")
+pytest.importorskip("pybullet")
+
+pytestmark = pytest.mark.slow
+
+PICK_INSPECT_PLACE = ("FreeArmFromUnderneathTable", "ReachObjectWithArm", "GraspObjectWithGripper",
+                      "LiftObjectFromTableWithArm", "InspectObjectWhileLiftedFromTable", "PlaceObjectOnTable")
+
+
+@pytest.fixture
+def pick(btuf, tmp_path):
+    path = tmp_path / "pick.toml"
+    btuf("new", path, check=0)
+    btuf("add-condition", path, "ObjectPlacedOnTable", check=0)
+    for skill in PICK_INSPECT_PLACE:
+        btuf("add-action", path, skill, check=0)
+    return path
+
+
+def run_json(btuf, *args):
+    proc = btuf("run", *args, "--json")
+    return proc, json.loads(proc.stdout)
+
+
+def test_pick_inspect_place_succeeds_and_the_tree_is_unchanged(btuf, pick, tmp_path):
+    before = pick.read_bytes()
+    trace = tmp_path / "trace.jsonl"
+    proc, data = run_json(btuf, pick, "--trace", trace, "--snapshot", tmp_path / "pics")
+    assert proc.returncode == 0, proc.stderr
+    assert data["result"] == "SUCCESS" and data["simulator"] == "pybullet" and data["scene"] == "pick_place"
+    assert data["ticks"] > 100 and data["sim_time"] > 5
+    assert pick.read_bytes() == before
+    finished = [json.loads(line) for line in trace.read_text().splitlines()]
+    done = [line["node"] for line in finished if line["new"] == "SUCCESS" and line["node"].startswith("a")]
+    assert done == ["a1", "a2", "a3", "a4", "a5", "a6"]
+    assert sorted(p.name for p in (tmp_path / "pics").iterdir()) == ["end.png", "start.png"]
+    assert (tmp_path / "pics" / "start.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_obstacle_fails_with_a_suggestion_that_repairs_the_tree(btuf, pick):
+    proc, data = run_json(btuf, pick, "--scene", "pick_place_obstacle")
+    assert proc.returncode == 1
+    assert data["failed_node"] == "a2" and "obstacle" in data["reason"]
+    fix = f"btuf add-action {pick} RemoveObstacleWithGripper --at 1"
+    assert fix in data["suggestions"]
+    assert any(s.startswith(f"btuf chain {pick} --replace a2") for s in data["suggestions"])
+    # The operator follows the suggestion; the repaired tree succeeds.
+    btuf(*shlex.split(fix)[1:], check=0)
+    proc, data = run_json(btuf, pick, "--scene", "pick_place_obstacle")
+    assert proc.returncode == 0, data
+
+
+def test_a_skill_before_its_requirement_fails_with_the_fix(btuf, tmp_path):
+    path = tmp_path / "reach-first.toml"
+    btuf("new", path, check=0)
+    btuf("add-action", path, "ReachObjectWithArm", check=0)
+    proc, data = run_json(btuf, path)
+    assert proc.returncode == 1 and data["failed_node"] == "a1"
+    assert f"btuf add-action {path} FreeArmFromUnderneathTable --at 0" in data["suggestions"]
+
+
+def test_episodes_in_parallel_match_sequential(btuf, pick):
+    _, one = run_json(btuf, pick, "--episodes", "3", "--seed", "5")
+    _, two = run_json(btuf, pick, "--episodes", "3", "--seed", "5", "--jobs", "2")
+
+    def strip(data):
+        return [{k: v for k, v in r.items() if k != "wall_time"} for r in data["runs"]]
+
+    assert strip(one) == strip(two)
+    assert one["episodes"] == 3 and [r["seed"] for r in one["runs"]] == [5, 6, 7]
+    assert one["successes"] == two["successes"]
+
+
+def test_repeat_in_the_same_world(btuf, pick):
+    # The second run finds the object already placed: the goal check succeeds at once.
+    proc, data = run_json(btuf, pick, "--repeat", "2")
+    assert proc.returncode == 0, proc.stderr
+    first, second = data["runs"]
+    assert first["result"] == second["result"] == "SUCCESS"
+    assert second["ticks"] < first["ticks"]
