@@ -132,6 +132,8 @@ class SimulatorInterface:
                      raise ``BtufError`` (exit 2) for a bad scene file.
     ``step()``       advance the world by one ``tick_period``; skills never step it.
     ``snapshot(path)``  write a PNG picture of the scene (optional).
+    ``state()``      a small JSON-able dict of the world as a run left it (optional;
+                     ``btuf run --json`` reports it as ``world``).
     ``close()``      release everything; called once, also after errors.
     Skills and conditions receive the instance and read or command the world through it.
     """

@@ -175,6 +175,11 @@ def episode(spec: Spec, seed: int, registry, sim, plan, live=None, index: int | 
     _snapshot(sim, folder, "end.png", warned)
     summary = combine(runs) if spec.repeat > 1 else dict(runs[0])
     summary = {"seed": seed, **summary}
+    if callable(getattr(sim, "state", None)):  # optional: the world as the run left it
+        try:
+            summary["world"] = sim.state()
+        except Exception as exc:  # noqa: BLE001 - a report detail is never worth a failed run
+            summary["world"] = {"error": f"{type(exc).__name__}: {exc}"}
     if spec.repeat > 1:
         summary["runs"] = runs
     summary["trace"] = trace

@@ -43,12 +43,12 @@ pick_inspect_place.toml:
 
 # It succeeds on the table without an obstacle...
 pick_inspect_place.trace.jsonl: pick_inspect_place.toml
-	$(RUN) $< --scene pick_place --trace $@ --snapshot snapshots/$* > $*.run.json
+	$(RUN) $< --scene pick_place --trace $@ --snapshot snapshots/pick_inspect_place > pick_inspect_place.run.json
 
 # ...and fails safely when the unforeseen obstacle is there: the robot asks for help.
 pick_inspect_place.obstacle.trace.jsonl: pick_inspect_place.toml
-	$(RUN) $< --scene pick_place_obstacle --trace $@ --snapshot snapshots/$*.obstacle > $*.obstacle.run.json; \
-	  test $$? -eq 1
+	$(RUN) $< --scene pick_place_obstacle --trace $@ --snapshot snapshots/pick_inspect_place.obstacle \
+	  > pick_inspect_place.obstacle.run.json; test $$? -eq 1
 
 # --- Task 1, phase 3: adapt a copy with one chained branch (2 edits) ------------------
 # ObstacleRemoved? ← RemoveObstacleWithGripper, after freeing the arm and before reaching,
@@ -59,8 +59,10 @@ pick_inspect_place_obstacle.toml: pick_inspect_place.toml pick_inspect_place.obs
 	$(BTUF) chain $@ --at 1 --condition ObstacleRemoved --action RemoveObstacleWithGripper
 
 pick_inspect_place_obstacle.trace.jsonl: pick_inspect_place_obstacle.toml
-	$(RUN) $< --scene pick_place --trace $*.clear.trace.jsonl > $*.clear.run.json
-	$(RUN) $< --scene pick_place_obstacle --trace $@ --snapshot snapshots/$* > $*.run.json
+	$(RUN) $< --scene pick_place --trace pick_inspect_place_obstacle.clear.trace.jsonl \
+	  > pick_inspect_place_obstacle.clear.run.json
+	$(RUN) $< --scene pick_place_obstacle --trace $@ --snapshot snapshots/pick_inspect_place_obstacle \
+	  > pick_inspect_place_obstacle.run.json
 
 # --- Task 2: three prepared trees that fail, each fixed with one edit ------------------
 # Subtask 1: the grasp is missing, so the lift finds nothing in the gripper.
@@ -116,14 +118,12 @@ subtask3_fixed.toml: subtask3.toml
 	$(BTUF) add-condition $@ ObjectPlacedOnTable
 
 # Runs of the subtasks: the broken ones must fail (exit 1), the fixed ones succeed.
-subtask1.trace.jsonl: subtask1.toml
-	$(RUN) $< --scene pick_place --trace $@ > $*.run.json; test $$? -eq 1
-subtask2.trace.jsonl: subtask2.toml
-	$(RUN) $< --scene pick_place_obstacle --trace $@ > $*.run.json; test $$? -eq 1
-subtask1_fixed.trace.jsonl: subtask1_fixed.toml
-	$(RUN) $< --scene pick_place --trace $@ > $*.run.json
-subtask2_fixed.trace.jsonl: subtask2_fixed.toml
-	$(RUN) $< --scene pick_place_obstacle --trace $@ > $*.run.json
+subtask1.trace.jsonl subtask2.trace.jsonl: %.trace.jsonl: %.toml
+	$(RUN) $< --scene $(SCENE_$*) --trace $@ > $*.run.json; test $$? -eq 1
+subtask1_fixed.trace.jsonl subtask2_fixed.trace.jsonl: %_fixed.trace.jsonl: %_fixed.toml
+	$(RUN) $< --scene $(SCENE_$*) --trace $@ > $*_fixed.run.json
+SCENE_subtask1 = pick_place
+SCENE_subtask2 = pick_place_obstacle
 # Subtask 3 is about consecutive runs: two in the same world.
 subtask3.trace.jsonl subtask3_fixed.trace.jsonl: %.trace.jsonl: %.toml
 	$(RUN) $< --scene pick_place --repeat 2 --trace $@ > $*.run.json

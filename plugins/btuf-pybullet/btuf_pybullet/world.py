@@ -62,6 +62,7 @@ class World:
         except BaseException:
             self.scene = self.robot = None
             raise
+        self.start = {name: self.object_pose(body)[0] for name, body in self._movables().items()}
 
     def _build(self, scene, rng):
         self.scene = scene
@@ -209,6 +210,24 @@ class World:
         kwargs = {} if link_a is None else {"linkIndexA": link_a}
         pts = p.getClosestPoints(body_a, body_b, max_distance, physicsClientId=self.client, **kwargs)
         return min((pt[8] for pt in pts), default=max_distance)
+
+    def _movables(self) -> dict:
+        bodies = {"object": self.object}
+        if self.obstacle is not None:
+            bodies["obstacle"] = self.obstacle
+        return bodies
+
+    def state(self) -> dict:
+        """Where the free bodies are and how far they moved since the reset (for run reports)."""
+        result = {}
+        for name, body in self._movables().items():
+            now = self.object_pose(body)[0]
+            result[name] = {
+                "position": [round(v, 4) for v in now],
+                "moved": round(geom.norm([a - b for a, b in zip(now, self.start[name])]), 4),
+                "on_table": abs(now[2] - self.start[name][2]) < 0.01,
+            }
+        return result
 
     # -- pictures and shutdown --------------------------------------------
     def snapshot(self, path: str) -> None:

@@ -1,0 +1,139 @@
+"""The thesis's experiment (handout, Task 1 phases 2-3 and Task 2) reproduced by trees/Makefile
+in real headless PyBullet, checked through the files and reports it leaves behind."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from btuf_testing import btuf_executable
+
+pytestmark = pytest.mark.slow
+ROOT = Path(__file__).resolve().parent.parent
+ACTIONS = [
+    "FreeArmFromUnderneathTable",
+    "ReachObjectWithArm",
+    "GraspObjectWithGripper",
+    "LiftObjectFromTableWithArm",
+    "InspectObjectWhileLiftedFromTable",
+    "PlaceObjectOnTable",
+]
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    """Run `make -j2` on a copy of trees/Makefile, as `make demo` does."""
+    folder = tmp_path_factory.mktemp("trees")
+    shutil.copy(ROOT / "trees" / "Makefile", folder / "Makefile")
+    env = dict(os.environ, BTUF_CACHE_DIR=str(folder / "cache"))
+    proc = subprocess.run(["make", "-j2", f"BTUF={btuf_executable()}"], cwd=folder, capture_output=True, text=True, env=env)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    return folder
+
+
+def report(folder: Path, name: str) -> dict:
+    return json.loads((folder / f"{name}.run.json").read_text())
+
+
+def btuf(folder, *args):
+    proc = subprocess.run([btuf_executable(), *args], cwd=folder, capture_output=True, text=True)
+    return proc
+
+
+def stats(folder, tree) -> dict:
+    return json.loads(btuf(folder, "stats", tree, "--json").stdout)
+
+
+def trace(folder, name) -> list[dict]:
+    return [json.loads(line) for line in (folder / f"{name}.trace.jsonl").read_text().splitlines()]
+
+
+def leaf_names(folder, tree) -> dict:
+    data = json.loads(btuf(folder, "show", tree, "--json").stdout)
+    names = {}
+
+    def walk(node):
+        if node["kind"] in ("action", "condition"):
+            names[node["id"]] = node["name"]
+        for child in node["children"]:
+            walk(child)
+
+    walk(data["root"])
+    return names
+
+
+def test_phase2_tree_built_in_at_most_10_edits_succeeds(built):
+    assert stats(built, "pick_inspect_place.toml")["ac"] <= 10
+    run = report(built, "pick_inspect_place")
+    assert run["result"] == "SUCCESS" and run["failed_node"] is None
+    assert run["world"]["object"]["on_table"]
+    for picture in ("pick_inspect_place.png", "pick_inspect_place.trace.png", "snapshots/pick_inspect_place/end.png"):
+        assert (built / picture).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_phase2_tree_fails_safely_with_the_obstacle(built):
+    run = report(built, "pick_inspect_place.obstacle")
+    assert run["result"] == "FAILURE"
+    names = leaf_names(built, "pick_inspect_place.toml")
+    assert names[run["failed_node"]] == "ReachObjectWithArm"
+    assert "obstacle" in run["reason"]
+    assert run["world"]["obstacle"]["moved"] < 0.01 and run["world"]["obstacle"]["on_table"]
+    # The robot asks for help with a concrete adaptation that uses the obstacle skill.
+    assert any("RemoveObstacleWithGripper" in s for s in run["suggestions"])
+
+
+def test_phase3_two_edits_and_success_on_both_scenes(built):
+    assert stats(built, "pick_inspect_place_obstacle.toml")["ac"] == 2  # the copy and one chain
+    log = btuf(built, "log", "pick_inspect_place_obstacle.toml", "--json").stdout.splitlines()
+    assert [json.loads(line)["op"] for line in log][:2] == ["new", "edit"]
+    assert report(built, "pick_inspect_place_obstacle")["result"] == "SUCCESS"
+    assert report(built, "pick_inspect_place_obstacle.clear")["result"] == "SUCCESS"
+
+
+@pytest.mark.parametrize("scene", ["pick_place", "pick_place_obstacle"])
+def test_phase3_tree_over_20_randomized_episodes(built, scene):
+    proc = btuf(built, "run", "pick_inspect_place_obstacle.toml", "--scene", scene, "--episodes", "20", "--seed", "100", "--jobs", "2", "--json")
+    data = json.loads(proc.stdout)
+    assert data["episodes"] == 20 and len(data["runs"]) == 20
+    assert data["success_rate"] >= 0.95, [(r["seed"], r["reason"]) for r in data["runs"] if r["result"] != "SUCCESS"]
+
+
+def test_subtask1_missing_action_fixed_by_one_insert(built):
+    broken = report(built, "subtask1")
+    assert broken["result"] == "FAILURE"
+    assert leaf_names(built, "subtask1.toml")[broken["failed_node"]] == "LiftObjectFromTableWithArm"
+    assert stats(built, "subtask1_fixed.toml")["ac"] == 2  # the copy and one add-action --at
+    assert report(built, "subtask1_fixed")["result"] == "SUCCESS"
+
+
+def test_subtask2_superfluous_branch_fixed_by_one_remove(built):
+    broken = report(built, "subtask2")
+    assert broken["result"] == "FAILURE"
+    assert leaf_names(built, "subtask2.toml")[broken["failed_node"]] == "GraspObjectWithGripper"
+    assert broken["world"]["obstacle"]["moved"] < 0.01  # it never got to remove the obstacle
+    assert stats(built, "subtask2_fixed.toml")["ac"] == 2
+    fixed = report(built, "subtask2_fixed")
+    assert fixed["result"] == "SUCCESS" and fixed["world"]["obstacle"]["moved"] > 0.1
+
+
+def test_subtask3_goal_condition_stops_the_pipeline_from_repeating(built):
+    names = leaf_names(built, "subtask3.toml")
+    broken = trace(built, "subtask3")
+    for run in (0, 1):  # without the goal condition, every action is ticked in both runs
+        ticked = {names[line["node"]] for line in broken if line.get("run") == run and line["node"] in names}
+        assert set(ACTIONS) <= ticked, (run, ticked)
+    assert report(built, "subtask3")["result"] == "SUCCESS"
+
+    assert stats(built, "subtask3_fixed.toml")["ac"] == 2
+    fixed_names = leaf_names(built, "subtask3_fixed.toml")
+    fixed = trace(built, "subtask3_fixed")
+    second = [line for line in fixed if line.get("run") == 1]
+    assert {line["tick"] for line in second} == {1}  # succeeds at its first tick
+    assert not {fixed_names.get(line["node"]) for line in second} & set(ACTIONS)
+    data = report(built, "subtask3_fixed")
+    assert data["result"] == "SUCCESS" and data["runs"][1]["ticks"] == 1
