@@ -351,7 +351,11 @@ def log(
         if as_json:
             print(json.dumps(item, ensure_ascii=False, sort_keys=True))
         elif item.get("op") == "run":
-            print(f"{number}\t{item.get('time', '')}\trun\t{item.get('result', '')} ({item.get('ticks', '?')} ticks)")
+            where = " ".join(f"{k} {item[k]}" for k in ("simulator", "scene", "seed") if item.get(k) is not None)
+            detail = f"{item.get('ticks', '?')} ticks" + (f"; {where}" if where else "")
+            if item.get("episodes"):
+                detail = f"{item.get('successes', '?')} of {item['episodes']} episodes; " + detail
+            print(f"{number}\t{item.get('time', '')}\trun\t{item.get('result', '')} ({detail})")
         else:
             print(f"{number}\t{item.get('time', '')}\t{item.get('op')}\t{item.get('command', '')}")
 

@@ -9,7 +9,7 @@ Two steps, so that bad input is reported before a simulator starts:
   the py_trees behaviours; it returns a :class:`Compiled` tree that keeps the map
   behaviour → node id used by traces, live views and reports.
 
-Semantics (see ``docs/run.md``):
+Semantics (see the README, "Running a tree"):
 
 * sequence / fallback: py_trees Sequence / Selector with ``memory=node.keeps_memory``;
 * an *empty* action list (role ``actions``) fails: a goal cannot be reached by doing

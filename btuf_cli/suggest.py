@@ -74,13 +74,24 @@ def _where(tree: Tree, node_id: str) -> tuple[str, int] | None:
     return parent_id, parent.children.index(node_id)
 
 
-def _add_action(tree: Tree, target: str, skill: str, parent_id: str, index: int | None) -> str:
-    words = ["btuf", "add-action", target, skill]
+def _placement(tree: Tree, parent_id: str, index: int | None) -> list[str]:
+    """``--in``/``--at`` words that put a new node at ``index`` of ``parent_id``."""
+    words = []
     guided_list = tree.guided and parent_id == "S1" and tree.nodes.get("S1") is not None and tree.nodes["S1"].role == "actions"
     if not guided_list:
         words += ["--in", parent_id]
     if index is not None:
         words += ["--at", str(index)]
+    return words
+
+
+def _add_action(tree: Tree, target: str, skill: str, parent_id: str, index: int | None) -> str:
+    words = ["btuf", "add-action", target, skill, *_placement(tree, parent_id, index)]
+    return " ".join(shlex.quote(w) for w in words)
+
+
+def _chain_before(tree: Tree, target: str, fact: str, skill: str, parent_id: str, index: int) -> str:
+    words = ["btuf", "chain", target, *_placement(tree, parent_id, index), "--condition", fact, "--action", skill]
     return " ".join(shlex.quote(w) for w in words)
 
 
@@ -105,6 +116,11 @@ def suggest(tree: Tree, target: str, registry, simulator: str, failure) -> list[
             state = "unknown" if holds is None else ("held" if holds else "did not hold")
             need = f"{node.name} needs {'not ' if negated else ''}{fact}, which {state} when it failed"
             for skill in _achievers(registry, simulator, requirement, exclude=node.name):
+                if where is not None and not negated and _has_condition(registry, simulator, fact):
+                    # The thesis's way (3.2.4): a condition-action pair before the action,
+                    # so the skill runs only when the precondition does not hold.
+                    out.append((_chain_before(tree, target, fact, skill, *where),
+                                f"{need}; backward chaining: check {fact}? first and run {skill} only when it does not hold"))
                 if where is not None:
                     parent_id, index = where
                     out.append((_add_action(tree, target, skill, parent_id, index),

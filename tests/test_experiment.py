@@ -83,8 +83,10 @@ def test_phase2_tree_fails_safely_with_the_obstacle(built):
     assert names[run["failed_node"]] == "ReachObjectWithArm"
     assert "obstacle" in run["reason"]
     assert run["world"]["obstacle"]["moved"] < 0.01 and run["world"]["obstacle"]["on_table"]
-    # The robot asks for help with a concrete adaptation that uses the obstacle skill.
-    assert any("RemoveObstacleWithGripper" in s for s in run["suggestions"])
+    # The robot asks for help: its first proposal is the phase-3 adaptation itself.
+    assert run["suggestions"][0] == (
+        "btuf chain pick_inspect_place.toml --at 1 --condition ObstacleRemoved --action RemoveObstacleWithGripper"
+    )
 
 
 def test_phase3_two_edits_and_success_on_both_scenes(built):
