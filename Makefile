@@ -12,13 +12,14 @@ $(BIN)/btuf: pyproject.toml plugins/btuf-pybullet/pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[test]' -e plugins/btuf-pybullet
 	touch $@
 
-# Graphviz's `dot` renders pictures; installed from Debian (or Homebrew) when missing.
+# Graphviz's `dot` renders pictures; Xvfb lets the tests open PyBullet's window (--gui)
+# without a screen. Installed from Debian (or Homebrew) when missing.
 system-deps:
-	@command -v dot >/dev/null || { \
+	@command -v dot >/dev/null && command -v xvfb-run >/dev/null || { \
 	  if command -v apt-get >/dev/null; then \
 	    SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
-	    $$SUDO apt-get update -qq && $$SUDO apt-get install -y -qq graphviz >/dev/null; \
-	  elif command -v brew >/dev/null; then brew install graphviz; \
+	    $$SUDO apt-get update -qq && $$SUDO apt-get install -y -qq graphviz xvfb xauth >/dev/null; \
+	  elif command -v brew >/dev/null; then command -v dot >/dev/null || brew install graphviz; \
 	  else echo "please install Graphviz (dot)"; exit 1; fi; }
 
 setup: system-deps $(BIN)/btuf

@@ -6,6 +6,7 @@ are imported inside the command, so editing commands never pay for them.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import sys
@@ -106,28 +107,9 @@ def run_cmd(
     interrupted = False
     wall_start = time.perf_counter()
     try:
-        if count > 1 and jobs > 1:
-            progress = _progress(console, count)
-            with progress:
-                results, interrupted = run_parallel(spec, seeds, min(jobs, count), on_done=progress.done_one)
-        else:
-            sim = make_world(registry, simulator, gui)
-            try:
-                view = _view(console, count, document.name)
-                with view:
-                    for index, episode_seed in enumerate(seeds):
-                        data = episode(spec, episode_seed, registry, sim, plan, view, index if count > 1 else None)
-                        results.append(data)
-                        if count > 1:
-                            view.done_one(data)
-                        if data.get("stopped") == "interrupted":
-                            interrupted = True
-                            break
-            finally:
-                try:
-                    sim.close()
-                except Exception as exc:  # noqa: BLE001
-                    print(f"btuf: warning: the simulator failed to close: {type(exc).__name__}: {exc}", file=sys.stderr)
+        with _simulator_output_to_stderr():
+            results, interrupted = _simulate(spec, seeds, jobs, count, registry, simulator, gui, plan, console,
+                                             document.name, results)
     except KeyboardInterrupt:
         interrupted = True
     except SimulatorError:
@@ -157,6 +139,53 @@ def run_cmd(
 
 
 # --- helpers ----------------------------------------------------------------------
+
+
+def _simulate(spec, seeds, jobs, count, registry, simulator, gui, plan, console, title, results):
+    """Run every episode (in worker processes with --jobs), appending to ``results``
+    (so a trace of finished episodes survives an error); returns (results, interrupted)."""
+    from .episodes import episode, make_world, run_parallel
+
+    interrupted = False
+    if count > 1 and jobs > 1:
+        progress = _progress(console, count)
+        with progress:
+            results, interrupted = run_parallel(spec, seeds, min(jobs, count), on_done=progress.done_one)
+    else:
+        sim = make_world(registry, simulator, gui)
+        try:
+            view = _view(console, count, title)
+            with view:
+                for index, episode_seed in enumerate(seeds):
+                    data = episode(spec, episode_seed, registry, sim, plan, view, index if count > 1 else None)
+                    results.append(data)
+                    if count > 1:
+                        view.done_one(data)
+                    if data.get("stopped") == "interrupted":
+                        interrupted = True
+                        break
+        finally:
+            try:
+                sim.close()
+            except Exception as exc:  # noqa: BLE001
+                print(f"btuf: warning: the simulator failed to close: {type(exc).__name__}: {exc}", file=sys.stderr)
+    return results, interrupted
+
+
+@contextlib.contextmanager
+def _simulator_output_to_stderr():
+    """Simulators written in C print on file descriptor 1 (PyBullet's window talks a lot);
+    stdout belongs to btuf's own output (--json), so point fd 1 at stderr meanwhile.
+    Worker processes started inside inherit it."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    os.dup2(2, 1)
+    try:
+        yield
+    finally:
+        sys.stdout.flush()
+        os.dup2(saved, 1)
+        os.close(saved)
 
 
 class _Quiet:
