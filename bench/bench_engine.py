@@ -15,13 +15,28 @@ btuf's engine.
 
 Goal: within 1.10x for 10, 1,000 and 10,000 leaves.
 
-End to end (only when the btuf-pybullet plugin is installed): one headless
-pick-inspect-place episode (the thesis's phase-2 tree, scene ``pick_place``, seed 0)
-run by btuf's engine, against (a) a raw PyBullet loop: the same world reset again
-(same bodies) and ``stepSimulation`` called as many times as the episode stepped
-physics; goal 1.25x; and (b) the same tree built by hand in py_trees with the same
-skills and ``world.step()`` (the plugin's own loop): btuf's end-to-end overhead.
-World loading is excluded from every timing (the same for all three).
+End to end (only when the btuf-pybullet plugin is installed): headless
+pick-inspect-place episodes (the thesis's phase-2 tree, scene ``pick_place``, seeds
+0, 1 and 2) run by btuf's engine, against
+
+(a) the baseline, a raw PyBullet loop over the same bodies that replays the same
+    motor commands: one untimed, recorded run of each episode logs every call that
+    changes the simulated world's state (pybullet's ``setJointMotorControl*``,
+    ``reset*``, ``change*``, ``applyExternal*`` and constraint calls on the physics
+    client; in practice only the skills' ``setJointMotorControlArray`` targets,
+    gains and forces) with the physics step it preceded. The baseline resets the
+    world to the same scene and seed and, step by step, issues those calls and
+    ``stepSimulation``: no tree, no IK, no guards, no contact reads, the same number
+    of physics steps. It ends in exactly the episode's state (checked: cube pose and
+    every joint's position and speed, compared exactly), so it simulates the same
+    motion with the same contacts. A resting world stepped as often (the earlier
+    baseline) is cheaper physics and is shown in the detail only. Goal 1.25x.
+(b) the same tree built by hand in py_trees with the same skills and
+    ``world.step()`` (the plugin's own loop): btuf's engine overhead end to end.
+
+Each is the best of 3 alternating repetitions per seed, summed over the seeds
+(physics cost varies between seeds: how many contact points the fingers make
+on the cube differs). World loading is excluded from every timing.
 
 ``python bench/run.py engine`` or ``python bench/bench_engine.py``.
 """
@@ -138,7 +153,14 @@ def time_tracking_only(n: int, ticks: int) -> float:
 PICK_INSPECT_PLACE = ("FreeArmFromUnderneathTable", "ReachObjectWithArm", "GraspObjectWithGripper",
                       "LiftObjectFromTableWithArm", "InspectObjectWhileLiftedFromTable", "PlaceObjectOnTable")
 E2E_GOAL = 1.25
-E2E_REPEATS = 5
+E2E_SEEDS = (0, 1, 2)
+E2E_REPEATS = 3
+# Every pybullet call that changes the simulated world's state without stepping it: what a
+# recorded episode sent (in practice only the skills' motor commands), replayed by the baseline.
+INPUTS = ("setJointMotorControl2", "setJointMotorControlArray", "setJointMotorControlMultiDof",
+          "setJointMotorControlMultiDofArray", "resetJointState", "resetJointStatesMultiDof",
+          "resetBasePositionAndOrientation", "resetBaseVelocity", "changeDynamics", "changeConstraint",
+          "createConstraint", "removeConstraint", "applyExternalForce", "applyExternalTorque")
 
 
 def pick_inspect_place():
@@ -149,6 +171,63 @@ def pick_inspect_place():
     for skill in PICK_INSPECT_PLACE:
         tree, _ = edits.add_leaf(tree, "action", skill)
     return tree
+
+
+def world_state(world) -> tuple:
+    """Everything that moves, exactly: the cube's pose and every robot joint's position and speed."""
+    import pybullet as p
+
+    c = world.client
+    joints = p.getJointStates(world.robot.body, range(p.getNumJoints(world.robot.body, physicsClientId=c)),
+                              physicsClientId=c)
+    return (p.getBasePositionAndOrientation(world.object, physicsClientId=c), tuple(s[:2] for s in joints))
+
+
+def record(world, run_episode):
+    """Run one episode with every state-changing call on the simulated world recorded.
+
+    Returns the schedule, one list of (function, args, kwargs) per physics step, to be
+    issued before that step, plus the episode's result and final state. Only calls on
+    the physics client count (the plugin's IK twin is a second client).
+    """
+    import pybullet as p
+
+    calls, originals = [], {}
+
+    def wrap(fn):
+        def recorded(*args, **kwargs):
+            if kwargs.get("physicsClientId", 0) == world.client:
+                calls.append((world.steps, fn, args, kwargs))
+            return fn(*args, **kwargs)
+        return recorded
+
+    for name in INPUTS:
+        if hasattr(p, name):
+            originals[name] = getattr(p, name)
+            setattr(p, name, wrap(originals[name]))
+    try:
+        result = run_episode()
+    finally:
+        for name, fn in originals.items():
+            setattr(p, name, fn)
+    schedule = [[] for _ in range(world.steps)]
+    for step, fn, args, kwargs in calls:
+        if step < len(schedule):  # a call after the last step (holding still at the end) steps nothing
+            schedule[step].append((fn, args, kwargs))
+    return schedule, result, world_state(world), len(calls)
+
+
+def replay(world, schedule) -> float:
+    """The baseline: a raw loop over the same bodies, replaying the recorded commands per step."""
+    import pybullet as p
+
+    step, c = p.stepSimulation, world.client
+    start = time.perf_counter()
+    for calls in schedule:
+        for fn, args, kwargs in calls:
+            fn(*args, **kwargs)
+        step(physicsClientId=c)
+    return time.perf_counter() - start
 
 
 def end_to_end() -> list[dict]:
@@ -169,56 +248,80 @@ def end_to_end() -> list[dict]:
     scene = registry.entries["scenes"]["pick_place"][0].path
     plan = compiler.plan(pick_inspect_place(), registry, "pybullet")
     world = World(gui=False)
-    ours, raw, hand = [], [], []
-    steps = ticks = 0
+
+    def btuf_episode():
+        compiled = compiler.build(plan, world)
+        start = time.perf_counter()
+        result = engine.run(compiled, world, tracker=engine.Tracker())
+        return time.perf_counter() - start, result
+
+    def by_hand():
+        leaves = [getattr(skills, name)(world) for name in PICK_INSPECT_PLACE]
+        actions = py_trees.composites.Sequence("actions", memory=True, children=leaves)
+        goal = py_trees.composites.Selector("goal", memory=False,
+                                            children=[conditions.ObjectPlacedOnTable(world), actions])
+        behaviour = py_trees.composites.Sequence("behaviour", memory=True, children=[goal, skills.Idler(world)])
+        reset = py_trees.decorators.SuccessIsFailure("reset", skills.Idler(world))
+        root = py_trees.composites.Selector("root", memory=True, children=[behaviour, reset])
+        start = time.perf_counter()
+        for _ in range(100_000):
+            root.tick_once()
+            if root.status != py_trees.common.Status.RUNNING:
+                break
+            world.step()
+        return time.perf_counter() - start
+
+    totals = {"btuf": 0.0, "replay": 0.0, "hand": 0.0, "rest": 0.0}
+    steps = ticks = commands = 0
+    exact = True
     try:
-        for _ in range(E2E_REPEATS):
-            world.reset(scene, 0)
-            compiled = compiler.build(plan, world)
-            start = time.perf_counter()
-            result = engine.run(compiled, world, tracker=engine.Tracker())
-            ours.append(time.perf_counter() - start)
-            assert result.result == "SUCCESS", result
-            steps, ticks = world.steps, result.ticks
+        for seed in E2E_SEEDS:
+            world.reset(scene, seed)
+            schedule, (_, result), final, n = record(world, btuf_episode)
+            assert result.result == "SUCCESS", (seed, result)
+            steps, ticks, commands = steps + len(schedule), ticks + result.ticks, commands + n
+            best = {k: float("inf") for k in totals}
+            for _ in range(E2E_REPEATS):
+                world.reset(scene, seed)
+                elapsed, again = btuf_episode()
+                best["btuf"] = min(best["btuf"], elapsed)
+                assert (again.ticks, world.steps) == (result.ticks, len(schedule)), "the episode is not deterministic"
 
-            world.reset(scene, 0)
-            start = time.perf_counter()
-            for _ in range(steps):
-                p.stepSimulation(physicsClientId=world.client)
-            raw.append(time.perf_counter() - start)
+                world.reset(scene, seed)
+                best["replay"] = min(best["replay"], replay(world, schedule))
+                exact = exact and world_state(world) == final
 
-            world.reset(scene, 0)
-            leaves = [getattr(skills, name)(world) for name in PICK_INSPECT_PLACE]
-            actions = py_trees.composites.Sequence("actions", memory=True, children=leaves)
-            goal = py_trees.composites.Selector("goal", memory=False,
-                                                children=[conditions.ObjectPlacedOnTable(world), actions])
-            behaviour = py_trees.composites.Sequence("behaviour", memory=True, children=[goal, skills.Idler(world)])
-            reset = py_trees.decorators.SuccessIsFailure("reset", skills.Idler(world))
-            root = py_trees.composites.Selector("root", memory=True, children=[behaviour, reset])
-            start = time.perf_counter()
-            for _ in range(100_000):
-                root.tick_once()
-                if root.status != py_trees.common.Status.RUNNING:
-                    break
-                world.step()
-            hand.append(time.perf_counter() - start)
-            assert world.steps == steps, (world.steps, steps)
+                world.reset(scene, seed)
+                best["hand"] = min(best["hand"], by_hand())
+                assert world.steps == len(schedule), (world.steps, len(schedule))
+
+                world.reset(scene, seed)  # the old baseline: the same number of steps of a resting world
+                start = time.perf_counter()
+                for _ in range(len(schedule)):
+                    p.stepSimulation(physicsClientId=world.client)
+                best["rest"] = min(best["rest"], time.perf_counter() - start)
+            for k in totals:
+                totals[k] += best[k]
     finally:
         world.close()
-    mine, base, by_hand_s = min(ours), min(raw), min(hand)
+    mine, base, hand, rest = totals["btuf"], totals["replay"], totals["hand"], totals["rest"]
+    seeds = f"seeds {E2E_SEEDS[0]}-{E2E_SEEDS[-1]}" if len(E2E_SEEDS) > 1 else f"seed {E2E_SEEDS[0]}"
     return [
         {
-            "name": "pick-inspect-place episode vs raw PyBullet stepping",
+            "name": "pick-inspect-place episodes vs a raw PyBullet loop replaying their motor commands",
             "ratio": mine / base,
             "goal": E2E_GOAL,
-            "detail": (f"{ticks} ticks, {steps} physics steps: btuf {mine:.3f} s, raw stepSimulation {base:.3f} s "
-                       f"({mine / steps * 1e6:.0f} vs {base / steps * 1e6:.0f} us/step)"),
+            "detail": (f"{seeds}, {ticks} ticks, {steps} physics steps: btuf {mine:.3f} s, raw replay "
+                       f"{base:.3f} s ({commands} recorded commands; replay "
+                       f"{'reproduces the episodes exactly' if exact else 'DIVERGED from the episodes'}); "
+                       f"btuf's overhead {(mine - base) * 1e3:.0f} ms = {(mine - base) / steps * 1e6:.1f} us/step; "
+                       f"a resting world steps {steps} times in {rest:.3f} s"),
         },
         {
-            "name": "pick-inspect-place episode vs the same tree by hand in py_trees",
-            "ratio": mine / by_hand_s,
+            "name": "pick-inspect-place episodes vs the same tree by hand in py_trees",
+            "ratio": mine / hand,
             "goal": GOAL,
-            "detail": f"btuf {mine:.3f} s, by hand (same skills, world.step) {by_hand_s:.3f} s",
+            "detail": f"btuf {mine:.3f} s, by hand (same skills, world.step) {hand:.3f} s",
         },
     ]
 

@@ -81,6 +81,18 @@ def angle_between(q1, q2):
     return 2.0 * math.acos(min(1.0, d))
 
 
+def rotation_vector(q):
+    """Axis times angle (the shorter way round) of a unit quaternion."""
+    x, y, z, w = q
+    if w < 0.0:
+        x, y, z, w = -x, -y, -z, -w
+    s = math.sqrt(x * x + y * y + z * z)
+    if s < 1e-12:
+        return [2.0 * x, 2.0 * y, 2.0 * z]
+    k = 2.0 * math.atan2(s, w) / s
+    return [x * k, y * k, z * k]
+
+
 def min_jerk(s):
     """Smooth 0..1 profile with zero velocity and acceleration at both ends."""
     s = min(1.0, max(0.0, s))

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pybullet as p
 
 from . import geom
@@ -22,6 +23,14 @@ UPPER = [2.9671, 1.8326, 2.9671, 0.0, 2.9671, 3.8223, 2.9671]
 FORCES = [87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0]
 POSITION_GAIN = 0.3
 FINGER_OPEN = 0.04
+NEWTON_LOCAL = 4          # Newton steps at most per ik_local call (one, for a motion's next target)
+NEWTON_REFINE = 6         # ... after the null-space IK, to remove its bias
+NEWTON_NEAR = 0.006       # m: from this close one Newton step is enough
+NEWTON_NEAR_ANGLE = 0.02  # rad: ... and from this small an orientation error
+NEWTON_DAMPING = 1e-4     # damped least squares: keeps steps bounded near singular poses
+NEWTON_MAX_STEP = 0.3     # rad: the largest joint change of one Newton step
+_ZEROS = [0.0] * 9        # joint velocities and accelerations for calculateJacobian (7 arm + 2 fingers)
+_EYE6 = np.eye(6)
 
 
 def _ik_rest(q7: float) -> list[float]:
@@ -110,8 +119,7 @@ class Panda:
 
     # -- kinematics -------------------------------------------------------
     def _ik_fk(self, q) -> tuple[list[float], list[float]]:
-        for i, v in enumerate(q):
-            p.resetJointState(self.ik_body, i, v, physicsClientId=self.ik_client)
+        p.resetJointStatesMultiDof(self.ik_body, ARM, [[v] for v in q], physicsClientId=self.ik_client)
         s = p.getLinkState(self.ik_body, EE, computeForwardKinematics=True, physicsClientId=self.ik_client)
         return list(s[4]), list(s[5])
 
@@ -122,8 +130,9 @@ class Panda:
     def ik(self, pos, orn, seed=None, q7_rest=None) -> tuple[list[float], float]:
         """Joint values reaching (pos, orn) and the remaining position error in metres.
 
-        Null-space IK keeps the arm near a comfortable posture; a few plain IK
-        passes seeded from that answer remove its millimetre bias.
+        Null-space IK keeps the arm near a comfortable posture; Newton steps from
+        that answer (``_newton``) remove its millimetre bias. Where the answer is
+        farther off (large turns), plain IK passes seeded from it come first.
         """
         seed = list(seed if seed is not None else self.target)
         q7 = seed[6] if q7_rest is None else q7_rest
@@ -136,25 +145,49 @@ class Panda:
             maxNumIterations=100, residualThreshold=1e-5, physicsClientId=c,
         )
         q = [min(UPPER[i], max(LOWER[i], v)) for i, v in enumerate(sol[:7])]
-        for _ in range(3):
-            self._ik_fk(q)
+        for _ in range(3):  # far off (a large turn): plain IK passes seeded from the answer first
+            cur, cur_orn = self._ik_fk(q)
+            if geom.norm(geom.sub(pos, cur)) < NEWTON_NEAR and geom.angle_between(cur_orn, orn) < NEWTON_NEAR_ANGLE:
+                break
             sol = p.calculateInverseKinematics(
                 b, EE, pos, orn, maxNumIterations=50, residualThreshold=1e-6, physicsClientId=c
             )
             q = [min(UPPER[i], max(LOWER[i], v)) for i, v in enumerate(sol[:7])]
+        q = self._newton(q, pos, orn, NEWTON_REFINE, one_step_near=False)
         return q, self._error(q, pos, orn)
 
     def ik_local(self, pos, orn, seed) -> tuple[list[float], float]:
-        """IK seeded from ``seed`` without the null-space pull: for small, continuous steps."""
-        q = list(seed)
-        for _ in range(2):
-            self._ik_fk(q)
-            sol = p.calculateInverseKinematics(
-                self.ik_body, EE, pos, orn, maxNumIterations=50, residualThreshold=1e-6,
-                physicsClientId=self.ik_client,
-            )
-            q = [min(UPPER[i], max(LOWER[i], v)) for i, v in enumerate(sol[:7])]
-        return q, None
+        """IK seeded from ``seed`` without the null-space pull: for small, continuous steps.
+
+        A motion's next target is a few millimetres from the last solution, where one
+        Newton step lands within about 0.1 mm (the error is quadratic in the step);
+        farther targets get more steps.
+        """
+        return self._newton(list(seed), pos, orn, NEWTON_LOCAL), None
+
+    def _newton(self, q, pos, orn, iterations, one_step_near=True):
+        """Damped Newton steps on the IK twin towards (pos, orn); joint limits clamp each step.
+
+        Stops once the pose error is negligible, or (``one_step_near``) after the step
+        taken from within NEWTON_NEAR of the target, which lands within about 0.2 mm.
+        """
+        c, b = self.ik_client, self.ik_body
+        for _ in range(iterations):
+            cur, cur_orn = self._ik_fk(q)
+            e_pos = [pos[0] - cur[0], pos[1] - cur[1], pos[2] - cur[2]]
+            e_rot = geom.rotation_vector(geom.qmul(orn, geom.qconj(cur_orn)))
+            dist, angle = geom.norm(e_pos), geom.norm(e_rot)
+            if dist < 1e-7 and angle < 1e-6:  # at the target already
+                break
+            lin, ang = p.calculateJacobian(b, EE, [0.0, 0.0, 0.0], q + [0.0, 0.0], _ZEROS, _ZEROS,
+                                           physicsClientId=c)
+            jac = np.array(lin + ang)[:, :7]
+            dq = jac.T @ np.linalg.solve(jac @ jac.T + NEWTON_DAMPING * _EYE6, np.array(e_pos + e_rot))
+            k = min(1.0, NEWTON_MAX_STEP / max(float(np.abs(dq).max()), 1e-12))  # far away: smaller steps
+            q = [min(UPPER[i], max(LOWER[i], q[i] + k * float(dq[i]))) for i in range(7)]
+            if one_step_near and dist < NEWTON_NEAR and angle < NEWTON_NEAR_ANGLE:
+                break
+        return q
 
     def _error(self, q, pos, orn) -> float:
         reached, reached_orn = self._ik_fk(q)

@@ -207,7 +207,7 @@ class InspectObjectWhileLiftedFromTable(MotionSkill):
         reason = state.object_grasped(w)
         if reason:
             return reason
-        if state.object_lifted(w) is None:
+        if state.object_bottom(w) - w.table_top >= state.LIFTED:  # grasped (above) and lifted
             seen = set(board.read(board.INSPECTED_FACES, []))
             new = seen | set(state.faces_towards(w, w.scene.inspection.camera))
             if new != seen:

@@ -21,12 +21,82 @@ from .robot import Panda
 from .scene import load_scene
 
 
-class Guard:
-    """Stop the arm when one of its links comes within ``distance`` of a body."""
+GUARD_SLACK = 0.02  # m added to every prefilter box (see Guard)
 
-    def __init__(self, entries):
+
+def _grown(box, by):
+    lo, hi = box
+    return [v - by for v in lo], [v + by for v in hi]
+
+
+def _overlap(a, b) -> bool:
+    return all(a[0][i] <= b[1][i] and b[0][i] <= a[1][i] for i in range(3))
+
+
+class Guard:
+    """Stop the arm when one of its links comes within ``distance`` of a body.
+
+    Checked after every physics step and exact there: a link trips it when
+    ``getClosestPoints`` (on the current poses) finds it within the distance.
+    Measuring the whole arm against every guarded body each step was most of the
+    plugin's time, so a broadphase query prefilters it: ``getOverlappingObjects``
+    on each body's box grown by its distance plus GUARD_SLACK names the arm links
+    whose boxes come that close, and only those links are measured. A link within
+    ``distance`` of a body has its box within ``distance`` of the body's box, so
+    the prefilter drops no link that could trip. The slack covers that Bullet's
+    broadphase boxes date from the start of the last physics step: 2 cm per step
+    is 4.8 m/s, far above the arm's speeds (and Bullet grows those boxes by its
+    own contact threshold on top). Static bodies whose grown boxes overlap (the
+    floor and the pedestal) share one query; moving bodies (obstacle, object) are
+    boxed anew every step. Static clusters are first asked once per tick with
+    boxes grown by a tick's worth of slack more: a cluster no arm link comes
+    near then cannot be reached during that tick, and is not asked per step.
+    All of it assumes what the slack says: no point of the arm moves more than
+    GUARD_SLACK in one physics step (measured: at most 6 mm, the free-arm swing).
+    """
+
+    def __init__(self, entries, static=frozenset(), client=0, steps_per_tick=8):
         # entries: (body id, distance in metres, set of robot links or None for all, name)
         self.entries = [e for e in entries if e[0] is not None]
+        clusters, self.moving = [], []
+        for i, (body, distance, links, _name) in enumerate(self.entries):
+            grow = distance + GUARD_SLACK
+            if body in static:
+                clusters.append((_grown(p.getAABB(body, physicsClientId=client), grow), [i]))
+            else:
+                self.moving.append((i, body, grow, links))
+        merged = True
+        while merged:  # union the boxes of static bodies that overlap, so they cost one query
+            merged = False
+            for a in range(len(clusters)):
+                for b in range(a + 1, len(clusters)):
+                    (box_a, ia), (box_b, ib) = clusters[a], clusters[b]
+                    if _overlap(box_a, box_b):
+                        lo = [min(x, y) for x, y in zip(box_a[0], box_b[0])]
+                        hi = [max(x, y) for x, y in zip(box_a[1], box_b[1])]
+                        clusters[a] = ((lo, hi), ia + ib)
+                        del clusters[b]
+                        merged = True
+                        break
+                if merged:
+                    break
+        self.static = []
+        reach = steps_per_tick * GUARD_SLACK  # how much closer a link can come during one tick
+        for (lo, hi), ids in clusters:
+            sets = [self.entries[i][2] for i in ids]
+            allowed = None if any(s is None for s in sets) else frozenset().union(*sets)
+            far = ([v - reach for v in lo], [v + reach for v in hi])
+            self.static.append((lo, hi, tuple(ids), allowed, far))  # allowed: the links any entry guards
+
+    def static_near(self, robot, client):
+        """The static clusters an arm link can come close to during the next tick (see World.step)."""
+        near = []
+        for cluster in self.static:
+            allowed, (lo, hi) = cluster[3], cluster[4]
+            hits = p.getOverlappingObjects(lo, hi, physicsClientId=client)
+            if hits and any(b == robot and (allowed is None or k in allowed) for b, k in hits):
+                near.append(cluster)
+        return near
 
 
 class World:
@@ -49,6 +119,7 @@ class World:
         self.guard = None
         self.guard_trip = None
         self.active_skill = None
+        self.static_bodies = frozenset()
         self.contacts: dict[tuple[int, int], float] = {}
 
     # -- building ---------------------------------------------------------
@@ -93,6 +164,7 @@ class World:
         self.object_size = scene.object.size
         self.object = self._load_object(scene, rng)
         self.obstacle = self._load_obstacle(scene, rng)
+        self.static_bodies = frozenset((self.plane, self.pedestal, self.table))  # never move
         self.names = {self.plane: "floor", self.pedestal: "pedestal", self.table: "table", self.object: "object"}
         if self.obstacle is not None:
             self.names[self.obstacle] = "obstacle"
@@ -156,33 +228,82 @@ class World:
         self._require_connected()
         if self.robot is None:
             raise SimulatorError("step before reset: no scene loaded")
-        c, robot = self.client, self.robot.body
+        c, robot, guard = self.client, self.robot.body, self.guard
+        step, contact_points = p.stepSimulation, p.getContactPoints
         contacts = {}
+        near = ()
+        if guard is not None and self.guard_trip is None:  # right after reset: ask all, per step
+            near = guard.static_near(robot, c) if self.steps else guard.static
+        watch = guard is not None and bool(near or guard.moving)
         for _ in range(self.steps_per_tick):
-            p.stepSimulation(physicsClientId=c)
+            step(physicsClientId=c)
             self.steps += 1
-            for pt in p.getContactPoints(bodyA=robot, physicsClientId=c):
+            for pt in contact_points(bodyA=robot, physicsClientId=c):
                 k = (pt[2], pt[3])
                 if pt[9] > contacts.get(k, -1.0):
                     contacts[k] = pt[9]
-            if self.guard is not None and self.guard_trip is None:
-                self._check_guard()
+            if watch and self.guard_trip is None:
+                self._check_guard(near)
         self.contacts = contacts
         self.time += self.tick_period
 
-    def _check_guard(self):
-        robot = self.robot.body
-        for body, distance, links, _name in self.guard.entries:
-            for pt in p.getClosestPoints(robot, body, distance, physicsClientId=self.client):
-                if links is None or pt[3] in links:
-                    self.guard_trip = SimpleNamespace(body=body, name=self.names.get(body, str(body)),
-                                                      link=pt[3], distance=pt[8])
-                    self.robot.hold()
+    def _check_guard(self, clusters=None):
+        """After a physics step: trip the guard if an arm link is within its distance of a body.
+
+        ``clusters``: the static clusters to ask (``Guard.static_near``; all of them when None).
+        """
+        c, robot, guard = self.client, self.robot.body, self.guard
+        overlapping = p.getOverlappingObjects
+        near = None  # entry index -> arm links whose boxes come close enough to be measured
+        for lo, hi, ids, allowed, _far in guard.static if clusters is None else clusters:
+            hits = overlapping(lo, hi, physicsClientId=c)
+            if hits:
+                links = [k for b, k in hits if b == robot and (allowed is None or k in allowed)]
+                if links:
+                    near = near or {}
+                    for i in ids:
+                        near[i] = links
+        for i, body, grow, allowed in guard.moving:
+            lo, hi = p.getAABB(body, physicsClientId=c)
+            hits = overlapping([lo[0] - grow, lo[1] - grow, lo[2] - grow],
+                               [hi[0] + grow, hi[1] + grow, hi[2] + grow], physicsClientId=c)
+            if hits:
+                links = [k for b, k in hits if b == robot and (allowed is None or k in allowed)]
+                if links:
+                    near = near or {}
+                    near[i] = links
+        if near is None:
+            return
+        for i in sorted(near):  # entries in the skill's order, links in index order
+            body, distance, allowed, _name = guard.entries[i]
+            for link in sorted({k for k in near[i] if allowed is None or k in allowed}):
+                pts = p.getClosestPoints(robot, body, distance, linkIndexA=link, physicsClientId=c)
+                if pts:
+                    self._trip(body, pts[0])
                     return
+
+    def _trip(self, body, pt):
+        self.guard_trip = SimpleNamespace(body=body, name=self.names.get(body, str(body)), link=pt[3],
+                                          distance=pt[8])
+        self.robot.hold()
+
+    def check_guard_exactly(self):
+        """The guard without its prefilter: the first (body, closest point) that trips it, or None.
+
+        What ``step`` computes, the slow way (every arm link against every guarded body);
+        tests compare the two. Changes nothing.
+        """
+        if self.guard is None:
+            return None
+        for body, distance, links, _name in self.guard.entries:
+            for pt in p.getClosestPoints(self.robot.body, body, distance, physicsClientId=self.client):
+                if links is None or pt[3] in links:
+                    return body, pt
+        return None
 
     def set_guard(self, entries) -> None:
         """Arm a proximity guard for the running skill (None to disarm)."""
-        self.guard = Guard(entries) if entries else None
+        self.guard = Guard(entries, self.static_bodies, self.client, self.steps_per_tick) if entries else None
         self.guard_trip = None
 
     def contact_force(self, body: int, links=None):
