@@ -37,6 +37,7 @@ from typing import Iterable, Mapping, NamedTuple
 
 from .errors import INTERNAL, BtufError
 from .model import STRUCTURAL_ROLES, Node, Tree
+from .store import read_text
 
 #: Output suffix → Graphviz output format (None: the DOT text itself, no binary needed).
 FORMATS = {".dot": None, ".png": "png", ".svg": "svg", ".pdf": "pdf"}
@@ -107,16 +108,7 @@ def read_trace(path: Path) -> list[Change]:
     Each line is one status change: ``tick``, ``time``, ``node``, ``old``, ``new``,
     ``message``. JSON objects without a ``node`` key (headers, summaries) are skipped.
     """
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise BtufError(f"{path}: no such trace file (write one with `btuf run --trace FILE`)") from None
-    except IsADirectoryError:
-        raise BtufError(f"{path}: is a folder, not a trace file") from None
-    except UnicodeDecodeError:
-        raise BtufError(f"{path}: not a text file (a trace is JSON Lines)") from None
-    except OSError as exc:
-        raise BtufError(f"{path}: cannot read: {exc.strerror}") from None
+    text = read_text(Path(path), "trace", "write one with `btuf run --trace FILE`")
     changes: list[Change] = []
     for number, line in enumerate(text.splitlines(), 1):
         if not line.strip():

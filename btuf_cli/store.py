@@ -127,13 +127,15 @@ def _parse_node(node_id: str, table, where: str) -> Node:
     )
 
 
-def read_text(path: Path) -> str:
+def read_text(path: Path, kind: str = "tree", hint: str | None = None) -> str:
+    """A text file's contents, or a one-line BtufError saying what is wrong with it."""
     try:
         return path.read_text(encoding="utf-8")
     except FileNotFoundError:
-        raise BtufError(f"{path}: no such file (create it with `btuf new {path}`)") from None
+        what = "file" if kind == "tree" else f"{kind} file"
+        raise BtufError(f"{path}: no such {what} ({hint or f'create it with `btuf new {path}`'})") from None
     except IsADirectoryError:
-        raise BtufError(f"{path}: is a folder, not a tree file") from None
+        raise BtufError(f"{path}: is a folder, not a {kind} file") from None
     except UnicodeDecodeError:
         raise BtufError(f"{path}: not a text file") from None
     except OSError as exc:

@@ -12,6 +12,10 @@
 BTUF ?= btuf
 SEED ?= 0
 RUN = $(BTUF) run --seed $(SEED) --json
+# The handout's motion pipeline, in order; each recipe adds these one `add-action` at a time.
+PICK = FreeArmFromUnderneathTable ReachObjectWithArm GraspObjectWithGripper \
+       LiftObjectFromTableWithArm InspectObjectWhileLiftedFromTable PlaceObjectOnTable
+add-actions = for skill in $(1); do $(BTUF) add-action $@ $$skill || exit 1; done
 
 TREES = pick_inspect_place pick_inspect_place_obstacle \
         subtask1 subtask1_fixed subtask2 subtask2_fixed subtask3 subtask3_fixed
@@ -34,12 +38,7 @@ pick_inspect_place.toml:
 	rm -f $@ .$@.history
 	$(BTUF) new $@ --name pick-inspect-place
 	$(BTUF) add-condition $@ ObjectPlacedOnTable
-	$(BTUF) add-action $@ FreeArmFromUnderneathTable
-	$(BTUF) add-action $@ ReachObjectWithArm
-	$(BTUF) add-action $@ GraspObjectWithGripper
-	$(BTUF) add-action $@ LiftObjectFromTableWithArm
-	$(BTUF) add-action $@ InspectObjectWhileLiftedFromTable
-	$(BTUF) add-action $@ PlaceObjectOnTable
+	$(call add-actions,$(PICK))
 
 # It succeeds on the table without an obstacle...
 pick_inspect_place.trace.jsonl: pick_inspect_place.toml
@@ -70,11 +69,7 @@ subtask1.toml:
 	rm -f $@ .$@.history
 	$(BTUF) new $@ --name subtask1
 	$(BTUF) add-condition $@ ObjectPlacedOnTable
-	$(BTUF) add-action $@ FreeArmFromUnderneathTable
-	$(BTUF) add-action $@ ReachObjectWithArm
-	$(BTUF) add-action $@ LiftObjectFromTableWithArm
-	$(BTUF) add-action $@ InspectObjectWhileLiftedFromTable
-	$(BTUF) add-action $@ PlaceObjectOnTable
+	$(call add-actions,$(filter-out GraspObjectWithGripper,$(PICK)))
 
 subtask1_fixed.toml: subtask1.toml
 	rm -f $@ .$@.history
@@ -90,11 +85,7 @@ subtask2.toml:
 	$(BTUF) add-action $@ FreeArmFromUnderneathTable
 	$(BTUF) chain $@ --condition ObjectGraspedWithGripper --action GraspObjectWithGripper
 	$(BTUF) chain $@ --condition ObstacleRemoved --action RemoveObstacleWithGripper
-	$(BTUF) add-action $@ ReachObjectWithArm
-	$(BTUF) add-action $@ GraspObjectWithGripper
-	$(BTUF) add-action $@ LiftObjectFromTableWithArm
-	$(BTUF) add-action $@ InspectObjectWhileLiftedFromTable
-	$(BTUF) add-action $@ PlaceObjectOnTable
+	$(call add-actions,$(filter-out FreeArmFromUnderneathTable,$(PICK)))
 
 subtask2_fixed.toml: subtask2.toml
 	rm -f $@ .$@.history
@@ -105,12 +96,7 @@ subtask2_fixed.toml: subtask2.toml
 subtask3.toml:
 	rm -f $@ .$@.history
 	$(BTUF) new $@ --name subtask3
-	$(BTUF) add-action $@ FreeArmFromUnderneathTable
-	$(BTUF) add-action $@ ReachObjectWithArm
-	$(BTUF) add-action $@ GraspObjectWithGripper
-	$(BTUF) add-action $@ LiftObjectFromTableWithArm
-	$(BTUF) add-action $@ InspectObjectWhileLiftedFromTable
-	$(BTUF) add-action $@ PlaceObjectOnTable
+	$(call add-actions,$(PICK))
 
 subtask3_fixed.toml: subtask3.toml
 	rm -f $@ .$@.history

@@ -25,6 +25,17 @@ class Segment:
     def update(self, world):
         return True
 
+    def _settled(self, t, reached: bool, err: float, what: str):
+        """After the trajectory (``t >= duration``): done once ``reached``; after SETTLE_TIME
+        a 1 cm miss still counts, a larger one fails with how far off it is."""
+        if reached:
+            return True
+        if t > self.duration + SETTLE_TIME:
+            if err < 0.01:
+                return True
+            return f"{self.label}: {what} did not reach its target ({err * 100:.1f} cm off)"
+        return RUNNING
+
 
 class JointMove(Segment):
     """Smooth joint-space motion to ``q_goal`` (a list, or a callable(world) giving one)."""
@@ -50,16 +61,9 @@ class JointMove(Segment):
         robot.command([a + s * (b - a) for a, b in zip(self.q0, self.q_goal)])
         if t < self.duration:
             return RUNNING
-        q = robot.q()
-        joint_err = max(abs(a - b) for a, b in zip(q, self.q_goal))
+        joint_err = max(abs(a - b) for a, b in zip(robot.q(), self.q_goal))
         ee_err = geom.norm(geom.sub(robot.ee()[0], self.ee_goal))
-        if joint_err < 0.01 or ee_err < 0.004:
-            return True
-        if t > self.duration + SETTLE_TIME:
-            if ee_err < 0.01:
-                return True
-            return f"{self.label}: the arm did not reach its target ({ee_err * 100:.1f} cm off)"
-        return RUNNING
+        return self._settled(t, joint_err < 0.01 or ee_err < 0.004, ee_err, "the arm")
 
 
 class LinearMove(Segment):
@@ -100,13 +104,7 @@ class LinearMove(Segment):
         if t < self.duration:
             return RUNNING
         err = geom.norm(geom.sub(robot.ee()[0], self.goal))
-        if err < self.tolerance:
-            return True
-        if t > self.duration + SETTLE_TIME:
-            if err < 0.01:
-                return True
-            return f"{self.label}: the hand did not reach its target ({err * 100:.1f} cm off)"
-        return RUNNING
+        return self._settled(t, err < self.tolerance, err, "the hand")
 
 
 class Grip(Segment):
