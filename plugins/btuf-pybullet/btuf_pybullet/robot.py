@@ -10,9 +10,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pybullet as p
 
 from . import geom
+from .quiet_pybullet import p
 
 ARM = tuple(range(7))
 FINGERS = (9, 10)

@@ -12,11 +12,10 @@ import os
 import random
 from types import SimpleNamespace
 
-import pybullet as p
-
 from btuf_cli.api import BtufError, SimulatorError
 
 from . import board, geom, png
+from .quiet_pybullet import p
 from .robot import Panda
 from .scene import load_scene
 
