@@ -10,10 +10,15 @@ is missed, so CI or a Makefile can use it.
 from __future__ import annotations
 
 import importlib.util
+import os
 import sys
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
+
+# Measure btuf as users run it: with Python's bytecode cache. An environment that sets
+# PYTHONDONTWRITEBYTECODE recompiles every module on every start (about +15 ms a command).
+os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
 
 
 def load(path: Path):

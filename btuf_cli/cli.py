@@ -17,7 +17,7 @@ from typing import List, Optional
 
 import typer
 
-from . import __version__, edits, history, store
+from . import __version__, cache, edits, history, store
 from .errors import BAD_INPUT, BtufError
 
 app = typer.Typer(
@@ -132,9 +132,10 @@ def _edit(ctx: typer.Context, path: Path, change, render: Optional[Path]) -> Non
         before = store.read_text(path)
         tree = store.loads(before, str(path))
         new_tree, created = change(tree)
-        after = store.dumps(new_tree)
+        after, doc = store.serialize(new_tree)
         history.record_edit(path, _invocation(ctx), created, before, after)
         store.write_atomic(path, after)
+    cache.keep_parsed_tree(after, doc)  # so the next command on a large tree skips parsing
     for node_id in created:
         print(node_id)
     tell(f"{path}: {ctx.info_name} done" + (f" ({', '.join(created)})" if created else ""))

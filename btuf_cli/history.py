@@ -7,22 +7,18 @@ and the counts of ``log`` and ``stats``.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import time
 from pathlib import Path
 
+from .cache import digest
 from .errors import BtufError
 from .store import sidecar, write_atomic
 
 
 def path_for(tree_path: Path) -> Path:
     return sidecar(tree_path, "history")
-
-
-def digest(text: str) -> str:
-    return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
 def _append(tree_path: Path, entry: dict) -> None:

@@ -13,7 +13,6 @@ entry points.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import sys
@@ -269,11 +268,10 @@ def warn_broken(registry: Registry) -> None:
 
 
 def _cache_path(no_plugins: bool) -> Path:
-    base = os.environ.get("BTUF_CACHE_DIR") or os.path.join(
-        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "btuf"
-    )
-    key = hashlib.sha256(f"{sys.prefix}|{sys.version}|{__version__}|{no_plugins}".encode()).hexdigest()[:16]
-    return Path(base) / f"registry-{key}.json"
+    from . import cache
+
+    key = cache.digest(f"{sys.prefix}|{sys.version}|{__version__}|{no_plugins}")[:16]
+    return cache.folder() / f"registry-{key}.json"
 
 
 def _fingerprint(files: list[str]) -> list:
@@ -307,13 +305,9 @@ def registry_cached(no_plugins: bool | None = None) -> Registry:
         return registry  # not cached: a fix to the plugin must be noticed at once
     files = _plugin_files(registry)
     data = {"format": CACHE_FORMAT, "fingerprint": _fingerprint(files), "files": files, **_to_json(registry)}
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(f".{os.getpid()}.tmp")
-        tmp.write_text(json.dumps(data), encoding="utf-8")
-        os.replace(tmp, path)
-    except OSError:
-        pass  # a read-only home only costs speed
+    from .cache import write_json
+
+    write_json(path, data)
     return registry
 
 

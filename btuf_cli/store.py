@@ -16,6 +16,7 @@ from pathlib import Path
 
 import tomli_w
 
+from . import cache
 from .errors import BtufError
 from .model import FORMAT_VERSION, Node, Tree, validate
 
@@ -49,8 +50,8 @@ def _node_table(node: Node) -> dict:
     return table
 
 
-def dumps(tree: Tree) -> str:
-    """Canonical TOML text of a tree."""
+def serialize(tree: Tree) -> tuple[str, dict]:
+    """Canonical TOML text of a tree, and the document it parses back to."""
     doc = {
         "format": FORMAT_VERSION,
         "name": tree.name,
@@ -59,15 +60,28 @@ def dumps(tree: Tree) -> str:
         "counters": {k: tree.counters[k] for k in sorted(tree.counters)},
         "nodes": {node.id: _node_table(node) for node, _ in tree.walk()},
     }
-    return HEADER + tomli_w.dumps(doc)
+    return HEADER + tomli_w.dumps(doc), doc
+
+
+def dumps(tree: Tree) -> str:
+    return serialize(tree)[0]
 
 
 def loads(text: str, where: str = "tree") -> Tree:
-    """Parse and validate tree text; every problem is a one-line BtufError."""
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise BtufError(f"{where}: not valid TOML: {exc}") from None
+    """Parse and validate tree text; every problem is a one-line BtufError.
+
+    Large trees are parsed once and then read from btuf's cache (see cache.py)."""
+    doc = cache.parsed_tree(text)
+    if doc is None:
+        try:
+            doc = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise BtufError(f"{where}: not valid TOML: {exc}") from None
+        cache.keep_parsed_tree(text, doc)
+    return _from_doc(doc, where)
+
+
+def _from_doc(doc: dict, where: str) -> Tree:
     if "format" not in doc or "nodes" not in doc:
         raise BtufError(f"{where}: not a btuf tree (no 'format' or 'nodes'; create one with `btuf new`)")
     version = doc["format"]
@@ -110,7 +124,7 @@ def _parse_node(node_id: str, table, where: str) -> Node:
     if not all(isinstance(c, str) for c in children):
         raise BtufError(f"{where}: nodes.{node_id}.children must list node ids")
     params = table.get("params", {})
-    if any(isinstance(v, (dict, list)) for v in params.values()):
+    if not all(isinstance(v, (bool, int, float, str)) for v in params.values()):
         raise BtufError(f"{where}: nodes.{node_id}.params values must be numbers, booleans or strings")
     return Node(
         id=node_id,

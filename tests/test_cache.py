@@ -1,0 +1,71 @@
+"""The parsed-tree cache: large trees skip TOML parsing, and a changed file is never served stale."""
+
+from __future__ import annotations
+
+import tomllib
+
+import pytest
+
+from btuf_cli import cache, edits, store
+from btuf_cli.errors import BtufError
+
+
+def big_tree(n=900):
+    tree = edits.new_guided("big")
+    for i in range(n):
+        tree, _ = edits.add_leaf(tree, "action", "Wait", {"ticks": i})
+    return tree
+
+
+def test_large_tree_is_parsed_once(monkeypatch):
+    text = store.dumps(big_tree())
+    assert len(text) >= cache.PARSED_MIN_BYTES
+    first = store.loads(text)
+    monkeypatch.setattr(tomllib, "loads", lambda *_: pytest.fail("parsed again"))
+    assert store.dumps(store.loads(text)) == store.dumps(first) == text
+
+
+def test_changed_text_is_parsed_afresh():
+    text = store.dumps(big_tree())
+    store.loads(text)
+    changed = text.replace("ticks = 5\n", "ticks = 6\n", 1)
+    tree = store.loads(changed)
+    assert store.dumps(tree) == changed
+
+
+def test_small_trees_are_not_cached(tmp_path, monkeypatch):
+    monkeypatch.setenv("BTUF_CACHE_DIR", str(tmp_path / "c"))
+    store.loads(store.dumps(edits.new_guided("small")))
+    assert not (tmp_path / "c").exists()
+
+
+def test_cached_document_is_still_validated():
+    text = store.dumps(big_tree())
+    broken = text.replace('root = "R0"', 'root = "nope"')
+    store.loads(text)
+    with pytest.raises(BtufError, match="root 'nope' is not a node"):
+        store.loads(broken)
+    with pytest.raises(BtufError, match="root 'nope' is not a node"):
+        store.loads(broken)  # from the cache now
+
+
+def test_unwritable_cache_only_costs_speed(tmp_path, monkeypatch):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    monkeypatch.setenv("BTUF_CACHE_DIR", str(blocker))
+    text = store.dumps(big_tree())
+    assert store.dumps(store.loads(text)) == text
+
+
+def test_a_value_json_cannot_hold_is_a_clean_error():
+    text = store.dumps(big_tree()).replace("ticks = 3\n", "ticks = 1979-05-27\n", 1)
+    with pytest.raises(BtufError, match="params values must be numbers"):
+        store.loads(text)
+
+
+def test_old_entries_are_dropped(monkeypatch):
+    monkeypatch.setattr(cache, "PARSED_KEEP", 3)
+    base = store.dumps(big_tree())
+    for i in range(6):
+        store.loads(base + f"# {i}\n")
+    assert len(list((cache.folder() / "trees").glob("*.json"))) == 3
