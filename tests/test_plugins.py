@@ -247,3 +247,15 @@ def test_markup_in_plugin_errors_is_shown_verbatim(site):
     make_dist(site, "odd_plugin", "raise ImportError('needs list[int] and [/bold]')\n")
     proc = run(site, "plugins")
     assert proc.returncode == 0 and "list[int]" in proc.stdout.replace("\n", " ")
+
+
+def test_loading_every_installed_plugin_imports_nothing_heavy():
+    """Listing skills (the live registry, all entry points) never imports py_trees or a simulator."""
+    code = (
+        "import sys\nfrom btuf_cli.plugins import load_registry\nreg = load_registry()\n"
+        "assert reg.names('skills'), 'no skills'\n"
+        "print(','.join(m for m in ('py_trees', 'pybullet', 'numpy', 'graphviz') if m in sys.modules))"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == ""
