@@ -22,10 +22,18 @@ def path_for(tree_path: Path) -> Path:
 
 
 def _append(tree_path: Path, entry: dict) -> None:
+    """Append one line (callers hold the tree's lock). A line left half-written by a
+    killed command is cut off first: its edit never reached the tree file."""
     entry = {"time": time.strftime("%Y-%m-%dT%H:%M:%S%z"), **entry}
     line = json.dumps(entry, ensure_ascii=False, separators=(",", ":")) + "\n"
-    with open(path_for(tree_path), "a", encoding="utf-8") as handle:
-        handle.write(line)
+    with open(path_for(tree_path), "a+b") as handle:
+        size = handle.seek(0, os.SEEK_END)
+        if size:
+            handle.seek(size - 1)
+            if handle.read(1) != b"\n":
+                handle.seek(0)
+                handle.truncate(handle.read().rfind(b"\n") + 1)
+        handle.write(line.encode("utf-8"))
         handle.flush()
         os.fsync(handle.fileno())
 
@@ -50,9 +58,11 @@ def start(tree_path: Path, command: str, text: str, copied_from: str | None = No
 
 def entries(tree_path: Path) -> list[dict]:
     try:
-        lines = path_for(tree_path).read_text(encoding="utf-8").splitlines()
+        text = path_for(tree_path).read_text(encoding="utf-8", errors="replace")
     except FileNotFoundError:
         return []
+    lines = text.split("\n")
+    torn = lines.pop()  # "" after a complete last line; else what a killed command left
     result = []
     for number, line in enumerate(lines, 1):
         if not line.strip():
@@ -61,6 +71,7 @@ def entries(tree_path: Path) -> list[dict]:
             result.append(json.loads(line))
         except json.JSONDecodeError:
             raise BtufError(f"{path_for(tree_path)}:{number}: damaged history line") from None
+    del torn  # never an edit that landed: the tree is replaced only after its line is complete
     return result
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 import contextlib
 import errno
 import fcntl
+import glob
 import os
 import tempfile
 import tomllib
@@ -211,6 +212,16 @@ def locked(path: Path):
         raise BtufError(f"{path.parent}: cannot write here: {exc.strerror}") from None
     try:
         fcntl.flock(fd, fcntl.LOCK_EX)
+        _remove_stale_temporaries(path)
         yield
     finally:
         os.close(fd)
+
+
+def _remove_stale_temporaries(path: Path) -> None:
+    """Temporary files of a tree (and its history) that a killed writer left behind:
+    whoever holds the tree's lock is its only writer, so any that exist are stale."""
+    for name in (path.name, sidecar(path, "history").name):
+        for stale in path.parent.glob(f".{glob.escape(name)}.*.tmp"):
+            with contextlib.suppress(OSError):
+                stale.unlink()

@@ -91,7 +91,8 @@ def test_killed_writer_leaves_old_or_new_file_and_no_stale_lock(tmp_path, btuf):
     # The next command just works: no stale lock, no clean-up.
     done = btuf("add-action", "big.toml", "Wait", check=0)
     assert done.stdout.strip().startswith("a")
-    assert btuf("undo", "big.toml").returncode == 0
+    assert not list(tmp_path.glob("*.tmp")) and not list(tmp_path.glob(".*.tmp"))  # killed writers' leftovers gone
+    assert btuf("undo", "big.toml").returncode == 0, btuf("log", "big.toml").stdout
 
 
 def test_interrupted_writer_sigint(tmp_path, btuf):

@@ -125,3 +125,24 @@ def test_undo_skips_an_edit_that_never_landed(tmp_path):
     t2, _ = edits.add_leaf(t1, "action", "B")
     history.record_edit(path, "add B", [], v1, store.dumps(t2))  # never written
     assert history.undo(path, path.read_text()) == v0
+
+
+def test_a_torn_history_line_from_a_killed_command_is_ignored_and_cut(tmp_path):
+    path = tmp_path / "t.toml"
+    v0 = store.dumps(edits.new_guided("t"))
+    history.start(path, "new", v0)
+    t1, _ = edits.add_leaf(edits.new_guided("t"), "action", "A")
+    history.record_edit(path, "add A", [], v0, store.dumps(t1))
+    store.write_atomic(path, store.dumps(t1))
+    log = history.path_for(path)
+    with open(log, "a", encoding="utf-8") as handle:
+        handle.write('{"op":"edit","command":"add B","bef')  # killed mid-append
+    assert [e["op"] for e in history.entries(path)] == ["new", "edit"]
+    t2, _ = edits.add_leaf(t1, "action", "C")
+    history.record_edit(path, "add C", [], store.dumps(t1), store.dumps(t2))
+    store.write_atomic(path, store.dumps(t2))
+    assert log.read_text().endswith("\n") and "add B" not in log.read_text()
+    for expected in (store.dumps(t1), v0):
+        restored = history.undo(path, path.read_text())
+        store.write_atomic(path, restored)
+        assert restored == expected
