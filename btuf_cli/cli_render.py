@@ -57,7 +57,7 @@ def render(
         every = r.read_trace(trace)
         changes, which = r.select_episode(every, episode, str(trace))
         if which is not None and episode is None:
-            print(f"btuf: note: {trace} holds {len(r.episodes(every))} episodes; showing the last "
+            print(f"btuf: note: {trace} holds {len(r.episodes(every))} {which.split()[0]}s; showing the last "
                   f"({which}); pick one with --episode N", file=sys.stderr)
         unknown = r.check_trace(loaded, changes, str(trace))
         if unknown:

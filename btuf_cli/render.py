@@ -82,7 +82,7 @@ class Change(NamedTuple):
     old: str | None
     new: str
     message: str
-    episode: tuple = ()  # (run, episode) numbers of `btuf run --repeat/--count` traces, else ()
+    episode: tuple = ()  # ("run", n) or ("episode", n) in `btuf run --repeat/--episodes` traces, else ()
 
 
 # --- formats -----------------------------------------------------------------
@@ -137,7 +137,7 @@ def read_trace(path: Path) -> list[Change]:
         if not isinstance(time, (int, float)) or isinstance(time, bool):
             raise BtufError(f"{where}: 'time' must be a number of seconds")
         message = item.get("message") or ""
-        episode = tuple(item[k] for k in ("run", "episode") if k in item)
+        episode = next(((k, item[k]) for k in ("episode", "run") if k in item), ())
         changes.append(Change(tick, float(time), node, old, new, str(message), episode))
     if not changes:
         raise BtufError(f"{path}: no status changes in this trace (expected JSON lines with tick, node, new)")
@@ -158,12 +158,13 @@ def select_episode(changes: list[Change], number: int | None, where: str) -> tup
             return changes, None
         chosen = groups[-1]
     else:
-        matches = [g for g in groups if g and g[-1] == number]
+        matches = [g for g in groups if g and g[1] == number]
         if not matches:
-            shown = ", ".join(str(g[-1]) for g in groups if g) or "none"
-            raise BtufError(f"{where}: no episode {number} in this trace (episodes: {shown})")
+            word = groups[-1][0] if groups and groups[-1] else "episode"
+            shown = ", ".join(str(g[1]) for g in groups if g) or "none"
+            raise BtufError(f"{where}: no {word} {number} in this trace ({word}s: {shown})")
         chosen = matches[-1]
-    note = f"episode {chosen[-1]}" if chosen else None
+    note = f"{chosen[0]} {chosen[1]}" if chosen else None
     return [c for c in changes if c.episode == chosen], note
 
 
