@@ -8,7 +8,6 @@ blackboard is process-global: it is cleared at the start of every episode.
 
 from __future__ import annotations
 
-import os
 import sys
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -259,9 +258,17 @@ def run_parallel(spec: Spec, seeds: list[int], jobs: int, on_done=None) -> tuple
     results: dict[int, dict] = {}
     interrupted = False
     stop = context.Event()
-    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=context, initializer=_worker_init,
-                               initargs=(asdict(spec), stop))
-    futures = {pool.submit(_worker_episode, seed, i): seed for i, seed in enumerate(seeds)}
+    # Workers start with Ctrl-C ignored (an ignored signal stays ignored in a spawned
+    # process): a SIGINT to the whole process group then reaches only this process,
+    # which stops the workers through ``stop``. A worker hit by SIGINT in the middle of
+    # the pool's bookkeeping could otherwise hang the pool.
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        pool = ProcessPoolExecutor(max_workers=jobs, mp_context=context, initializer=_worker_init,
+                                   initargs=(asdict(spec), stop))
+        futures = {pool.submit(_worker_episode, seed, i): seed for i, seed in enumerate(seeds)}
+    finally:
+        signal.signal(signal.SIGINT, previous)
     try:
         for future in as_completed(futures):
             data = future.result()
@@ -274,14 +281,9 @@ def run_parallel(spec: Spec, seeds: list[int], jobs: int, on_done=None) -> tuple
                 raise KeyboardInterrupt
     except KeyboardInterrupt:
         interrupted = True
-        stop.set()
+        stop.set()  # running episodes end as interrupted within 64 ticks (engine.run's should_stop)
         for future in futures:
             future.cancel()
-        for process in list(getattr(pool, "_processes", {}).values()):
-            try:
-                os.kill(process.pid, signal.SIGINT)
-            except OSError:
-                pass
         for future, seed in futures.items():
             if future.cancelled() or seed in results:
                 continue

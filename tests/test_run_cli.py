@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -315,9 +316,12 @@ def test_ctrl_c_stops_cleanly_and_flushes_the_trace(tmp_path):
         [str(Path(sys.executable).with_name("btuf")), "run", str(tree), *NULL, "--timeout", "1e9", "--trace", str(trace), "--json"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )
-    time.sleep(1.5)
-    proc.send_signal(signal.SIGINT)
-    out, err = proc.communicate(timeout=30)
+    try:
+        time.sleep(1.5)
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=30)
+    finally:
+        proc.kill()
     assert proc.returncode == 130, err
     data = json.loads(out)
     assert data["stopped"] == "interrupted" and data["result"] == "FAILURE"
@@ -333,9 +337,13 @@ def test_ctrl_c_with_jobs_stops_every_worker(tmp_path):
          "--episodes", "4", "--jobs", "2", "--json"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
     )
-    time.sleep(3)
-    os.killpg(proc.pid, signal.SIGINT)  # what a terminal's Ctrl-C does
-    out, err = proc.communicate(timeout=30)
+    try:
+        time.sleep(3)
+        os.killpg(proc.pid, signal.SIGINT)  # what a terminal's Ctrl-C does
+        out, err = proc.communicate(timeout=30)
+    finally:  # never leave endless workers behind, even when the assertion below fails
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
     assert proc.returncode == 130, err
     data = json.loads(out)
     assert data["interrupted"] is True and data["result"] == "FAILURE"
