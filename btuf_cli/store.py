@@ -24,7 +24,7 @@ from .model import FORMAT_VERSION, Node, Tree, validate
 HEADER = "# A btuf behaviour tree. Edit it with btuf commands; `btuf show` prints it.\n"
 TOP_KEYS = ("format", "name", "structure", "root", "counters", "nodes")
 NODE_FIELDS = {
-    # field: (type, written when)
+    # field: the type(s) its value must have
     "kind": str,
     "name": str,
     "plugin": str,
