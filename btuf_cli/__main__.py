@@ -1,15 +1,39 @@
 """``python -m btuf_cli`` and the ``btuf`` console script."""
 
+import gc
+import os
 import sys
 
 
 def main() -> None:
+    # A one-shot command makes few reference cycles; collecting them while Typer and btuf
+    # import costs 5-10 ms a start. `btuf run`, which runs long, turns collection back on.
+    gc.disable()
     try:
-        from .cli import main as run  # imported here, so Ctrl-C while loading is clean too
+        from .cli import run  # imported here, so Ctrl-C while loading is clean too
     except KeyboardInterrupt:
         print("btuf: interrupted", file=sys.stderr)
         sys.exit(130)
-    run()
+    _exit(run())
+
+
+def _exit(code: int) -> None:
+    """Exit, skipping the interpreter's teardown (freeing every module: 10-20 ms) when
+    only btuf's own code ran. Plugins may leave threads, child processes, atexit work or
+    unflushed files behind, so once their code was loaded the exit is the normal one."""
+    plugins = sys.modules.get("btuf_cli.plugins")
+    threading = sys.modules.get("threading")
+    if (plugins is not None and plugins.plugin_code_ran) or (threading and threading.active_count() > 1):
+        sys.exit(code)
+    try:
+        sys.stdout.flush()
+    except (BrokenPipeError, ValueError):  # the reader went away (`btuf show T | head -1`)
+        code = code or 1
+    try:
+        sys.stderr.flush()
+    except (OSError, ValueError):
+        pass
+    os._exit(code)
 
 
 if __name__ == "__main__":

@@ -3,15 +3,17 @@
 ``BTUF_CACHE_DIR``, else ``$XDG_CACHE_HOME/btuf``, else ``~/.cache/btuf``. It holds the
 registry that edit commands read (plugins.py) and parsed copies of large tree files:
 TOML is the format people read, but parsing a 10,000-node file takes ~200 ms, while
-the same data as JSON loads in ~10 ms. Entries are keyed by the SHA-256 of the text,
-so a changed file can never be served stale.
+the same data as JSON loads in ~10 ms. An entry is named by the text's length and
+CRC-32 and holds the text itself, which a lookup compares in full, so a changed file
+can never be served stale (and reading one needs no hashing library: loading
+OpenSSL for SHA-256 alone costs a start 5-10 ms).
 """
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
+import zlib
 from pathlib import Path
 
 #: Trees smaller than this parse faster than a cache lookup pays off.
@@ -27,10 +29,6 @@ def folder() -> Path:
     return Path(os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache")) / "btuf"
 
 
-def digest(text: str) -> str:
-    return hashlib.sha256(text.encode("utf-8")).hexdigest()
-
-
 def write_json(path: Path, data) -> None:
     """Replace a cache file; a read-only or full disk only costs speed."""
     try:
@@ -42,8 +40,14 @@ def write_json(path: Path, data) -> None:
         pass
 
 
+def fingerprint(text: str) -> str:
+    """A text's length and CRC-32: a short name for it that needs no hashing library.
+    Not unique, so cache entries also hold their text and a lookup compares it."""
+    return f"{len(text)}-{zlib.crc32(text.encode('utf-8')):08x}"
+
+
 def _parsed_path(text: str) -> Path:
-    return folder() / "trees" / f"{digest(text)}.json"
+    return folder() / "trees" / f"{fingerprint(text)}.json"
 
 
 def parsed_tree(text: str):
@@ -51,9 +55,12 @@ def parsed_tree(text: str):
     if len(text) < PARSED_MIN_BYTES:
         return None
     try:
-        return json.loads(_parsed_path(text).read_text(encoding="utf-8"))
+        entry = json.loads(_parsed_path(text).read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return None
+    if not isinstance(entry, dict) or entry.get("text") != text:  # another text with the same CRC
+        return None
+    return entry.get("doc")
 
 
 def keep_parsed_tree(text: str, doc: dict) -> None:
@@ -61,7 +68,7 @@ def keep_parsed_tree(text: str, doc: dict) -> None:
     if len(text) < PARSED_MIN_BYTES:
         return
     path = _parsed_path(text)
-    write_json(path, doc)
+    write_json(path, {"text": text, "doc": doc})
     try:
         entries = sorted(path.parent.glob("*.json"), key=lambda p: p.stat().st_mtime)
         for old in entries[:-PARSED_KEEP]:

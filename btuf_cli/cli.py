@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import json
 import os
 import sys
 from pathlib import Path
@@ -71,6 +70,12 @@ def command(name: str, **kwargs):
 
 def error(message: str) -> None:
     print(f"btuf: error: {message}", file=sys.stderr)
+
+
+def print_json(data, **options) -> None:
+    import json  # only the --json commands need it
+
+    print(json.dumps(data, **options))
 
 
 def tell(message: str) -> None:
@@ -335,7 +340,7 @@ def show(
 
     loaded = store.load(tree)
     if as_json:
-        print(json.dumps(view.as_json(loaded), indent=2, ensure_ascii=False))
+        print_json(view.as_json(loaded), indent=2, ensure_ascii=False)
     else:
         view.print_tree(loaded)
 
@@ -350,7 +355,7 @@ def log(
     for number, item in enumerate(history.entries(tree), 1):
         item = {k: v for k, v in item.items() if k != "before"}
         if as_json:
-            print(json.dumps(item, ensure_ascii=False, sort_keys=True))
+            print_json(item, ensure_ascii=False, sort_keys=True)
         elif item.get("op") == "run":
             where = " ".join(f"{k} {item[k]}" for k in ("simulator", "scene", "seed") if item.get(k) is not None)
             detail = f"{item.get('ticks', '?')} ticks" + (f"; {where}" if where else "")
@@ -371,7 +376,7 @@ def stats(
 
     numbers = metrics(store.load(tree), history.entries(tree))
     if as_json:
-        print(json.dumps(numbers, sort_keys=True))
+        print_json(numbers, sort_keys=True)
     else:
         kinds = ", ".join(f"{k} {v}" for k, v in numbers["kinds"].items())
         print(f"TBTN {numbers['tbtn']}\nAC {numbers['ac']}\nRC {numbers['rc']}\ndepth {numbers['depth']}\nkinds {kinds}")
@@ -388,7 +393,7 @@ def plugins_cmd(as_json: bool = typer.Option(False, "--json", help="JSON instead
 
     registry = load_registry(_state["no_plugins"])
     if as_json:
-        print(json.dumps(view.plugins_json(registry), indent=2))
+        print_json(view.plugins_json(registry), indent=2)
     else:
         view.print_plugins(registry)
 
@@ -405,41 +410,73 @@ def skills_cmd(
     registry = load_registry(_state["no_plugins"])
     warn_broken(registry)
     if as_json:
-        print(json.dumps(view.skills_json(registry, simulator), indent=2))
+        print_json(view.skills_json(registry, simulator), indent=2)
     else:
         view.print_skills(registry, simulator)
 
 
-def main() -> None:
-    """Console entry point: one line and exit 2 for usage errors, exit 3 for internal ones."""
+def run(argv: Optional[List[str]] = None) -> int:
+    """Parse and execute one command line; its exit code: 0 ok, 1 a failed run, 2 bad
+    input or usage (one line on stderr), 3 an internal error, 130 interrupted."""
     from typer._click.exceptions import ClickException
     from typer.exceptions import Abort
-    from typer.main import get_command
 
+    argv = sys.argv[1:] if argv is None else list(argv)
     try:
-        code = get_command(app).main(prog_name="btuf", standalone_mode=False)
+        code = _click_group(argv).main(args=argv, prog_name="btuf", standalone_mode=False)
     except ClickException as exc:  # usage errors
         hint = ""
         ctx = getattr(exc, "ctx", None)
         if ctx is not None:
             hint = f" (see `{ctx.command_path} --help`)"
         error(exc.format_message() + hint)
-        sys.exit(getattr(exc, "exit_code", BAD_INPUT) or BAD_INPUT)
-    except Abort:
+        return getattr(exc, "exit_code", BAD_INPUT) or BAD_INPUT
+    except (Abort, KeyboardInterrupt):
         print("btuf: interrupted", file=sys.stderr)
-        sys.exit(130)
-    except KeyboardInterrupt:
-        print("btuf: interrupted", file=sys.stderr)
-        sys.exit(130)
+        return 130
     except BrokenPipeError:
         sys.stderr.close()
-        sys.exit(1)
+        return 1
     except Exception as exc:
         if _state["debug"]:
             raise
         error(f"internal error: {type(exc).__name__}: {exc} (run with --debug for the traceback)")
-        sys.exit(3)
-    sys.exit(code or 0)
+        return 3
+    return code or 0
+
+
+def main() -> None:
+    """Console entry point (see __main__.py for the one the ``btuf`` script uses)."""
+    sys.exit(run())
+
+
+def _command_named(argv: List[str]) -> Optional[str]:
+    """The command word of a command line: btuf's own options come first and take no value."""
+    for word in argv:
+        if word == "--":
+            return None
+        if not word.startswith("-"):
+            return word
+    return None
+
+
+def _click_group(argv: List[str]):
+    """Typer's click group for this command line.
+
+    Typer turns every registered command into a click command on each start, inspecting
+    its signature (about 0.5 ms a command). A line that names its command gets only that
+    one built; help, shell completion and misspelt commands still see them all."""
+    from typer.main import get_command
+
+    every = app.registered_commands
+    name = None if os.environ.get("_BTUF_COMPLETE") else _command_named(argv)
+    only = [info for info in every if info.name == name]
+    if only:
+        app.registered_commands = only
+    try:
+        return get_command(app)
+    finally:
+        app.registered_commands = every
 
 
 # Commands that live in their own modules register themselves on ``app`` (cheap imports only).

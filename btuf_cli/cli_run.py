@@ -47,6 +47,9 @@ def run_cmd(
     ),
 ):
     """Run the tree in a simulator until its root succeeds or fails; exit 0 on success, 1 on failure."""
+    import gc
+
+    gc.enable()  # off for one-shot commands (__main__.py); physics runs are long and make cycles
     from . import store
     from .episodes import Spec, episode, make_world, resolve_scene, run_parallel
     from .plugins import load_registry, warn_broken

@@ -2,7 +2,8 @@
 undo or run. Edits carry the file's previous bytes, so undo restores them exactly.
 
 The history is append-only and never part of the tree: deleting it loses only undo
-and the counts of ``log`` and ``stats``.
+and the counts of ``log`` and ``stats``. Each entry's ``after`` is the fingerprint
+(length and CRC-32) of the file it left, so undo can tell a hand edit since.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ import os
 import time
 from pathlib import Path
 
-from .cache import digest
+from .cache import fingerprint
 from .errors import BtufError
 from .store import sidecar, write_atomic
 
@@ -40,7 +41,7 @@ def _append(tree_path: Path, entry: dict) -> None:
 
 def record_edit(tree_path: Path, command: str, created: list[str], before: str | None, after: str) -> None:
     """Append an edit; call before replacing the file, so a crash in between is detectable."""
-    _append(tree_path, {"op": "edit", "command": command, "created": created, "before": before, "after": digest(after)})
+    _append(tree_path, {"op": "edit", "command": command, "created": created, "before": before, "after": fingerprint(after)})
 
 
 def record_run(tree_path: Path, summary: dict) -> None:
@@ -50,7 +51,7 @@ def record_run(tree_path: Path, summary: dict) -> None:
 def start(tree_path: Path, command: str, text: str, copied_from: str | None = None) -> None:
     """A new tree starts a new history (a copy of a saved tree notes where it came from)."""
     write_atomic(path_for(tree_path), "")
-    entry = {"op": "new", "command": command, "after": digest(text)}
+    entry = {"op": "new", "command": command, "after": fingerprint(text)}
     if copied_from:
         entry["from"] = copied_from
     _append(tree_path, entry)
@@ -75,6 +76,15 @@ def entries(tree_path: Path) -> list[dict]:
     return result
 
 
+def _left(after: str | None, text: str) -> bool:
+    """Whether ``text`` is the file an entry left (its ``after``)."""
+    if after is not None and len(after) == 64:  # btuf 0.1.0 wrote SHA-256 digests
+        import hashlib
+
+        return after == hashlib.sha256(text.encode("utf-8")).hexdigest()
+    return after == fingerprint(text)
+
+
 def undo_stack(items: list[dict]) -> list[int]:
     """Indexes of the edits that are in effect, oldest first."""
     stack: list[int] = []
@@ -92,17 +102,16 @@ def undo(tree_path: Path, current: str, force: bool = False) -> str:
     """Return the text before the last edit in effect, and record the undo."""
     items = entries(tree_path)
     stack = undo_stack(items)
-    current_digest = digest(current)
     while stack:
         index = stack.pop()
         item = items[index]
-        if item.get("after") == current_digest or force:
+        if force or _left(item.get("after"), current):
             before = item.get("before")
             if before is None:
                 break
             _append(tree_path, {"op": "undo", "undid": index, "command": item.get("command", "")})
             return before
-        if item.get("before") is not None and digest(item["before"]) == current_digest:
+        if item.get("before") == current:
             # That edit was recorded but never landed (the writer was killed): skip it.
             _append(tree_path, {"op": "undo", "undid": index, "command": item.get("command", "")})
             continue

@@ -22,6 +22,10 @@ from pathlib import Path
 from . import __version__
 from .errors import BtufError
 
+#: Set once plugins' code has run in this process (load_registry): the process then
+#: exits normally, with the interpreter's teardown (see __main__.py).
+plugin_code_ran = False
+
 GROUP = "btuf"
 BUILTIN_PLUGINS = (("builtin", "btuf_cli.builtin"),)
 HOOKS = {
@@ -190,6 +194,8 @@ def load_registry(no_plugins: bool | None = None, extra: tuple = ()) -> Registry
 
     from . import hookspecs
 
+    global plugin_code_ran
+    plugin_code_ran = True
     if no_plugins is None:
         no_plugins = plugins_disabled()
     manager = pluggy.PluginManager(GROUP)
@@ -267,11 +273,15 @@ def warn_broken(registry: Registry) -> None:
 # --- the cache used by edit commands --------------------------------------
 
 
+def _cache_for(no_plugins: bool) -> str:
+    """What a registry cache entry was made for: this environment, Python and btuf."""
+    return f"{sys.prefix}|{sys.version}|{__version__}|{no_plugins}"
+
+
 def _cache_path(no_plugins: bool) -> Path:
     from . import cache
 
-    key = cache.digest(f"{sys.prefix}|{sys.version}|{__version__}|{no_plugins}")[:16]
-    return cache.folder() / f"registry-{key}.json"
+    return cache.folder() / f"registry-{cache.fingerprint(_cache_for(no_plugins))}.json"
 
 
 def _fingerprint(files: list[str]) -> list:
@@ -296,7 +306,11 @@ def registry_cached(no_plugins: bool | None = None) -> Registry:
     path = _cache_path(no_plugins)
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
-        if data.get("format") == CACHE_FORMAT and data.get("fingerprint") == _fingerprint(data.get("files", [])):
+        if (
+            data.get("format") == CACHE_FORMAT
+            and data.get("for") == _cache_for(no_plugins)
+            and data.get("fingerprint") == _fingerprint(data.get("files", []))
+        ):
             return _from_json(data)
     except (OSError, ValueError, KeyError, TypeError):
         pass
@@ -304,7 +318,8 @@ def registry_cached(no_plugins: bool | None = None) -> Registry:
     if registry.broken():
         return registry  # not cached: a fix to the plugin must be noticed at once
     files = _plugin_files(registry)
-    data = {"format": CACHE_FORMAT, "fingerprint": _fingerprint(files), "files": files, **_to_json(registry)}
+    data = {"format": CACHE_FORMAT, "for": _cache_for(no_plugins), "fingerprint": _fingerprint(files),
+            "files": files, **_to_json(registry)}
     from .cache import write_json
 
     write_json(path, data)

@@ -31,13 +31,12 @@ import os
 import shutil
 import subprocess
 import sys
-import tempfile
 from pathlib import Path
 from typing import Iterable, Mapping, NamedTuple
 
 from .errors import INTERNAL, BtufError
 from .model import STRUCTURAL_ROLES, Node, Tree
-from .store import read_text
+from .store import read_text, temporary_beside
 
 #: Output suffix → Graphviz output format (None: the DOT text itself, no binary needed).
 FORMATS = {".dot": None, ".png": "png", ".svg": "svg", ".pdf": "pdf"}
@@ -516,10 +515,7 @@ def render_dot(text: str, fmt: str, path: Path, plain: bool = False) -> str | No
                 ".svg and .pdf keep every detail at any zoom",
                 file=sys.stderr,
             )
-    try:
-        fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{path.name}.", suffix=".tmp")
-    except OSError as exc:
-        raise BtufError(f"{folder}: cannot write here: {exc.strerror}") from None
+    fd, tmp = temporary_beside(path)
     os.close(fd)
     args += ["-o", tmp]
     if plain:

@@ -9,17 +9,15 @@ from __future__ import annotations
 import contextlib
 import errno
 import fcntl
-import glob
 import os
-import tempfile
-import tomllib
 from pathlib import Path
-
-import tomli_w
 
 from . import cache
 from .errors import BtufError
 from .model import FORMAT_VERSION, Node, Tree, validate
+
+# tomllib, tomli_w, tempfile and glob are imported where they are used: a command that
+# only reads a cached large tree, or only writes, should not pay for the others.
 
 HEADER = "# A btuf behaviour tree. Edit it with btuf commands; `btuf show` prints it.\n"
 TOP_KEYS = ("format", "name", "structure", "root", "counters", "nodes")
@@ -61,6 +59,8 @@ def serialize(tree: Tree) -> tuple[str, dict]:
         "counters": {k: tree.counters[k] for k in sorted(tree.counters)},
         "nodes": {node.id: _node_table(node) for node, _ in tree.walk()},
     }
+    import tomli_w
+
     return HEADER + tomli_w.dumps(doc), doc
 
 
@@ -74,6 +74,8 @@ def loads(text: str, where: str = "tree") -> Tree:
     Large trees are parsed once and then read from btuf's cache (see cache.py)."""
     doc = cache.parsed_tree(text)
     if doc is None:
+        import tomllib
+
         try:
             doc = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
@@ -171,10 +173,7 @@ def write_atomic(path: Path, text: str) -> None:
         umask = os.umask(0)
         os.umask(umask)
         mode = 0o666 & ~umask
-    try:
-        fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{path.name}.", suffix=".tmp")
-    except OSError as exc:
-        raise BtufError(f"{folder}: cannot write here: {exc.strerror}") from None
+    fd, tmp = temporary_beside(path)
     try:
         with os.fdopen(fd, "wb") as handle:
             handle.write(data)
@@ -192,6 +191,18 @@ def write_atomic(path: Path, text: str) -> None:
             os.fsync(dir_fd)
         finally:
             os.close(dir_fd)
+
+
+def temporary_beside(path: Path) -> tuple[int, str]:
+    """A new hidden temporary file in ``path``'s folder (so that it can replace ``path``
+    atomically): its descriptor and name. Named so that ``locked`` can tidy it away."""
+    import tempfile
+
+    folder = path.parent if str(path.parent) else Path(".")
+    try:
+        return tempfile.mkstemp(dir=folder, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as exc:
+        raise BtufError(f"{folder}: cannot write here: {exc.strerror}") from None
 
 
 def sidecar(path: Path, suffix: str) -> Path:
@@ -221,6 +232,8 @@ def locked(path: Path):
 def _remove_stale_temporaries(path: Path) -> None:
     """Temporary files of a tree (and its history) that a killed writer left behind:
     whoever holds the tree's lock is its only writer, so any that exist are stale."""
+    import glob
+
     for name in (path.name, sidecar(path, "history").name):
         for stale in path.parent.glob(f".{glob.escape(name)}.*.tmp"):
             with contextlib.suppress(OSError):

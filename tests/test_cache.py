@@ -39,6 +39,17 @@ def test_small_trees_are_not_cached(tmp_path, monkeypatch):
     assert not (tmp_path / "c").exists()
 
 
+def test_an_entry_for_another_text_with_the_same_name_is_not_served(monkeypatch):
+    text = store.dumps(big_tree())
+    other = text.replace("ticks = 5\n", "ticks = 6\n", 1)
+    store.loads(other)
+    # as if both texts had the same length and CRC-32: the entry's name says nothing
+    monkeypatch.setattr(cache, "_parsed_path", lambda _text: next((cache.folder() / "trees").glob("*.json")))
+    assert cache.parsed_tree(other) is not None
+    assert cache.parsed_tree(text) is None
+    assert store.dumps(store.loads(text)) == text
+
+
 def test_cached_document_is_still_validated():
     text = store.dumps(big_tree())
     broken = text.replace('root = "R0"', 'root = "nope"')

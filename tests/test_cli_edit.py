@@ -137,6 +137,25 @@ def test_undo_back_to_creation_is_byte_identical(tree):
     assert tree.read_bytes() == versions[0]
 
 
+def test_undo_reads_a_history_written_by_btuf_0_1_0(tree, tmp_path):
+    """0.1.0 recorded each edit's result as a SHA-256 digest; undo still tells a hand edit."""
+    import hashlib
+
+    before = tree.read_bytes()
+    assert btuf("add-action", tree, "Wait").exit_code == 0
+    history = tmp_path / ".pick.toml.history"
+    entries = [json.loads(line) for line in history.read_text().splitlines()]
+    for entry in entries:
+        entry["after"] = hashlib.sha256(tree.read_bytes() if entry["op"] == "edit" else before).hexdigest()
+    history.write_text("".join(json.dumps(e) + "\n" for e in entries))
+    edited = tree.read_text()
+    tree.write_text(edited + "# by hand\n")
+    result = btuf("undo", tree)
+    assert result.exit_code == 2 and "changed outside btuf" in result.stderr
+    tree.write_text(edited)
+    assert btuf("undo", tree).exit_code == 0 and tree.read_bytes() == before
+
+
 def test_log_lists_edits_and_stats_counts_them(tree):
     btuf("add-action", tree, "Wait", "--param", "ticks=2")
     btuf("add-condition", tree, "FactHolds")
