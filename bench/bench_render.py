@@ -1,9 +1,11 @@
 """Benchmark: ``btuf render`` of a 1,000-node tree to SVG against Graphviz's ``dot``
 rendering the same DOT text alone (goal: within 1.5×).
 
-Both are timed as subprocesses, interleaved, median of several runs, so the ratio
-is what a user pays on top of Graphviz: Python's and btuf's start-up, reading the
-TOML tree, writing the DOT text and the atomic file replacement.
+Both are timed as subprocesses in rounds: each round runs one right after the other
+(in alternating order) and gives one ratio; the result is the median of the rounds'
+ratios, which holds up on a machine whose speed drifts. The ratio is what a user
+pays on top of Graphviz: Python's and btuf's start-up, reading the TOML tree, writing
+the DOT text (while dot starts and parses) and the atomic file replacement.
 
 ``build_tree(n, seed)`` makes a realistic deterministic tree of about ``n`` nodes
 (guided skeleton, goal conditions, actions, chained branches nested by --replace,
@@ -91,7 +93,7 @@ def build_tree(n: int, seed: int = 0, name: str = "big"):
     return tree
 
 
-def run(nodes: int = 1000, runs: int = 9) -> list[dict]:
+def run(nodes: int = 1000, rounds: int = 15) -> list[dict]:
     from btuf_cli import render, store
 
     dot = shutil.which("dot")
@@ -114,24 +116,33 @@ def run(nodes: int = 1000, runs: int = 9) -> list[dict]:
             # not part of the ratio: btuf's start-up alone, the floor of any btuf command
             "startup": [btuf, "--version"],
         }
+
+        def timed(key: str) -> float:
+            start = time.perf_counter()
+            subprocess.run(commands[key], check=True, env=env, capture_output=True)
+            return time.perf_counter() - start
+
+        for key in commands:  # warm-up: page cache, font cache, btuf's cache
+            timed(key)
         times: dict[str, list[float]] = {k: [] for k in commands}
-        for key, args in commands.items():  # warm-up: page cache, font cache
-            subprocess.run(args, check=True, env=env, capture_output=True)
-        for _ in range(runs):
-            for key, args in commands.items():
-                start = time.perf_counter()
-                subprocess.run(args, check=True, env=env, capture_output=True)
-                times[key].append(time.perf_counter() - start)
+        ratios = []
+        for number in range(rounds):
+            order = ("btuf", "dot") if number % 2 == 0 else ("dot", "btuf")
+            pair = {key: timed(key) for key in order}
+            ratios.append(pair["btuf"] / pair["dot"])
+            for key, value in pair.items():
+                times[key].append(value)
+            times["startup"].append(timed("startup"))
         same = (folder / "btuf.svg").read_bytes() == (folder / "dot.svg").read_bytes()
     b, d = statistics.median(times["btuf"]), statistics.median(times["dot"])
     start = statistics.median(times["startup"])
     return [{
         "name": f"render {len(tree.nodes):,}-node SVG vs dot alone",
-        "ratio": b / d,
+        "ratio": statistics.median(ratios),
         "goal": 1.5,
         "detail": f"btuf render {b * 1000:.0f} ms, dot -Tsvg {d * 1000:.0f} ms; btuf --version "
-                  f"(its start-up alone, the floor) {start * 1000:.0f} ms "
-                  f"(medians of {runs}, interleaved; identical SVG: {same})",
+                  f"(its start-up alone, the floor) {start * 1000:.0f} ms; rounds' ratios "
+                  f"{min(ratios):.2f}-{max(ratios):.2f} (medians of {rounds} paired rounds; identical SVG: {same})",
     }]
 
 

@@ -46,28 +46,35 @@ def render(
 
     if rankdir.upper() not in ("TB", "LR", "AUTO"):
         raise BtufError(f"--rankdir must be TB, LR or auto, not {rankdir!r}")
-    r.output_format(output)  # a bad suffix fails before any work
     if (tick is not None or episode is not None) and trace is None:
         raise BtufError(f"{'--tick' if tick is not None else '--episode'} needs --trace FILE")
     if tick is not None and tick < 0:
         raise BtufError("--tick must be 0 or more")
-    loaded = store.load(tree)
-    states = caption = None
-    if trace is not None:
-        every = r.read_trace(trace)
-        changes, which = r.select_episode(every, episode, str(trace))
-        if which is not None and episode is None:
-            print(f"btuf: note: {trace} holds {len(r.episodes(every))} {which.split()[0]}s; showing the last "
-                  f"({which}); pick one with --episode N", file=sys.stderr)
-        unknown = r.check_trace(loaded, changes, str(trace))
-        if unknown:
-            print(
-                f"btuf: warning: {trace} names {len(unknown)} node(s) not in {tree} ({r.few(unknown)}); "
-                "was the tree edited after the run? They are left out.",
-                file=sys.stderr,
-            )
-        states = r.states_at(changes, tick)
-        caption = r.trace_caption(changes, tick)
-        if which is not None:
-            caption = f"{which}, {caption}"
-    r.render_to_file(loaded, Path(output), states=states, caption=caption, rankdir=rankdir)
+    with r.Drawing(output) as drawing:  # a bad suffix fails here, before any work; dot starts meanwhile
+        loaded = store.load(tree)
+        states = caption = None
+        if trace is not None:
+            states, caption = _statuses(loaded, tree, trace, tick, episode)
+        drawing.draw(loaded, states=states, caption=caption, rankdir=rankdir)
+
+
+def _statuses(loaded, tree: Path, trace: Path, tick: Optional[int], episode: Optional[int]):
+    """The nodes' statuses from a trace (at ``tick``; of one episode), and the caption."""
+    from . import render as r
+
+    every = r.read_trace(trace)
+    changes, which = r.select_episode(every, episode, str(trace))
+    if which is not None and episode is None:
+        print(f"btuf: note: {trace} holds {len(r.episodes(every))} {which.split()[0]}s; showing the last "
+              f"({which}); pick one with --episode N", file=sys.stderr)
+    unknown = r.check_trace(loaded, changes, str(trace))
+    if unknown:
+        print(
+            f"btuf: warning: {trace} names {len(unknown)} node(s) not in {tree} ({r.few(unknown)}); "
+            "was the tree edited after the run? They are left out.",
+            file=sys.stderr,
+        )
+    caption = r.trace_caption(changes, tick)
+    if which is not None:
+        caption = f"{which}, {caption}"
+    return r.states_at(changes, tick), caption

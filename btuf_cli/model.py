@@ -75,6 +75,18 @@ class Node:
     policy: str | int | None = None
     source: str | None = None
 
+    @classmethod
+    def restore(cls, node_id: str, fields: Mapping[str, Any]) -> "Node":
+        """A node from already checked stored fields, filled in without ``__init__``, as
+        pickle does: a frozen dataclass's ``__init__`` sets each field through
+        ``object.__setattr__``, which makes reading a large tree three times slower."""
+        node = object.__new__(cls)
+        state = node.__dict__
+        state.update(_NODE_DEFAULTS)
+        state["id"], state["params"] = node_id, {}
+        state.update(fields)
+        return node
+
     @property
     def is_leaf(self) -> bool:
         return self.kind in LEAF_KINDS
@@ -95,6 +107,11 @@ class Node:
     def display_name(self) -> str:
         """The name as the thesis writes it: conditions carry a trailing ``?``."""
         return f"{self.name}?" if self.kind == "condition" else self.name
+
+
+#: The defaults of Node's fields but id and params (which Node.restore sets itself).
+_NODE_DEFAULTS = {"children": (), "plugin": None, "role": None, "label": None, "memory": None, "policy": None,
+                  "source": None}
 
 
 @dataclass(frozen=True)
@@ -126,7 +143,7 @@ class Tree:
             node_id, d = stack.pop()
             node = self.nodes[node_id]
             yield node, d
-            stack.extend((c, d + 1) for c in reversed(node.children))
+            stack.extend([(c, d + 1) for c in reversed(node.children)])
 
     def subtree_ids(self, start: str) -> list[str]:
         return [n.id for n, _ in self.walk(start)]

@@ -28,11 +28,12 @@ import contextlib
 import json
 import math
 import os
+import re
 import shutil
 import subprocess
 import sys
 from pathlib import Path
-from typing import Iterable, Mapping, NamedTuple
+from typing import Iterable, Iterator, Mapping, NamedTuple
 
 from .errors import INTERNAL, BtufError
 from .model import STRUCTURAL_ROLES, Node, Tree
@@ -199,8 +200,14 @@ def few(ids: list[str], limit: int = 5) -> str:
 
 
 def _html(text: object) -> str:
-    text = str(text).replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
+    text = str(text)
+    if not _NEEDS_ESCAPE.search(text):
+        return text
+    text = text.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
     return text.replace('"', "&quot;").replace("\n", " ")
+
+
+_NEEDS_ESCAPE = re.compile(r'[&<>"\n]')
 
 
 def _quote(text: str) -> str:
@@ -325,16 +332,19 @@ def _width(node: Node) -> float:
 def auto_rankdir(tree: Tree) -> str:
     """TB (the thesis's top-down pictures) unless the tree is so wide for its depth that
     left to right gives a picture much closer to a screen's shape (≈ 1.6:1)."""
-    leaves = [node for node in tree.nodes.values() if not node.children]
-    if len(leaves) <= SMALL_TREE_LEAVES:
+    leaves = sum(1 for node in tree.nodes.values() if not node.children)
+    if leaves <= SMALL_TREE_LEAVES:
         return "TB"
     levels: dict[int, float] = {}
+    tb_wide = 0.0
     for node, depth in tree.walk():
-        levels[depth] = max(levels.get(depth, 0.0), _width(node))
-    tb_wide = sum(_width(node) + 0.18 for node in leaves)
+        width = _width(node)
+        levels[depth] = max(levels.get(depth, 0.0), width)
+        if not node.children:
+            tb_wide += width + 0.18
     tb_high = len(levels) * 0.85
     lr_wide = sum(w + 0.45 for w in levels.values())
-    lr_high = len(leaves) * 0.52
+    lr_high = leaves * 0.52
 
     def misfit(wide: float, high: float) -> float:
         return abs(math.log(wide / high / 1.6))
@@ -357,11 +367,32 @@ def to_dot(
     order next to the branch clusters: ``siblings`` (those of a branch; the nicer
     layout) or ``ancestors`` (also those of every subtree holding a branch; for the
     rare trees where dot still swaps siblings — ``render_to_file`` checks and retries)."""
+    return "".join(dot_lines(tree, states, caption, _rankdir(tree, rankdir), wrap))
+
+
+def _rankdir(tree: Tree, rankdir: str) -> str:
     rankdir = rankdir.upper()
     if rankdir == "AUTO":
-        rankdir = auto_rankdir(tree)
+        return auto_rankdir(tree)
     if rankdir not in ("TB", "LR"):
         raise BtufError(f"--rankdir must be TB, LR or auto, not {rankdir!r}")
+    return rankdir
+
+
+def has_clusters(tree: Tree, rankdir: str) -> bool:
+    """Whether the picture draws branch clusters (top-down pictures of adapted trees)."""
+    return rankdir == "TB" and any(node.role in CLUSTER for node in tree.nodes.values())
+
+
+def dot_lines(
+    tree: Tree,
+    states: Mapping[str, Change] | None,
+    caption: str | None,
+    rankdir: str,
+    wrap: str = "siblings",
+) -> Iterator[str]:
+    """``to_dot``'s text line by line (each with its newline), for a dot that reads it
+    while the rest is made; ``rankdir`` is TB or LR."""
     traced = states is not None
     states = states or {}
     # Graphviz 2.43 does not keep ordering=out inside clusters laid out left to right, so
@@ -369,13 +400,13 @@ def to_dot(
     clusters = rankdir == "TB"
     title = f"{tree.name} ({tree.structure})" + (f" · {caption}" if caption else "")
     lr = rankdir == "LR"
-    out = [
-        f"digraph {_quote(tree.name)} {{",
+    yield f"digraph {_quote(tree.name)} {{\n"
+    yield (
         f"  graph [rankdir={rankdir} ordering=out nodesep={0.1 if lr else 0.18} ranksep={0.45 if lr else 0.32} "
-        f'fontname="{FONT}" fontsize=11 labelloc=t labeljust=l label=<{_html(title)}> charset="UTF-8" pad=0.15];',
-        f'  node [fontname="{FONT}" fontsize=11 margin="0.10,0.03" height=0.3];',
-        '  edge [color="#616161" arrowhead=none penwidth=0.9];',
-    ]
+        f'fontname="{FONT}" fontsize=11 labelloc=t labeljust=l label=<{_html(title)}> charset="UTF-8" pad=0.15];\n'
+    )
+    yield f'  node [fontname="{FONT}" fontsize=11 margin="0.10,0.03" height=0.3];\n'
+    yield '  edge [color="#616161" arrowhead=none penwidth=0.9];\n'
 
     order = list(tree.walk())
     parents = tree.parents()
@@ -401,24 +432,24 @@ def to_dot(
         what, node_id = stack.pop()
         if what == "close":
             depth -= 1
-            out.append("  " * depth + "}")
+            yield "  " * depth + "}\n"
             continue
         node = tree.nodes[node_id]
         branch = CLUSTER.get(node.role or "")
         if clusters and branch is not None:
-            out.append("  " * depth + f"subgraph {_quote('cluster_' + node.id)} {{")
+            yield "  " * depth + f"subgraph {_quote('cluster_' + node.id)} {{\n"
             depth += 1
-            out.append(
+            yield (
                 "  " * depth + f'graph [label=<<FONT POINT-SIZE="9">{_html(_branch_title(node))}</FONT>> '
                 f'style="rounded,filled" color="{branch["color"]}" pencolor="{branch["color"]}" '
                 f'fontcolor="{branch["color"]}" '
-                f'fillcolor="{branch["bgcolor"]}" penwidth=1.2 peripheries=1 labeljust=l margin=6];'
+                f'fillcolor="{branch["bgcolor"]}" penwidth=1.2 peripheries=1 labeljust=l margin=6];\n'
             )
             stack.append(("close", node_id))
         elif node_id in wrapped:
-            out.append("  " * depth + f"subgraph {_quote('cluster_' + node.id)} {{")
+            yield "  " * depth + f"subgraph {_quote('cluster_' + node.id)} {{\n"
             depth += 1
-            out.append("  " * depth + 'graph [label="" peripheries=0 margin=0];')
+            yield "  " * depth + 'graph [label="" peripheries=0 margin=0];\n'
             stack.append(("close", node_id))
         line = _node_line(
             node,
@@ -428,7 +459,7 @@ def to_dot(
             None if clusters else group[node.id],
             not clusters and branch is not None,
         )
-        out.append("  " * depth + line)
+        yield "  " * depth + line + "\n"
         stack.extend(("node", c) for c in reversed(node.children))
 
     # Edges in tick order: ordering=out keeps each node's children in this order.
@@ -441,9 +472,8 @@ def to_dot(
             elif not clusters and group[child_id] is not None:
                 attrs += [f'color="{CLUSTER[group[child_id]]["color"]}"', "penwidth=1.4"]
             text = f" [{' '.join(attrs)}]" if attrs else ""
-            out.append(f"  {_quote(node.id)} -> {_quote(child_id)}{text};")
-    out.append("}")
-    return "\n".join(out) + "\n"
+            yield f"  {_quote(node.id)} -> {_quote(child_id)}{text};\n"
+    yield "}\n"
 
 
 def trace_caption(changes: list[Change], tick: int | None) -> str:
@@ -496,45 +526,89 @@ def _dot_failed(result) -> None:
     raise BtufError(f"Graphviz's dot failed ({how}): {detail.strip()}", code=INTERNAL)
 
 
-def render_dot(text: str, fmt: str, path: Path, plain: bool = False) -> str | None:
-    """Run ``dot -T<fmt>`` on DOT ``text`` into ``path``, atomically (temp file + rename).
-
-    With ``plain`` the same layout also comes back as ``-Tplain`` text (for checking it)."""
-    dot = find_dot()
-    folder = path.parent if str(path.parent) else Path(".")
-    if not folder.is_dir():
-        raise BtufError(f"{folder}: no such folder")
-    args = [dot, f"-T{fmt}"]
+def render_dot(dot_text: Iterable[str], fmt: str, path: Path, plain: bool = False) -> str | None:
+    """Run ``dot -T<fmt>`` on DOT text into ``path``, atomically (temp file + rename);
+    with ``plain`` the same layout also comes back as ``-Tplain`` text."""
+    dpi = None
     if fmt == "png":
+        text = "".join(dot_text)  # the resolution depends on the finished layout's size
+        dot_text = (text,)
         # Small trees cannot get near MAX_PNG_SIDE; only big ones pay for a second layout.
-        dpi = _png_dpi(dot, text) if text.count("\n") > 200 else PNG_DPI
-        args.append(f"-Gdpi={dpi}")
+        dpi = _png_dpi(find_dot(), text) if text.count("\n") > 200 else PNG_DPI
         if dpi < PNG_DPI:
             print(
                 f"btuf: note: {path}: a big tree, so the PNG is drawn at {dpi} dpi instead of {PNG_DPI}; "
                 ".svg and .pdf keep every detail at any zoom",
                 file=sys.stderr,
             )
-    fd, tmp = temporary_beside(path)
-    os.close(fd)
-    args += ["-o", tmp]
-    if plain:
-        args.append("-Tplain")  # no -o: to stdout
-    try:
+    return _DotJob(fmt, path, plain, dpi).finish(dot_text)
+
+
+class _DotJob:
+    """One running ``dot`` drawing into a temporary file beside ``path``.
+
+    dot is started before its input exists and reads the DOT text as it is made
+    (``dot_lines``), so its start-up and parsing run beside btuf's work on another core.
+    Its warnings go to a file, not a pipe, so it never blocks on them while btuf still
+    writes; it writes its output only once it has read everything, so reading stdout
+    afterwards is safe."""
+
+    def __init__(self, fmt: str, path: Path, plain: bool = False, dpi: int | None = None):
+        import tempfile
+
+        dot = find_dot()
+        fd, self.tmp = temporary_beside(path)
+        os.close(fd)
+        self.path, self.plain = path, plain
+        args = [dot, f"-T{fmt}"] + ([f"-Gdpi={dpi}"] if dpi else []) + ["-o", self.tmp]
+        if plain:
+            args.append("-Tplain")  # no -o: to stdout
+        self.errors = tempfile.TemporaryFile()
         try:
-            result = subprocess.run(args, input=text.encode("utf-8"), capture_output=True)
+            self.proc = subprocess.Popen(
+                args, stdin=subprocess.PIPE, stdout=subprocess.PIPE if plain else subprocess.DEVNULL, stderr=self.errors
+            )
         except OSError as exc:
+            self.proc = None
+            self.close()
             raise BtufError(f"cannot run Graphviz's dot ({dot}): {exc.strerror}", code=INTERNAL) from None
-        if result.returncode != 0 or os.path.getsize(tmp) == 0:
-            _dot_failed(result)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    finally:
+
+    def finish(self, dot_text: Iterable[str]) -> str | None:
+        """Feed dot the DOT text, wait, and put the picture in place; the -Tplain text if asked."""
+        try:
+            try:
+                for piece in dot_text:
+                    self.proc.stdin.write(piece.encode("utf-8"))
+                self.proc.stdin.close()
+            except BrokenPipeError:  # dot stopped reading (bad input): its exit says why
+                pass
+            out = self.proc.stdout.read() if self.plain else b""
+            code = self.proc.wait()
+            self.errors.seek(0)
+            result = subprocess.CompletedProcess(self.proc.args, code, out, self.errors.read())
+            if code != 0 or os.path.getsize(self.tmp) == 0:
+                _dot_failed(result)
+            umask = os.umask(0)
+            os.umask(umask)
+            os.chmod(self.tmp, 0o666 & ~umask)
+            os.replace(self.tmp, self.path)
+            return out.decode("utf-8", "replace") if self.plain else None
+        finally:
+            self.close()
+
+    def close(self) -> None:
+        """Stop dot if it still runs and remove the temporary files (again: a no-op)."""
+        if self.proc is not None:
+            if self.proc.poll() is None:
+                self.proc.kill()
+                self.proc.wait()
+            for stream in (self.proc.stdin, self.proc.stdout):
+                if stream is not None:
+                    with contextlib.suppress(OSError):
+                        stream.close()
+        self.errors.close()
         with contextlib.suppress(OSError):
-            os.unlink(tmp)
-    return result.stdout.decode("utf-8", "replace") if plain else None
+            os.unlink(self.tmp)
 
 
 def order_violations(tree: Tree, plain: str, rankdir: str) -> list[str]:
@@ -564,26 +638,65 @@ def render_to_file(
 ) -> None:
     """Write a picture of ``tree`` to ``path``; the format comes from the suffix.
 
-    ``-`` writes the DOT text to stdout. Used by ``btuf render`` and, after every edit,
-    by ``--render PATH`` / ``BTUF_RENDER``."""
-    path = Path(path)
-    fmt = output_format(path)
-    if rankdir.upper() == "AUTO":
-        rankdir = auto_rankdir(tree)
-    text = to_dot(tree, states, caption, rankdir)
-    if str(path) == "-":
-        sys.stdout.write(text)
-        sys.stdout.flush()
-    elif fmt is None:
-        from .store import write_atomic
+    ``-`` writes the DOT text to stdout. Used by ``btuf render`` (through ``Drawing``)
+    and, after every edit, by ``--render PATH`` / ``BTUF_RENDER``."""
+    with Drawing(path) as drawing:
+        drawing.draw(tree, states=states, caption=caption, rankdir=rankdir)
 
-        if not (path.parent if str(path.parent) else Path(".")).is_dir():
-            raise BtufError(f"{path.parent}: no such folder")
-        write_atomic(path, text)
-    else:
+
+class Drawing:
+    """A picture on its way to ``path``, begun before its tree is read.
+
+    For .svg and .pdf, Graphviz's dot is started at once, so that its own start-up
+    (about 8 ms) runs while btuf reads the tree; ``draw`` then feeds it. (A .png's
+    resolution depends on the tree's size, so its dot starts in ``draw``.) Use it as
+    a context manager: leaving without drawing stops dot and removes its files."""
+
+    def __init__(self, path: Path | str):
+        self.path = Path(path)
+        self.format = output_format(self.path)
+        folder = self.path.parent if str(self.path.parent) else Path(".")
+        if str(self.path) != "-" and not folder.is_dir():
+            raise BtufError(f"{folder}: no such folder")
+        self._early = _DotJob(self.format, self.path) if self.format in ("svg", "pdf") else None
+
+    def __enter__(self) -> "Drawing":
+        return self
+
+    def __exit__(self, *_exc) -> None:
+        if self._early is not None:
+            self._early.close()
+            self._early = None
+
+    def draw(
+        self,
+        tree: Tree,
+        *,
+        states: Mapping[str, Change] | None = None,
+        caption: str | None = None,
+        rankdir: str = "auto",
+    ) -> None:
+        rankdir = _rankdir(tree, rankdir)
+        if self.format is None:
+            text = to_dot(tree, states, caption, rankdir)
+            if str(self.path) == "-":
+                sys.stdout.write(text)
+                sys.stdout.flush()
+                return
+            from .store import write_atomic
+
+            write_atomic(self.path, text)
+            return
         # dot may still swap siblings next to clusters; the same layout's -Tplain tells,
         # and the rare tree that needs it is drawn again with more invisible clusters.
-        check = 'subgraph "cluster_' in text
-        plain = render_dot(text, fmt, path, plain=check)
-        if check and order_violations(tree, plain, rankdir.upper()):
-            render_dot(to_dot(tree, states, caption, rankdir, wrap="ancestors"), fmt, path)
+        check = has_clusters(tree, rankdir)
+        lines = dot_lines(tree, states, caption, rankdir)
+        early, self._early = self._early, None
+        if early is not None and not check:
+            early.finish(lines)
+            return
+        if early is not None:
+            early.close()  # started without -Tplain, which the check needs
+        plain = render_dot(lines, self.format, self.path, plain=check)
+        if check and order_violations(tree, plain, rankdir):
+            render_dot(dot_lines(tree, states, caption, rankdir, wrap="ancestors"), self.format, self.path)

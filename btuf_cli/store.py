@@ -123,25 +123,16 @@ def _parse_node(node_id: str, table, where: str) -> Node:
     for key in ("kind", "name"):
         if key not in table:
             raise BtufError(f"{where}: nodes.{node_id} has no {key!r}")
-    children = table.get("children", [])
-    if not all(isinstance(c, str) for c in children):
-        raise BtufError(f"{where}: nodes.{node_id}.children must list node ids")
-    params = table.get("params", {})
-    if not all(isinstance(v, (bool, int, float, str)) for v in params.values()):
+    fields = dict(table)
+    children = fields.get("children")
+    if children is not None:
+        if not all(isinstance(c, str) for c in children):
+            raise BtufError(f"{where}: nodes.{node_id}.children must list node ids")
+        fields["children"] = tuple(children)
+    params = fields.get("params")
+    if params is not None and not all(isinstance(v, (bool, int, float, str)) for v in params.values()):
         raise BtufError(f"{where}: nodes.{node_id}.params values must be numbers, booleans or strings")
-    return Node(
-        id=node_id,
-        kind=table["kind"],
-        name=table["name"],
-        children=tuple(children),
-        params=params,
-        plugin=table.get("plugin"),
-        role=table.get("role"),
-        label=table.get("label"),
-        memory=table.get("memory"),
-        policy=table.get("policy"),
-        source=table.get("source"),
-    )
+    return Node.restore(node_id, fields)
 
 
 def read_text(path: Path, kind: str = "tree", hint: str | None = None) -> str:

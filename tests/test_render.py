@@ -333,6 +333,24 @@ def test_crashing_dot_is_exit_3(pick, tmp_path, monkeypatch, body):
     assert not list(tmp_path.glob("*.svg")) and not list(tmp_path.glob(".*.tmp"))
 
 
+@needs_dot
+def test_a_drawing_left_unused_stops_its_dot_and_leaves_no_files(tmp_path):
+    with render.Drawing(tmp_path / "x.svg") as drawing:
+        proc = drawing._early.proc  # started at once, waiting for its DOT text
+        assert proc.poll() is None
+    assert proc.poll() is not None
+    assert list(tmp_path.iterdir()) == []
+
+
+@needs_dot
+def test_a_bad_tree_stops_the_started_dot_and_leaves_no_files(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("format = 1\nnodes = 3\n")
+    result = btuf("render", bad, "-o", tmp_path / "bad.svg")
+    assert result.exit_code == 2 and "must be a string" in result.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.toml"]
+
+
 # --- run status from a trace ---------------------------------------------------
 
 
@@ -500,13 +518,13 @@ def _order_violations(tree, dot_text: str) -> list[str]:
 def _drawn_dot(tree, path: Path, monkeypatch, rankdir="auto") -> list[str]:
     """Render through render_to_file; the DOT texts it handed to dot, in order."""
     texts = []
-    original = render.render_dot
+    original = render._DotJob.finish
 
-    def spy(text, *args, **kwargs):
-        texts.append(text)
-        return original(text, *args, **kwargs)
+    def spy(job, text):
+        texts.append("".join(text))
+        return original(job, texts[-1:])
 
-    monkeypatch.setattr(render, "render_dot", spy)
+    monkeypatch.setattr(render._DotJob, "finish", spy)
     render.render_to_file(tree, path, rankdir=rankdir)
     return texts
 

@@ -146,3 +146,17 @@ def test_a_torn_history_line_from_a_killed_command_is_ignored_and_cut(tmp_path):
         restored = history.undo(path, path.read_text())
         store.write_atomic(path, restored)
         assert restored == expected
+
+
+def test_restored_nodes_equal_constructed_ones():
+    """Node.restore (used when reading) must fill every field Node() would."""
+    import dataclasses
+
+    from btuf_cli.model import Node
+
+    fields = {"kind": "action", "name": "Wait", "params": {"ticks": 2}, "role": None}
+    assert Node.restore("a1", fields) == Node(id="a1", **fields)
+    bare = Node.restore("a2", {"kind": "action", "name": "Wait"})
+    assert bare == Node("a2", "action", "Wait")
+    assert vars(bare).keys() == {f.name for f in dataclasses.fields(Node)}
+    assert bare.params is not Node.restore("a3", {"kind": "action", "name": "Wait"}).params
