@@ -9,12 +9,20 @@ def main() -> None:
     # A one-shot command makes few reference cycles; collecting them while Typer and btuf
     # import costs 5-10 ms a start. `btuf run`, which runs long, turns collection back on.
     gc.disable()
+    from . import ahead
+
     try:
+        ahead.begin(sys.argv[1:])  # `btuf render TREE -o FILE`: dot starts on it now
         from .cli import run  # imported here, so Ctrl-C while loading is clean too
     except KeyboardInterrupt:
+        ahead.cancel()
         print("btuf: interrupted", file=sys.stderr)
         sys.exit(130)
-    _exit(run())
+    try:
+        code = run()
+    finally:
+        ahead.cancel()
+    _exit(code)
 
 
 def _exit(code: int) -> None:

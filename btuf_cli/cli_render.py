@@ -41,8 +41,8 @@ def render(
     """Draw the tree in the thesis's notation (→ ? ⇒, shaded actions, oval conditions?), ids under labels.
 
     --trace colours every node by its last status in a run."""
+    from . import ahead, store
     from . import render as r
-    from . import store
 
     if rankdir.upper() not in ("TB", "LR", "AUTO"):
         raise BtufError(f"--rankdir must be TB, LR or auto, not {rankdir!r}")
@@ -50,12 +50,19 @@ def render(
         raise BtufError(f"{'--tick' if tick is not None else '--episode'} needs --trace FILE")
     if tick is not None and tick < 0:
         raise BtufError("--tick must be 0 or more")
+    if trace is None and rankdir.upper() == "AUTO":
+        begun = ahead.take(tree, output)
+        if begun is not None:
+            with begun:
+                begun.finish()
+            return
     with r.Drawing(output) as drawing:  # a bad suffix fails here, before any work; dot starts meanwhile
         loaded = store.load(tree)
         states = caption = None
         if trace is not None:
             states, caption = _statuses(loaded, tree, trace, tick, episode)
-        drawing.draw(loaded, states=states, caption=caption, rankdir=rankdir)
+        drawing.start(loaded, states=states, caption=caption, rankdir=rankdir)
+        drawing.finish()
 
 
 def _statuses(loaded, tree: Path, trace: Path, tick: Optional[int], episode: Optional[int]):

@@ -526,26 +526,24 @@ def _dot_failed(result) -> None:
     raise BtufError(f"Graphviz's dot failed ({how}): {detail.strip()}", code=INTERNAL)
 
 
-def render_dot(dot_text: Iterable[str], fmt: str, path: Path, plain: bool = False) -> str | None:
-    """Run ``dot -T<fmt>`` on DOT text into ``path``, atomically (temp file + rename);
-    with ``plain`` the same layout also comes back as ``-Tplain`` text."""
-    dpi = None
-    if fmt == "png":
-        text = "".join(dot_text)  # the resolution depends on the finished layout's size
-        dot_text = (text,)
-        # Small trees cannot get near MAX_PNG_SIDE; only big ones pay for a second layout.
-        dpi = _png_dpi(find_dot(), text) if text.count("\n") > 200 else PNG_DPI
-        if dpi < PNG_DPI:
-            print(
-                f"btuf: note: {path}: a big tree, so the PNG is drawn at {dpi} dpi instead of {PNG_DPI}; "
-                ".svg and .pdf keep every detail at any zoom",
-                file=sys.stderr,
-            )
-    return _DotJob(fmt, path, plain, dpi).finish(dot_text)
+def _png_job(dot_text: Iterable[str], path: Path, plain: bool) -> tuple["_DotJob", Iterable[str]]:
+    """A dot for a PNG: its resolution depends on the finished layout's size."""
+    text = "".join(dot_text)
+    # Small trees cannot get near MAX_PNG_SIDE; only big ones pay for a second layout.
+    dpi = _png_dpi(find_dot(), text) if text.count("\n") > 200 else PNG_DPI
+    if dpi < PNG_DPI:
+        print(
+            f"btuf: note: {path}: a big tree, so the PNG is drawn at {dpi} dpi instead of {PNG_DPI}; "
+            ".svg and .pdf keep every detail at any zoom",
+            file=sys.stderr,
+        )
+    return _DotJob("png", path, plain, dpi), (text,)
 
 
 class _DotJob:
-    """One running ``dot`` drawing into a temporary file beside ``path``.
+    """One running ``dot`` drawing into a temporary file beside ``path``, atomically
+    put in place (temp file + rename); with ``plain`` the same layout also comes back
+    as ``-Tplain`` text.
 
     dot is started before its input exists and reads the DOT text as it is made
     (``dot_lines``), so its start-up and parsing run beside btuf's work on another core.
@@ -573,15 +571,18 @@ class _DotJob:
             self.close()
             raise BtufError(f"cannot run Graphviz's dot ({dot}): {exc.strerror}", code=INTERNAL) from None
 
-    def finish(self, dot_text: Iterable[str]) -> str | None:
-        """Feed dot the DOT text, wait, and put the picture in place; the -Tplain text if asked."""
+    def feed(self, dot_text: Iterable[str]) -> None:
+        """Hand dot the whole DOT text; it lays the picture out meanwhile."""
         try:
-            try:
-                for piece in dot_text:
-                    self.proc.stdin.write(piece.encode("utf-8"))
-                self.proc.stdin.close()
-            except BrokenPipeError:  # dot stopped reading (bad input): its exit says why
-                pass
+            for piece in dot_text:
+                self.proc.stdin.write(piece.encode("utf-8"))
+            self.proc.stdin.close()
+        except BrokenPipeError:  # dot stopped reading (bad input): its exit says why
+            pass
+
+    def finish(self) -> str | None:
+        """Wait for dot and put the picture in place; the -Tplain text if asked."""
+        try:
             out = self.proc.stdout.read() if self.plain else b""
             code = self.proc.wait()
             self.errors.seek(0)
@@ -641,16 +642,19 @@ def render_to_file(
     ``-`` writes the DOT text to stdout. Used by ``btuf render`` (through ``Drawing``)
     and, after every edit, by ``--render PATH`` / ``BTUF_RENDER``."""
     with Drawing(path) as drawing:
-        drawing.draw(tree, states=states, caption=caption, rankdir=rankdir)
+        drawing.start(tree, states=states, caption=caption, rankdir=rankdir)
+        drawing.finish()
 
 
 class Drawing:
-    """A picture on its way to ``path``, begun before its tree is read.
+    """A picture on its way to ``path``: begun (``Drawing(path)``) before its tree is
+    read, started (``start``: dot is handed the DOT text and lays it out) and finished
+    (``finish``: waited for, checked and put in place).
 
-    For .svg and .pdf, Graphviz's dot is started at once, so that its own start-up
-    (about 8 ms) runs while btuf reads the tree; ``draw`` then feeds it. (A .png's
-    resolution depends on the tree's size, so its dot starts in ``draw``.) Use it as
-    a context manager: leaving without drawing stops dot and removes its files."""
+    For .svg and .pdf, dot is started at once, so that its own start-up (about 8 ms)
+    runs while btuf reads the tree; a .png's resolution depends on the tree's size, so
+    its dot starts in ``start``. Use it as a context manager: leaving it unfinished
+    stops dot and removes its files."""
 
     def __init__(self, path: Path | str):
         self.path = Path(path)
@@ -658,17 +662,21 @@ class Drawing:
         folder = self.path.parent if str(self.path.parent) else Path(".")
         if str(self.path) != "-" and not folder.is_dir():
             raise BtufError(f"{folder}: no such folder")
-        self._early = _DotJob(self.format, self.path) if self.format in ("svg", "pdf") else None
+        self._job = _DotJob(self.format, self.path) if self.format in ("svg", "pdf") else None
+        self._again = None  # the DOT text to draw again with if dot swaps siblings (see finish)
 
     def __enter__(self) -> "Drawing":
         return self
 
     def __exit__(self, *_exc) -> None:
-        if self._early is not None:
-            self._early.close()
-            self._early = None
+        self.close()
 
-    def draw(
+    def close(self) -> None:
+        if self._job is not None:
+            self._job.close()
+            self._job = None
+
+    def start(
         self,
         tree: Tree,
         *,
@@ -682,21 +690,38 @@ class Drawing:
             if str(self.path) == "-":
                 sys.stdout.write(text)
                 sys.stdout.flush()
-                return
-            from .store import write_atomic
+            else:
+                from .store import write_atomic
 
-            write_atomic(self.path, text)
+                write_atomic(self.path, text)
             return
+        lines = dot_lines(tree, states, caption, rankdir)
         # dot may still swap siblings next to clusters; the same layout's -Tplain tells,
         # and the rare tree that needs it is drawn again with more invisible clusters.
         check = has_clusters(tree, rankdir)
-        lines = dot_lines(tree, states, caption, rankdir)
-        early, self._early = self._early, None
-        if early is not None and not check:
-            early.finish(lines)
-            return
-        if early is not None:
-            early.close()  # started without -Tplain, which the check needs
-        plain = render_dot(lines, self.format, self.path, plain=check)
-        if check and order_violations(tree, plain, rankdir):
-            render_dot(dot_lines(tree, states, caption, rankdir, wrap="ancestors"), self.format, self.path)
+        if check:
+            self._again = (tree, rankdir, lambda: dot_lines(tree, states, caption, rankdir, wrap="ancestors"))
+        if self._job is not None and check:
+            self.close()  # started without -Tplain, which the check needs
+        if self._job is None:
+            self._job, lines = self._dot(lines, plain=check)
+        self._job.feed(lines)
+
+    def finish(self) -> None:
+        """Wait for dot and put the picture in place (drawn again if dot swapped siblings)."""
+        if self._job is None:
+            return  # a .dot file or stdout: written by start
+        job, self._job = self._job, None
+        plain = job.finish()
+        if self._again is not None:
+            tree, rankdir, again = self._again
+            self._again = None
+            if order_violations(tree, plain, rankdir):
+                self._job, lines = self._dot(again(), plain=False)
+                self._job.feed(lines)
+                self.finish()
+
+    def _dot(self, lines: Iterable[str], plain: bool) -> tuple[_DotJob, Iterable[str]]:
+        if self.format == "png":
+            return _png_job(lines, self.path, plain)
+        return _DotJob(self.format, self.path, plain), lines

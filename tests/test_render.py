@@ -336,7 +336,7 @@ def test_crashing_dot_is_exit_3(pick, tmp_path, monkeypatch, body):
 @needs_dot
 def test_a_drawing_left_unused_stops_its_dot_and_leaves_no_files(tmp_path):
     with render.Drawing(tmp_path / "x.svg") as drawing:
-        proc = drawing._early.proc  # started at once, waiting for its DOT text
+        proc = drawing._job.proc  # started at once, waiting for its DOT text
         assert proc.poll() is None
     assert proc.poll() is not None
     assert list(tmp_path.iterdir()) == []
@@ -349,6 +349,65 @@ def test_a_bad_tree_stops_the_started_dot_and_leaves_no_files(tmp_path):
     result = btuf("render", bad, "-o", tmp_path / "bad.svg")
     assert result.exit_code == 2 and "must be a string" in result.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.toml"]
+
+
+# --- drawing ahead (btuf render TREE -o FILE starts dot before Typer loads) ---------
+
+
+@pytest.mark.parametrize(
+    "argv, expected",
+    [
+        (["render", "t.toml", "-o", "t.svg"], ("t.toml", "t.svg")),
+        (["render", "--output", "t.png", "t.toml"], ("t.toml", "t.png")),
+        (["render", "t.toml"], None),  # DOT on stdout
+        (["render", "t.toml", "-o", "-"], None),
+        (["render", "t.toml", "-o", "t.svg", "--trace", "r.jsonl"], None),
+        (["render", "t.toml", "-o", "t.svg", "-o", "u.svg"], None),
+        (["render", "t.toml", "u.toml", "-o", "t.svg"], None),
+        (["render", "t.toml", "-o"], None),
+        (["--debug", "render", "t.toml", "-o", "t.svg"], None),
+        (["show", "t.toml", "-o", "t.svg"], None),
+        (["render", "t.toml", "-ot.svg"], None),
+    ],
+)
+def test_only_the_plain_render_line_is_drawn_ahead(argv, expected):
+    from btuf_cli import ahead
+
+    assert ahead.plain_render_line(argv) == expected
+
+
+@needs_dot
+def test_a_picture_drawn_ahead_is_the_same_and_leaves_no_files(btuf, pick, tmp_path):
+    btuf("render", pick, "-o", "ahead.svg", check=0)  # the plain line: drawn ahead
+    btuf("render", pick, "--rankdir", "auto", "-o", "usual.svg", check=0)  # drawn as usual
+    assert (tmp_path / "ahead.svg").read_bytes() == (tmp_path / "usual.svg").read_bytes()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ahead.svg", "pick.toml", "usual.svg"]
+
+
+@needs_dot
+def test_problems_drawing_ahead_are_reported_by_the_command(btuf, tmp_path):
+    (tmp_path / "bad.toml").write_text("format = 1\n")
+    proc = btuf("render", "bad.toml", "-o", "bad.svg", check=2)
+    assert proc.stderr.count("\n") == 1 and "not a btuf tree" in proc.stderr
+    proc = btuf("render", "missing.toml", "-o", "x.svg", check=2)
+    assert proc.stderr.count("\n") == 1 and "no such file" in proc.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.toml"]
+
+
+@needs_dot
+def test_a_picture_begun_ahead_but_not_taken_is_thrown_away(pick, tmp_path, monkeypatch):
+    from btuf_cli import ahead
+
+    monkeypatch.chdir(tmp_path)
+    ahead.begin(["render", "pick.toml", "-o", "x.svg"])
+    proc = ahead._begun[2]._job.proc
+    assert ahead.take(Path("other.toml"), "x.svg") is None  # another command line: thrown away
+    assert proc.poll() is not None and ahead._begun is None
+    ahead.begin(["render", "pick.toml", "-o", "x.svg"])
+    proc = ahead._begun[2]._job.proc
+    ahead.cancel()  # what __main__ does when no command took it
+    assert proc.poll() is not None
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["pick.toml"]
 
 
 # --- run status from a trace ---------------------------------------------------
@@ -518,13 +577,13 @@ def _order_violations(tree, dot_text: str) -> list[str]:
 def _drawn_dot(tree, path: Path, monkeypatch, rankdir="auto") -> list[str]:
     """Render through render_to_file; the DOT texts it handed to dot, in order."""
     texts = []
-    original = render._DotJob.finish
+    original = render._DotJob.feed
 
     def spy(job, text):
         texts.append("".join(text))
         return original(job, texts[-1:])
 
-    monkeypatch.setattr(render._DotJob, "finish", spy)
+    monkeypatch.setattr(render._DotJob, "feed", spy)
     render.render_to_file(tree, path, rankdir=rankdir)
     return texts
 
