@@ -34,9 +34,11 @@ pick-inspect-place episodes (the thesis's phase-2 tree, scene ``pick_place``, se
 (b) the same tree built by hand in py_trees with the same skills and
     ``world.step()`` (the plugin's own loop): btuf's engine overhead end to end.
 
-Each is the best of 3 alternating repetitions per seed, summed over the seeds
-(physics cost varies between seeds: how many contact points the fingers make
-on the cube differs). World loading is excluded from every timing.
+Each seed's episode runs 5 times, each time right beside its baselines; a ratio is
+the median of those back-to-back pairs over all seeds, which holds up on a machine
+whose speed drifts (physics cost varies between seeds: how many contact points the
+fingers make on the cube differs). The times shown are the fastest run per seed,
+summed over the seeds. World loading is excluded from every timing.
 
 ``python bench/run.py engine`` or ``python bench/bench_engine.py``.
 """
@@ -44,6 +46,7 @@ on the cube differs). World loading is excluded from every timing.
 from __future__ import annotations
 
 import sys
+import statistics
 import time
 from pathlib import Path
 
@@ -154,7 +157,7 @@ PICK_INSPECT_PLACE = ("FreeArmFromUnderneathTable", "ReachObjectWithArm", "Grasp
                       "LiftObjectFromTableWithArm", "InspectObjectWhileLiftedFromTable", "PlaceObjectOnTable")
 E2E_GOAL = 1.25
 E2E_SEEDS = (0, 1, 2)
-E2E_REPEATS = 3
+E2E_REPEATS = 5
 # Every pybullet call that changes the simulated world's state without stepping it: what a
 # recorded episode sent (in practice only the skills' motor commands), replayed by the baseline.
 INPUTS = ("setJointMotorControl2", "setJointMotorControlArray", "setJointMotorControlMultiDof",
@@ -272,6 +275,7 @@ def end_to_end() -> list[dict]:
         return time.perf_counter() - start
 
     totals = {"btuf": 0.0, "replay": 0.0, "hand": 0.0, "rest": 0.0}
+    ratios: dict[str, list[float]] = {"replay": [], "hand": []}  # btuf's time over each, run back to back
     steps = ticks = commands = 0
     exact = True
     try:
@@ -288,11 +292,15 @@ def end_to_end() -> list[dict]:
                 assert (again.ticks, world.steps) == (result.ticks, len(schedule)), "the episode is not deterministic"
 
                 world.reset(scene, seed)
-                best["replay"] = min(best["replay"], replay(world, schedule))
+                replayed = replay(world, schedule)
+                best["replay"] = min(best["replay"], replayed)
+                ratios["replay"].append(elapsed / replayed)
                 exact = exact and world_state(world) == final
 
                 world.reset(scene, seed)
-                best["hand"] = min(best["hand"], by_hand())
+                hand_made = by_hand()
+                best["hand"] = min(best["hand"], hand_made)
+                ratios["hand"].append(elapsed / hand_made)
                 assert world.steps == len(schedule), (world.steps, len(schedule))
 
                 world.reset(scene, seed)  # the old baseline: the same number of steps of a resting world
@@ -309,19 +317,23 @@ def end_to_end() -> list[dict]:
     return [
         {
             "name": "pick-inspect-place episodes vs a raw PyBullet loop replaying their motor commands",
-            "ratio": mine / base,
+            "ratio": statistics.median(ratios["replay"]),
             "goal": E2E_GOAL,
             "detail": (f"{seeds}, {ticks} ticks, {steps} physics steps: btuf {mine:.3f} s, raw replay "
                        f"{base:.3f} s ({commands} recorded commands; replay "
                        f"{'reproduces the episodes exactly' if exact else 'DIVERGED from the episodes'}); "
                        f"btuf's overhead {(mine - base) * 1e3:.0f} ms = {(mine - base) / steps * 1e6:.1f} us/step; "
-                       f"a resting world steps {steps} times in {rest:.3f} s"),
+                       f"a resting world steps {steps} times in {rest:.3f} s; the ratio is the median of "
+                       f"{len(ratios['replay'])} back-to-back pairs, "
+                       f"{min(ratios['replay']):.2f}-{max(ratios['replay']):.2f}"),
         },
         {
             "name": "pick-inspect-place episodes vs the same tree by hand in py_trees",
-            "ratio": mine / hand,
+            "ratio": statistics.median(ratios["hand"]),
             "goal": GOAL,
-            "detail": f"btuf {mine:.3f} s, by hand (same skills, world.step) {hand:.3f} s",
+            "detail": f"btuf {mine:.3f} s, by hand (same skills, world.step) {hand:.3f} s (sums of the fastest "
+                      f"runs per seed; the ratio is the median of {len(ratios['hand'])} back-to-back pairs, "
+                      f"{min(ratios['hand']):.2f}-{max(ratios['hand']):.2f})",
         },
     ]
 
