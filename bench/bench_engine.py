@@ -5,7 +5,7 @@ that fail and are re-checked every tick (the reactive part, where py_trees spend
 time) and N/2 actions in S1 that each run for a few ticks. Both sides use the same
 leaf classes (the built-in null world's FactHolds, Wait, Idler) and step the same null
 world once per tick; btuf's side runs the real engine with status tracking and trace
-recording on. Reported: best of several alternating repetitions, ratio btuf / by hand.
+recording on. Reported: the median of the ratios btuf / by hand over 7 back-to-back repetitions.
 
 btuf guards each leaf by giving it its own ``tick`` generator (exceptions become
 FAILURE); that generator skips py_trees' per-tick debug-logger call, so a compiled
@@ -357,16 +357,18 @@ def run() -> list[dict]:
             ours.append(elapsed)
             tracking.append(time_tracking_only(n, ticks))
         base, mine, track = min(hand), min(ours), min(tracking)
+        # each repetition runs the three back to back: the median of their ratios holds up
+        # on a machine whose speed drifts; the times shown are the fastest of each
         results.append({
             "name": f"engine overhead, {n} leaves",
-            "ratio": mine / base,
+            "ratio": statistics.median(o / h for o, h in zip(ours, hand)),
             "goal": GOAL,
             "detail": (f"{ticks} ticks: by hand {base * 1e3:.1f} ms ({base / ticks * 1e6:.1f} us/tick), "
                        f"btuf {mine * 1e3:.1f} ms, {changes} status changes traced"),
         })
         results.append({
             "name": f"engine loop + status tracking alone, {n} leaves",
-            "ratio": track / base,
+            "ratio": statistics.median(t / h for t, h in zip(tracking, hand)),
             "goal": GOAL,
             "detail": f"the hand-built tree ticked by btuf's engine: {track * 1e3:.1f} ms",
         })
