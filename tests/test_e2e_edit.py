@@ -145,3 +145,22 @@ def test_editing_imports_no_heavy_modules(tmp_path):
     proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True)
     assert proc.stdout.strip() == "a1"
     assert proc.stderr.strip().splitlines()[-1:] in ([], [""]), proc.stderr
+
+
+def test_one_shot_output_survives_the_quick_exit(tmp_path):
+    """The quick exit flushes stdout first: a pipe gets every id and byte, and a reader
+    that goes away early costs no traceback."""
+    subprocess.run([btuf_executable(), "new", "t.toml"], cwd=tmp_path, check=True)
+    added = [subprocess.run([btuf_executable(), "add-action", "t.toml", "Wait"], cwd=tmp_path, check=True,
+                            capture_output=True, text=True).stdout for _ in range(3)]
+    assert added == ["a1\n", "a2\n", "a3\n"]
+    tree = edits.new_guided("big")
+    for _ in range(2000):
+        tree, _ = edits.add_leaf(tree, "action", "Wait")
+    store.write_atomic(tmp_path / "big.toml", store.dumps(tree))
+    show = subprocess.run([btuf_executable(), "show", "big.toml", "--json"], cwd=tmp_path, capture_output=True, text=True)
+    assert show.returncode == 0 and len(show.stdout) > 256 * 1024  # well over a pipe's buffer
+    assert json.loads(show.stdout)["name"] == "big"
+    proc = subprocess.run(f"'{btuf_executable()}' show big.toml --json | head -c 1", shell=True, cwd=tmp_path,
+                          capture_output=True, text=True)
+    assert proc.stdout == "{" and proc.stderr == ""

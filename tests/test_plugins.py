@@ -259,3 +259,15 @@ def test_loading_every_installed_plugin_imports_nothing_heavy():
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == ""
+
+
+def test_a_command_that_ran_plugin_code_exits_normally(site):
+    """One-shot commands skip the interpreter's teardown, but not once plugin code ran:
+    a plugin's atexit work (flushing a log, say) still happens."""
+    marker = site.parent / "atexit-ran"
+    make_dist(site, "tidy_plugin", GOOD.replace("good_plugin", "tidy_plugin") + textwrap.dedent(f"""
+        import atexit, pathlib
+        atexit.register(lambda: pathlib.Path({str(marker)!r}).write_text("yes"))
+    """))
+    assert run(site, "skills", "--json").returncode == 0
+    assert marker.read_text() == "yes"
