@@ -662,6 +662,8 @@ class Drawing:
         folder = self.path.parent if str(self.path.parent) else Path(".")
         if str(self.path) != "-" and not folder.is_dir():
             raise BtufError(f"{folder}: no such folder")
+        if self.path.is_dir():
+            raise BtufError(f"{self.path}: is a folder; name the picture file to write")
         self._job = _DotJob(self.format, self.path) if self.format in ("svg", "pdf") else None
         self._again = None  # the DOT text to draw again with if dot swaps siblings (see finish)
 

@@ -342,6 +342,14 @@ def test_a_drawing_left_unused_stops_its_dot_and_leaves_no_files(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.parametrize("suffix", [".svg", ".dot"])
+def test_an_output_that_is_a_folder_is_bad_input(pick, tmp_path, suffix):
+    (tmp_path / f"out{suffix}").mkdir()
+    result = btuf("render", pick, "-o", tmp_path / f"out{suffix}")
+    assert result.exit_code == 2 and "is a folder" in result.stderr and result.stderr.count("\n") == 1
+    assert not list(tmp_path.glob(".*.tmp"))
+
+
 @needs_dot
 def test_a_bad_tree_stops_the_started_dot_and_leaves_no_files(tmp_path):
     bad = tmp_path / "bad.toml"
