@@ -219,7 +219,7 @@ def new(
 def add_action(
     ctx: typer.Context,
     tree: Path = TreeArg,
-    skill: str = typer.Argument(..., help="Skill name (plugin:Name picks a plugin).", autocompletion=_complete("skills")),
+    skill: str = typer.Argument(..., help="Skill name (plugin:Name picks a plugin).", metavar="SKILL", autocompletion=_complete("skills")),
     at: Optional[int] = AtOpt,
     into: Optional[str] = InOpt,
     param: Optional[List[str]] = ParamOpt,
@@ -234,7 +234,7 @@ def add_action(
 def add_condition(
     ctx: typer.Context,
     tree: Path = TreeArg,
-    condition: str = typer.Argument(..., help="Condition name (a trailing ? is fine).", autocompletion=_complete("conditions")),
+    condition: str = typer.Argument(..., help="Condition name (a trailing ? is fine).", metavar="CONDITION", autocompletion=_complete("conditions")),
     at: Optional[int] = AtOpt,
     into: Optional[str] = InOpt,
     param: Optional[List[str]] = ParamOpt,
@@ -249,7 +249,7 @@ def add_condition(
 def add_node(
     ctx: typer.Context,
     tree: Path = TreeArg,
-    kind: str = typer.Argument(..., help="sequence, fallback, parallel, or a decorator (inverter, retry, …)."),
+    kind: str = typer.Argument(..., help="sequence, fallback, parallel, or a decorator (inverter, retry, …).", metavar="KIND"),
     into: Optional[str] = InOpt,
     at: Optional[int] = AtOpt,
     label: Optional[str] = typer.Option(None, "--label", help="A label shown instead of the kind."),
@@ -287,7 +287,7 @@ def chain(
 def remove(
     ctx: typer.Context,
     tree: Path = TreeArg,
-    target: str = typer.Argument(..., help="Id (or unique name) of a condition, action or branch."),
+    target: str = typer.Argument(..., help="Id (or unique name) of a condition, action or branch.", metavar="TARGET"),
     render: Optional[Path] = RenderOpt,
 ):
     """Remove a condition, an action, or a chained or attached branch in full."""
@@ -298,7 +298,7 @@ def remove(
 def attach(
     ctx: typer.Context,
     tree: Path = TreeArg,
-    other: Path = typer.Argument(..., help="A saved tree whose behaviour becomes an alternative branch."),
+    other: Path = typer.Argument(..., help="A saved tree whose behaviour becomes an alternative branch.", metavar="OTHER"),
     name: Optional[str] = typer.Option(None, "--name", help="The branch's name (default: OTHER's name)."),
     at: Optional[int] = typer.Option(None, "--at", help="Position among the alternatives (0 = first)."),
     into: Optional[str] = InOpt,
