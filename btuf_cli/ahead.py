@@ -40,10 +40,12 @@ def begin(argv: list[str]) -> None:
     """Start drawing the picture that ``argv`` most likely asks for (see the module's text)."""
     global _begun
     line = plain_render_line(argv)
-    if line is None or Path(line[1]).suffix.lower() not in (".svg", ".pdf", ".png"):
+    if line is None:
         return
     from . import render, store
 
+    if render.FORMATS.get(Path(line[1]).suffix.lower()) is None:
+        return  # DOT text (or a suffix the command will refuse): no dot to start early
     drawing = None
     try:
         drawing = render.Drawing(line[1])

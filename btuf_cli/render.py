@@ -37,7 +37,7 @@ from typing import Iterable, Iterator, Mapping, NamedTuple
 
 from .errors import INTERNAL, BtufError
 from .model import STRUCTURAL_ROLES, Node, Tree
-from .store import read_text, temporary_beside
+from .store import new_file_mode, read_text, temporary_beside
 
 #: Output suffix → Graphviz output format (None: the DOT text itself, no binary needed).
 FORMATS = {".dot": None, ".png": "png", ".svg": "svg", ".pdf": "pdf"}
@@ -589,9 +589,7 @@ class _DotJob:
             result = subprocess.CompletedProcess(self.proc.args, code, out, self.errors.read())
             if code != 0 or os.path.getsize(self.tmp) == 0:
                 _dot_failed(result)
-            umask = os.umask(0)
-            os.umask(umask)
-            os.chmod(self.tmp, 0o666 & ~umask)
+            os.chmod(self.tmp, new_file_mode())
             os.replace(self.tmp, self.path)
             return out.decode("utf-8", "replace") if self.plain else None
         finally:
@@ -659,9 +657,8 @@ class Drawing:
     def __init__(self, path: Path | str):
         self.path = Path(path)
         self.format = output_format(self.path)
-        folder = self.path.parent if str(self.path.parent) else Path(".")
-        if str(self.path) != "-" and not folder.is_dir():
-            raise BtufError(f"{folder}: no such folder")
+        if str(self.path) != "-" and not self.path.parent.is_dir():
+            raise BtufError(f"{self.path.parent}: no such folder")
         if self.path.is_dir():
             raise BtufError(f"{self.path}: is a folder; name the picture file to write")
         self._job = _DotJob(self.format, self.path) if self.format in ("svg", "pdf") else None

@@ -161,9 +161,7 @@ def write_atomic(path: Path, text: str) -> None:
     try:
         mode = path.stat().st_mode & 0o7777
     except FileNotFoundError:
-        umask = os.umask(0)
-        os.umask(umask)
-        mode = 0o666 & ~umask
+        mode = new_file_mode()
     fd, tmp = temporary_beside(path)
     try:
         with os.fdopen(fd, "wb") as handle:
@@ -184,16 +182,23 @@ def write_atomic(path: Path, text: str) -> None:
             os.close(dir_fd)
 
 
+def new_file_mode() -> int:
+    """The permissions a newly created file gets (rw for all, less the umask): temporary
+    files start at 0600, so a file that replaces nothing is given these."""
+    umask = os.umask(0)
+    os.umask(umask)
+    return 0o666 & ~umask
+
+
 def temporary_beside(path: Path) -> tuple[int, str]:
     """A new hidden temporary file in ``path``'s folder (so that it can replace ``path``
     atomically): its descriptor and name. Named so that ``locked`` can tidy it away."""
     import tempfile
 
-    folder = path.parent if str(path.parent) else Path(".")
     try:
-        return tempfile.mkstemp(dir=folder, prefix=f".{path.name}.", suffix=".tmp")
+        return tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     except OSError as exc:
-        raise BtufError(f"{folder}: cannot write here: {exc.strerror}") from None
+        raise BtufError(f"{path.parent}: cannot write here: {exc.strerror}") from None
 
 
 def sidecar(path: Path, suffix: str) -> Path:
