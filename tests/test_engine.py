@@ -102,32 +102,30 @@ def test_reactive_sequence_rechecks_its_condition_and_fails_when_it_flips(regist
     assert result.failure.node == "c"
 
 
-def test_reactive_fallback_preempts_running_action_when_goal_holds(registry):
+def _goal_met_while_action_runs(registry, memory: bool):
+    """fallback[c?, Wait 10 ticks] beside a SetFact that makes c hold after 2 ticks."""
     tree = make(
         "P",
         ctl("P", "parallel", "F", "set", policy="all"),
-        ctl("F", "fallback", "c", "w", memory=False),
+        ctl("F", "fallback", "c", "w", memory=memory),
         cond("c", "done"),
         leaf("w", "Wait", ticks=10),
         leaf("set", "SetFact", fact="done", ticks=2),
     )
     result, lines, _ = run(tree, registry)
+    return result, changes(lines, "w")
+
+
+def test_reactive_fallback_preempts_running_action_when_goal_holds(registry):
+    result, waits = _goal_met_while_action_runs(registry, memory=False)
     assert result.result == "SUCCESS" and result.ticks == 4
-    assert (4, "RUNNING", "INVALID") in changes(lines, "w")
+    assert (4, "RUNNING", "INVALID") in waits
 
 
 def test_fallback_with_memory_resumes_the_running_child(registry):
-    tree = make(
-        "P",
-        ctl("P", "parallel", "F", "set", policy="all"),
-        ctl("F", "fallback", "c", "w", memory=True),
-        cond("c", "done"),
-        leaf("w", "Wait", ticks=10),
-        leaf("set", "SetFact", fact="done", ticks=2),
-    )
-    result, lines, _ = run(tree, registry)
+    result, waits = _goal_met_while_action_runs(registry, memory=True)
     assert result.result == "SUCCESS" and result.ticks == 11
-    assert changes(lines, "w")[-1] == (11, "RUNNING", "SUCCESS")
+    assert waits[-1] == (11, "RUNNING", "SUCCESS")
 
 
 def test_fallback_tries_alternatives_in_order(registry):

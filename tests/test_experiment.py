@@ -11,18 +11,10 @@ from pathlib import Path
 
 import pytest
 
-from btuf_testing import btuf_executable
+from btuf_testing import PICK_INSPECT_PLACE, btuf_executable
 
 pytestmark = pytest.mark.slow
 ROOT = Path(__file__).resolve().parent.parent
-ACTIONS = [
-    "FreeArmFromUnderneathTable",
-    "ReachObjectWithArm",
-    "GraspObjectWithGripper",
-    "LiftObjectFromTableWithArm",
-    "InspectObjectWhileLiftedFromTable",
-    "PlaceObjectOnTable",
-]
 
 
 @pytest.fixture(scope="module")
@@ -128,7 +120,7 @@ def test_subtask3_goal_condition_stops_the_pipeline_from_repeating(built):
     broken = trace(built, "subtask3")
     for run in (0, 1):  # without the goal condition, every action is ticked in both runs
         ticked = {names[line["node"]] for line in broken if line.get("run") == run and line["node"] in names}
-        assert set(ACTIONS) <= ticked, (run, ticked)
+        assert set(PICK_INSPECT_PLACE) <= ticked, (run, ticked)
     assert report(built, "subtask3")["result"] == "SUCCESS"
 
     assert stats(built, "subtask3_fixed.toml")["ac"] == 2
@@ -136,6 +128,6 @@ def test_subtask3_goal_condition_stops_the_pipeline_from_repeating(built):
     fixed = trace(built, "subtask3_fixed")
     second = [line for line in fixed if line.get("run") == 1]
     assert {line["tick"] for line in second} == {1}  # succeeds at its first tick
-    assert not {fixed_names.get(line["node"]) for line in second} & set(ACTIONS)
+    assert not {fixed_names.get(line["node"]) for line in second} & set(PICK_INSPECT_PLACE)
     data = report(built, "subtask3_fixed")
     assert data["result"] == "SUCCESS" and data["runs"][1]["ticks"] == 1

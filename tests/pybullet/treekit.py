@@ -16,7 +16,8 @@ from dataclasses import dataclass
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 PLUGIN = os.path.join(ROOT, "plugins", "btuf-pybullet")
-for _path in (ROOT, PLUGIN):  # run from a source checkout without installing anything
+TESTS = os.path.join(ROOT, "tests")
+for _path in (ROOT, PLUGIN, TESTS):  # run from a source checkout without installing anything
     if _path not in sys.path:
         sys.path.insert(0, _path)
 
@@ -29,14 +30,7 @@ from py_trees.common import Status  # noqa: E402
 
 from btuf_pybullet import conditions, skills  # noqa: E402
 
-PICK_INSPECT_PLACE = [
-    "FreeArmFromUnderneathTable",
-    "ReachObjectWithArm",
-    "GraspObjectWithGripper",
-    "LiftObjectFromTableWithArm",
-    "InspectObjectWhileLiftedFromTable",
-    "PlaceObjectOnTable",
-]
+from btuf_testing import PICK_INSPECT_PLACE  # noqa: E402,F401  (re-exported for the tests here)
 CHAIN_OBSTACLE = ("chain", "ObstacleRemoved", ["RemoveObstacleWithGripper"])
 
 
