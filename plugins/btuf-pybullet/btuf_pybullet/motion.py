@@ -37,6 +37,12 @@ class Segment:
         return RUNNING
 
 
+def _given(spec, world) -> list:
+    """A segment's target: given as a list, or as a callable(world) that works it out
+    when the segment starts (where the object is then, say)."""
+    return spec(world) if callable(spec) else list(spec)
+
+
 class JointMove(Segment):
     """Smooth joint-space motion to ``q_goal`` (a list, or a callable(world) giving one)."""
 
@@ -47,7 +53,7 @@ class JointMove(Segment):
 
     def start(self, world):
         robot = world.robot
-        self.q_goal = self.q_goal_spec(world) if callable(self.q_goal_spec) else list(self.q_goal_spec)
+        self.q_goal = _given(self.q_goal_spec, world)
         self.q0 = robot.q()
         span = max(abs(g - s) for g, s in zip(self.q_goal, self.q0))
         self.duration = max(0.3, 1.875 * span / (JOINT_SPEED * self.speed))
@@ -82,8 +88,8 @@ class LinearMove(Segment):
 
     def start(self, world):
         robot = world.robot
-        self.goal = self.goal_spec(world) if callable(self.goal_spec) else list(self.goal_spec)
-        self.orn = self.orn_spec(world) if callable(self.orn_spec) else list(self.orn_spec)
+        self.goal = _given(self.goal_spec, world)
+        self.orn = _given(self.orn_spec, world)
         self.p0 = robot.ee()[0]
         self.seed = robot.q()
         dist = geom.norm(geom.sub(self.goal, self.p0))
