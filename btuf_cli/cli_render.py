@@ -44,13 +44,12 @@ def render(
     from . import ahead, store
     from . import render as r
 
-    if rankdir.upper() not in ("TB", "LR", "AUTO"):
-        raise BtufError(f"--rankdir must be TB, LR or auto, not {rankdir!r}")
+    rankdir = r.checked_rankdir(rankdir)  # before any work
     if (tick is not None or episode is not None) and trace is None:
         raise BtufError(f"{'--tick' if tick is not None else '--episode'} needs --trace FILE")
     if tick is not None and tick < 0:
         raise BtufError("--tick must be 0 or more")
-    if trace is None and rankdir.upper() == "AUTO":
+    if trace is None and rankdir == "AUTO":
         begun = ahead.take(tree, output)
         if begun is not None:
             with begun:

@@ -199,15 +199,15 @@ def few(ids: list[str], limit: int = 5) -> str:
 # --- DOT ---------------------------------------------------------------------
 
 
+_NEEDS_ESCAPE = re.compile(r'[&<>"\n]')
+
+
 def _html(text: object) -> str:
     text = str(text)
     if not _NEEDS_ESCAPE.search(text):
         return text
     text = text.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
     return text.replace('"', "&quot;").replace("\n", " ")
-
-
-_NEEDS_ESCAPE = re.compile(r'[&<>"\n]')
 
 
 def _quote(text: str) -> str:
@@ -370,13 +370,16 @@ def to_dot(
     return "".join(dot_lines(tree, states, caption, _rankdir(tree, rankdir), wrap))
 
 
-def _rankdir(tree: Tree, rankdir: str) -> str:
-    rankdir = rankdir.upper()
-    if rankdir == "AUTO":
-        return auto_rankdir(tree)
-    if rankdir not in ("TB", "LR"):
+def checked_rankdir(rankdir: str) -> str:
+    """``--rankdir`` in capitals: TB, LR or AUTO (anything else is a BtufError)."""
+    if rankdir.upper() not in ("TB", "LR", "AUTO"):
         raise BtufError(f"--rankdir must be TB, LR or auto, not {rankdir!r}")
-    return rankdir
+    return rankdir.upper()
+
+
+def _rankdir(tree: Tree, rankdir: str) -> str:
+    rankdir = checked_rankdir(rankdir)
+    return auto_rankdir(tree) if rankdir == "AUTO" else rankdir
 
 
 def has_clusters(tree: Tree, rankdir: str) -> bool:
