@@ -75,7 +75,12 @@ def error(message: str) -> None:
 def print_json(data, **options) -> None:
     import json  # only the --json commands need it
 
-    print(json.dumps(data, **options))
+    text = json.dumps(data, **options)
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:  # a file name that is not UTF-8: escaped, still valid JSON
+        text = json.dumps(data, **{**options, "ensure_ascii": True})
+    print(text)
 
 
 def tell(message: str) -> None:
@@ -132,19 +137,38 @@ def _invocation(ctx: typer.Context) -> str:
 
 
 def _edit(ctx: typer.Context, path: Path, change, render: Optional[Path]) -> None:
-    """Load, change, record and atomically replace a tree under its lock; print new ids."""
-    with store.locked(path):
-        before = store.read_text(path)
+    """Load, change, record and atomically replace a tree under its lock; print new ids
+    (the write protocol is transaction.py's)."""
+    from .transaction import changing
+
+    _check_render_target(render, path)
+    with changing(path) as tx:
+        before = tx.read()
         tree = store.loads(before, str(path))
         new_tree, created = change(tree)
         after, doc = store.serialize(new_tree)
-        history.record_edit(path, _invocation(ctx), created, before, after)
-        store.write_atomic(path, after)
+        entry = history.edit_entry(_invocation(ctx), created, before, after)
+        tx.commit(after, entry, before, deliver=lambda: _deliver(created))
     cache.keep_parsed_tree(after, doc)  # so the next command on a large tree skips parsing
-    for node_id in created:
-        print(node_id)
     tell(f"{path}: {ctx.info_name} done" + (f" ({', '.join(created)})" if created else ""))
     _maybe_render(new_tree, render)
+
+
+def _deliver(created: list[str]) -> None:
+    """Print the new ids and make sure they left (before the tree is replaced): an edit
+    whose ids a script cannot read did not happen, so the script may safely retry it."""
+    try:
+        if created:
+            sys.stdout.write("".join(f"{node_id}\n" for node_id in created))
+        sys.stdout.flush()
+    except OSError as exc:
+        raise BtufError(f"cannot write the new ids to stdout ({exc.strerror or exc}); the edit was not made") from None
+
+
+def _check_render_target(render: Optional[Path], tree: Path) -> None:
+    target = render or os.environ.get("BTUF_RENDER")
+    if target:
+        store.refuse_overwrite(Path(target), tree, "the picture")
 
 
 def _maybe_render(tree, render: Optional[Path]) -> None:
@@ -193,6 +217,9 @@ def new(
 ):
     """Create a tree: the guided base structure (R0, S0, F0, S1, I1, I0), a free one, or a copy."""
     name = name or tree.stem
+    from .model import check_text
+
+    check_text(name, "--name")
     if from_tree is not None:
         if free:
             raise BtufError("--from copies a tree as it is; it cannot be combined with --free")
@@ -204,13 +231,19 @@ def new(
     else:
         new_tree = edits.new_guided(name)
     text = store.dumps(new_tree)
-    with store.locked(tree):
-        if tree.exists() and not force:
+    _check_render_target(render, tree)
+    from .transaction import changing
+
+    with changing(tree) as tx:
+        if tx.exists() and not force:
             raise BtufError(f"{tree} already exists (use --force to overwrite it)")
-        if tree.is_dir():
+        if tx.path.is_dir():
             raise BtufError(f"{tree} is a folder")
-        history.start(tree, _invocation(ctx), text, copied_from=str(from_tree) if from_tree else None)
-        store.write_atomic(tree, text)
+        current = tx.read() if tx.exists() else None
+        entry = {"op": "new", "command": _invocation(ctx)}
+        if from_tree:
+            entry["from"] = str(from_tree)
+        tx.commit(text, entry, current)
     tell(f"{tree}: new {new_tree.structure} tree {name!r}" + (f" copied from {from_tree}" if from_tree else ""))
     _maybe_render(new_tree, render)
 
@@ -318,13 +351,20 @@ def undo(
     render: Optional[Path] = RenderOpt,
 ):
     """Revert the last edit (repeatable, back to the tree's creation); the file is restored byte for byte."""
-    with store.locked(tree):
-        current = store.read_text(tree)
-        before = history.undo(tree, current, force)
-        store.write_atomic(tree, before)
+    from .transaction import changing
+
+    _check_render_target(render, tree)
+    with changing(tree) as tx:
+        current = tx.read()
+        before, entry = history.undo(tx.path, current, force)
+        try:
+            restored = store.loads(before, "the earlier version")
+        except BtufError as exc:
+            raise BtufError(f"{history.path_for(tree)} is damaged: {exc}; nothing was undone") from None
+        tx.commit(before, entry, current)
     tell(f"{tree}: undone")
     if render or os.environ.get("BTUF_RENDER"):
-        _maybe_render(store.loads(before, str(tree)), render)
+        _maybe_render(restored, render)
 
 
 # --- reading ----------------------------------------------------------------
@@ -352,18 +392,22 @@ def log(
 ):
     """List the edits, undos and runs recorded for the tree."""
     store.read_text(tree)  # a clear error for a missing tree
-    for number, item in enumerate(history.entries(tree), 1):
-        item = {k: v for k, v in item.items() if k != "before"}
+    from .view import printable
+
+    for number, item in enumerate(history.entries(store.target(tree)), 1):
+        item = {k: v for k, v in item.items() if k not in ("before", "before_diff")}
         if as_json:
             print_json(item, ensure_ascii=False, sort_keys=True)
-        elif item.get("op") == "run":
+            continue
+        if item.get("op") == "run":
             where = " ".join(f"{k} {item[k]}" for k in ("simulator", "scene", "seed") if item.get(k) is not None)
             detail = f"{item.get('ticks', '?')} ticks" + (f"; {where}" if where else "")
             if item.get("episodes"):
                 detail = f"{item.get('successes', '?')} of {item['episodes']} episodes; " + detail
-            print(f"{number}\t{item.get('time', '')}\trun\t{item.get('result', '')} ({detail})")
+            fields = (item.get("time", ""), "run", f"{item.get('result', '')} ({detail})")
         else:
-            print(f"{number}\t{item.get('time', '')}\t{item.get('op')}\t{item.get('command', '')}")
+            fields = (item.get("time", ""), item.get("op"), item.get("command", ""))
+        print(f"{number}\t" + "\t".join(printable(str(f)) for f in fields))
 
 
 @command("stats")
@@ -374,7 +418,7 @@ def stats(
     """The thesis's objective metrics: TBTN (nodes), AC (edits), RC (runs), depth, counts per kind."""
     from .metrics import metrics
 
-    numbers = metrics(store.load(tree), history.entries(tree))
+    numbers = metrics(store.load(tree), history.entries(store.target(tree)))
     if as_json:
         print_json(numbers, sort_keys=True)
     else:

@@ -45,6 +45,8 @@ def render(
     from . import render as r
 
     rankdir = r.checked_rankdir(rankdir)  # before any work
+    r.output_format(output)  # a bad suffix is the first thing said
+    store.refuse_overwrite(output, tree, "the picture")
     if (tick is not None or episode is not None) and trace is None:
         raise BtufError(f"{'--tick' if tick is not None else '--episode'} needs --trace FILE")
     if tick is not None and tick < 0:

@@ -62,8 +62,8 @@ def run_cmd(
         raise BtufError("--jobs must be at least 1")
     if max_ticks is not None and max_ticks < 1:
         raise BtufError("--max-ticks must be at least 1")
-    if timeout <= 0:
-        raise BtufError("--timeout must be positive (simulated seconds)")
+    if not 0 < timeout < float("inf"):  # also refuses nan, which compares false with everything
+        raise BtufError("--timeout must be a positive, finite number of simulated seconds")
     if episodes is not None and repeat > 1:
         raise BtufError("--repeat and --episodes cannot be combined (an episode is one fresh world)")
 
@@ -72,6 +72,12 @@ def run_cmd(
     if gui and sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         raise BtufError("--gui needs a display, and DISPLAY is not set (run without --gui, or use --snapshot DIR)")
 
+    for output, what in ((trace, "the trace"), (snapshot, "the snapshots")):
+        if output is not None:
+            store.refuse_overwrite(output, tree, what)
+    if snapshot is not None and snapshot.exists() and not snapshot.is_dir():
+        raise BtufError(f"--snapshot {snapshot}: is a file; give a folder for the pictures")
+    jobs = _capped_jobs(jobs, episodes or 1)
     text = store.read_text(tree)
     document = store.loads(text, str(tree))
     registry = load_registry(_state["no_plugins"])
@@ -115,7 +121,8 @@ def run_cmd(
                                              document.name, results)
     except KeyboardInterrupt:
         interrupted = True
-    except SimulatorError:
+    except SimulatorError as exc:
+        results = getattr(exc, "results", None) or results
         if _state["debug"]:
             import traceback
 
@@ -264,20 +271,32 @@ def _summary(results: list[dict], count: int, repeat: int, wall: float) -> dict:
     }
 
 
+def _capped_jobs(jobs: int, count: int) -> int:
+    """No more workers than episodes or cores: each worker is a whole simulator, and more
+    of them than cores only adds start-up time and memory."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    capped = max(1, min(jobs, count, cores))
+    if capped < jobs and count > 1:
+        print(f"btuf: note: --jobs {jobs} runs {capped} workers ({cores} cores, {count} episodes)", file=sys.stderr)
+    return capped
+
+
 def _write_trace(path: Optional[Path], results: list[dict]) -> None:
+    """Write the trace atomically: a reader never sees half of it."""
     if path is None:
         return
+    from . import store
+
+    lines = [json.dumps(line, ensure_ascii=False, separators=(",", ":")) + "\n"
+             for data in results for line in data.get("trace", ())]
     try:
-        with open(path, "w", encoding="utf-8") as handle:
-            for data in results:
-                for line in data.get("trace", ()):
-                    handle.write(json.dumps(line, ensure_ascii=False, separators=(",", ":")) + "\n")
-    except OSError as exc:
-        raise BtufError(f"{path}: cannot write the trace: {exc.strerror}", BAD_INPUT) from None
+        store.write_atomic(path, "".join(lines))
+    except BtufError as exc:
+        raise BtufError(f"cannot write the trace: {exc}", BAD_INPUT) from None
 
 
 def _record(tree: Path, summary: dict, count: int, repeat: int) -> None:
-    from . import history, store
+    from . import history
 
     entry = {k: summary.get(k) for k in ("result", "ticks", "sim_time", "wall_time", "failed_node", "reason",
                                          "simulator", "scene", "seed")}
@@ -287,9 +306,10 @@ def _record(tree: Path, summary: dict, count: int, repeat: int) -> None:
         entry.update(repeat=repeat, successes=summary.get("successes"))
     if summary.get("interrupted"):
         entry["interrupted"] = True
+    from .transaction import append_locked
+
     try:
-        with store.locked(tree):
-            history.record_run(tree, entry)
+        append_locked(tree, history.run_entry(entry))
     except (OSError, BtufError) as exc:
         print(f"btuf: warning: the run was not recorded in the tree's history: {exc}", file=sys.stderr)
 

@@ -226,9 +226,20 @@ class Plan:
     leaves: dict[str, LeafPlan] = field(default_factory=dict)
 
 
+#: The deepest tree a run takes: py_trees ticks, stops and iterates trees recursively,
+#: a few Python frames a level, so far deeper trees would exhaust the interpreter's stack.
+MAX_RUN_DEPTH = 200
+
+
 def plan(tree: Tree, registry, simulator: str) -> Plan:
     """Check every leaf and decorator of ``tree`` against ``registry`` for ``simulator``."""
     result = Plan(tree, simulator)
+    depth = tree.depth()
+    if depth > MAX_RUN_DEPTH:
+        raise BtufError(
+            f"the tree is {depth} levels deep; btuf runs trees of at most {MAX_RUN_DEPTH} levels "
+            "(py_trees ticks a tree recursively)"
+        )
     for node, _ in tree.walk():
         if node.is_leaf:
             kind = _LEAF_KIND[node.kind]

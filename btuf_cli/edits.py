@@ -7,7 +7,10 @@ from dataclasses import replace
 from typing import Any, Mapping, Sequence
 
 from .errors import BtufError
-from .model import DECORATORS, PREFIX, STRUCTURAL_ROLES, Node, Tree, split_name
+from .model import (
+    DECORATORS, INT64_MAX, PREFIX, STRUCTURAL_ROLES, Node, Tree, check_decorator_options, check_text, check_value,
+    split_name,
+)
 
 Leaf = tuple[str, Mapping[str, Any]]  # (name as typed, params)
 
@@ -49,6 +52,8 @@ class _Ids:
         number = self.counters.get(prefix, 0)
         while True:
             number += 1
+            if number >= INT64_MAX:
+                raise BtufError(f"no more ids with prefix {prefix!r}: its counter is at the 64-bit limit")
             node_id = f"{prefix}{number}"
             if node_id not in self.taken:
                 break
@@ -139,10 +144,14 @@ def _insert(parent: Node, index: int, child_id: str) -> Node:
 
 def _leaf(node_id: str, kind: str, text: str, params: Mapping[str, Any]) -> Node:
     plugin, name = split_name(text, kind)
+    for key, value in params.items():
+        check_value(value, f"--param {key}")
     return Node(node_id, kind, name, params=dict(params), plugin=plugin)
 
 
 def _control_node(node_id, kind, label, memory, policy, params) -> Node:
+    if label is not None:
+        check_text(label, "--label")
     if kind in ("sequence", "fallback"):
         if policy is not None:
             raise BtufError(f"--policy is for parallel nodes, not a {kind}")
@@ -153,15 +162,8 @@ def _control_node(node_id, kind, label, memory, policy, params) -> Node:
             raise BtufError("--memory is for sequences and fallbacks")
         return Node(node_id, kind, label or kind, policy=parse_policy(policy))
     if kind in DECORATORS:
-        allowed = DECORATORS[kind]
         params = dict(params or {})
-        for key in params:
-            if key not in allowed:
-                what = f"options {', '.join(allowed)}" if allowed else "no options"
-                raise BtufError(f"decorator {kind} takes {what}, not {key!r}")
-        for key in allowed:
-            if key not in params:
-                raise BtufError(f"decorator {kind} needs --{key}")
+        check_decorator_options(kind, params, "add-node")
         return Node(node_id, "decorator", kind, params=params, label=label)
     kinds = ", ".join(("sequence", "fallback", "parallel") + tuple(DECORATORS))
     raise BtufError(f"unknown node kind {kind!r} (one of {kinds})")
@@ -175,12 +177,12 @@ def parse_policy(policy) -> str | int:
         value = policy
     elif str(policy) in ("all", "one"):
         return str(policy)
-    elif str(policy).isdigit():
+    elif str(policy).isascii() and str(policy).isdigit():  # not "²", which isdigit() accepts
         value = int(policy)
     else:
         raise BtufError(f"--policy must be 'all', 'one' or a number of children, not {policy!r}")
-    if value < 1:
-        raise BtufError("--policy threshold must be at least 1")
+    if not 1 <= value <= INT64_MAX:
+        raise BtufError("--policy threshold must be at least 1 (and fit in 64 bits)")
     return value
 
 
@@ -233,6 +235,8 @@ def chain(tree: Tree, condition: str, actions: Sequence[Leaf], replace_target=No
     removed: tuple[str, ...] = ()
     if replace_target is not None:
         old = resolve(tree, replace_target)
+        if old.id == tree.root:
+            raise BtufError(f"--replace takes an action or a branch; {old.id} is the root")
         if old.kind == "condition" or old.role in STRUCTURAL_ROLES:
             raise BtufError(f"--replace takes an action or a branch; {old.id} is {_describe(old)}")
         parent = tree.nodes[tree.parents()[old.id]]
@@ -282,10 +286,16 @@ def attach(tree: Tree, other: Tree, name: str, source: str, into=None, at=None):
     parents = other.parents()
 
     def copy(node_id: str, key: str | None = None) -> str:
-        node = other.nodes[node_id]
-        new_id = ids.new(key or _id_key(node, other.nodes.get(parents.get(node_id, ""))))
-        copies[new_id] = replace(node, id=new_id, children=tuple(copy(c) for c in node.children))
-        return new_id
+        """Copy a subtree with fresh ids, handed out in tick order (no recursion: trees
+        may be thousands of levels deep)."""
+        fresh: dict[str, str] = {}
+        for node, _ in other.walk(node_id):
+            own_key = key if node.id == node_id and key else None
+            fresh[node.id] = ids.new(own_key or _id_key(node, other.nodes.get(parents.get(node.id, ""))))
+        for old_id, new_id in fresh.items():
+            node = other.nodes[old_id]
+            copies[new_id] = replace(node, id=new_id, children=tuple(fresh[c] for c in node.children))
+        return fresh[node_id]
 
     if len(top_ids) == 1:
         top = copy(top_ids[0], "attached")

@@ -243,6 +243,15 @@ def _worker_episode(seed: int, index: int) -> dict:
                 "traceback": traceback.format_exc()}
 
 
+class WorkerDied(SimulatorError):
+    """A worker process ended without a result (exit 3); ``results`` holds the episodes
+    that finished, so their trace is still written."""
+
+    def __init__(self, message: str, results: list[dict]):
+        super().__init__(message)
+        self.results = results
+
+
 def run_parallel(spec: Spec, seeds: list[int], jobs: int, on_done=None) -> tuple[list[dict], bool]:
     """Episodes in ``jobs`` worker processes (spawned: no state is shared with this one).
 
@@ -253,6 +262,7 @@ def run_parallel(spec: Spec, seeds: list[int], jobs: int, on_done=None) -> tuple
     import multiprocessing
     import signal
     from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures.process import BrokenProcessPool
 
     context = multiprocessing.get_context("spawn")
     results: dict[int, dict] = {}
@@ -279,6 +289,13 @@ def run_parallel(spec: Spec, seeds: list[int], jobs: int, on_done=None) -> tuple
                 on_done(data)
             if data.get("stopped") == "interrupted":
                 raise KeyboardInterrupt
+    except BrokenProcessPool:
+        stop.set()
+        done = [results[seed] for seed in seeds if seed in results]
+        raise WorkerDied(
+            f"a worker process died (killed by the system? out of memory?) after {len(done)} of "
+            f"{len(seeds)} episodes; the finished ones are in the trace", done
+        ) from None
     except KeyboardInterrupt:
         interrupted = True
         stop.set()  # running episodes end as interrupted within 64 ticks (engine.run's should_stop)

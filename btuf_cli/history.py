@@ -1,9 +1,20 @@
 """The tree's history beside it (``trees/.pick.toml.history``): one JSON line per edit,
-undo or run. Edits carry the file's previous bytes, so undo restores them exactly.
+undo or run, so that undo restores earlier versions byte for byte and ``log``/``stats``
+count what was done.
 
-The history is append-only and never part of the tree: deleting it loses only undo
-and the counts of ``log`` and ``stats``. Each entry's ``after`` is the fingerprint
-(length and CRC-32) of the file it left, so undo can tell a hand edit since.
+Entries that change the tree (``new``, ``edit``, ``undo``) carry the fingerprints
+(length and CRC-32) of the file before (``prior``) and after (``after``) the change;
+edits also carry what undo needs to restore the previous file: its text (``before``),
+or for large trees a diff against the new text (``before_diff``), so a history grows
+with the changes, not with the tree. The history and the file move together through
+``transaction.py``; ``recover`` and ``entries`` settle what a crashed writer left:
+
+- a last line cut off by a crash is dropped (its change never reached the file);
+- a last change whose ``after`` is not the file, while its ``prior`` is, never reached
+  the file either (the writer died between writing this line and renaming the tree):
+  it is dropped too;
+- the history of a tree starts at its last ``new`` entry (``new --force`` appends one
+  and then cuts off what came before).
 """
 
 from __future__ import annotations
@@ -15,65 +26,255 @@ from pathlib import Path
 
 from .cache import fingerprint
 from .errors import BtufError
-from .store import sidecar, write_atomic
+from .store import os_error, sidecar
+
+#: Entries that change the tree file.
+CHANGES = ("new", "edit", "undo")
+#: Trees whose previous text is stored as a diff rather than in full.
+DIFF_MIN_BYTES = 64 * 1024
 
 
 def path_for(tree_path: Path) -> Path:
     return sidecar(tree_path, "history")
 
 
-def _append(tree_path: Path, entry: dict) -> None:
-    """Append one line (callers hold the tree's lock). A line left half-written by a
-    killed command is cut off first: its edit never reached the tree file."""
-    entry = {"time": time.strftime("%Y-%m-%dT%H:%M:%S%z"), **entry}
-    line = json.dumps(entry, ensure_ascii=False, separators=(",", ":")) + "\n"
-    with open(path_for(tree_path), "a+b") as handle:
-        size = handle.seek(0, os.SEEK_END)
-        if size:
-            handle.seek(size - 1)
-            if handle.read(1) != b"\n":
-                handle.seek(0)
-                handle.truncate(handle.read().rfind(b"\n") + 1)
-        handle.write(line.encode("utf-8"))
-        handle.flush()
-        os.fsync(handle.fileno())
+# --- reading ------------------------------------------------------------------
 
 
-def record_edit(tree_path: Path, command: str, created: list[str], before: str | None, after: str) -> None:
-    """Append an edit; call before replacing the file, so a crash in between is detectable."""
-    _append(tree_path, {"op": "edit", "command": command, "created": created, "before": before, "after": fingerprint(after)})
+class _Line:
+    __slots__ = ("offset", "entry", "complete")
+
+    def __init__(self, offset: int, entry: dict | None, complete: bool):
+        self.offset, self.entry, self.complete = offset, entry, complete
 
 
-def record_run(tree_path: Path, summary: dict) -> None:
-    _append(tree_path, {"op": "run", **summary})
+def _parse(raw: bytes, where: Path, number: int) -> dict:
+    try:
+        entry = json.loads(raw.decode("utf-8", errors="replace"))
+    except (ValueError, RecursionError):
+        raise BtufError(f"{where}:{number}: damaged history line (not JSON); "
+                        "delete the history to start a new one (the tree itself is fine)") from None
+    if not isinstance(entry, dict):
+        raise BtufError(f"{where}:{number}: damaged history line (not a JSON object); "
+                        "delete the history to start a new one (the tree itself is fine)")
+    return entry
 
 
-def start(tree_path: Path, command: str, text: str, copied_from: str | None = None) -> None:
-    """A new tree starts a new history (a copy of a saved tree notes where it came from)."""
-    write_atomic(path_for(tree_path), "")
-    entry = {"op": "new", "command": command, "after": fingerprint(text)}
-    if copied_from:
-        entry["from"] = copied_from
-    _append(tree_path, entry)
+def _read_lines(tree_path: Path) -> tuple[list[_Line], int]:
+    """Every line with its byte offset, and the file's size. A last line without its
+    newline is kept when it is a whole entry (a hand edit) and marked torn otherwise."""
+    where = path_for(tree_path)
+    try:
+        with open(where, "rb") as handle:
+            data = handle.read()
+    except FileNotFoundError:
+        return [], 0
+    except IsADirectoryError:
+        raise BtufError(f"{where}: is a folder, not btuf's history of {tree_path.name}") from None
+    except OSError as exc:
+        raise os_error(where, exc, "read the history") from None
+    lines: list[_Line] = []
+    offset = 0
+    pieces = data.split(b"\n")
+    last = pieces.pop()  # b"" when the file ends with a newline
+    for number, raw in enumerate(pieces, 1):
+        if raw.strip():
+            lines.append(_Line(offset, _parse(raw, where, number), True))
+        offset += len(raw) + 1
+    if last.strip():
+        try:
+            entry = _parse(last, where, len(pieces) + 1)
+        except BtufError:
+            entry = None  # what a killed writer left half-written
+        lines.append(_Line(offset, entry, False))
+    return lines, len(data)
+
+
+def _fingerprint_of(tree_path: Path) -> str | None:
+    try:
+        with open(tree_path, "rb") as handle:
+            text = handle.read().decode("utf-8", errors="replace")
+    except FileNotFoundError:
+        return None
+    except OSError:
+        return "unreadable"
+    return fingerprint(text)
+
+
+def _prior(entry: dict) -> str | None | bool:
+    """The fingerprint of the file before a change; False when the entry does not say."""
+    if "prior" in entry:
+        return entry["prior"]
+    if entry.get("op") == "edit" and isinstance(entry.get("before"), str):
+        return fingerprint(entry["before"])  # histories written before ``prior`` existed
+    return False
+
+
+def _unlanded(lines: list[_Line], current: str | None) -> int | None:
+    """The index of a last change that never reached the file (or a torn last line)."""
+    if lines and lines[-1].entry is None:
+        return len(lines) - 1
+    for index in range(len(lines) - 1, -1, -1):
+        entry = lines[index].entry
+        if entry.get("op") in CHANGES:
+            if entry.get("after") != current and _prior(entry) is not False and _prior(entry) == current:
+                return index
+            return None
+    return None
 
 
 def entries(tree_path: Path) -> list[dict]:
+    """The history as it stands for the file now: from the tree's last ``new`` on, without
+    a change that never reached the file (see the module's docstring)."""
+    lines, _ = _read_lines(tree_path)
+    cut = _unlanded(lines, _fingerprint_of(tree_path))
+    if cut is not None:
+        lines = lines[:cut] + lines[cut + 1:]
+    items = [line.entry for line in lines]
+    start = max((i for i, item in enumerate(items) if item.get("op") == "new"), default=0)
+    return items[start:]
+
+
+def recover(tree_path: Path) -> None:
+    """Settle what an interrupted writer left (callers hold the tree's lock): cut off a
+    torn last line or a change that never landed, end a whole last line with its newline."""
+    lines, size = _read_lines(tree_path)
+    if not lines:
+        return
+    cut = _unlanded(lines, _fingerprint_of(tree_path))
+    if cut is not None and cut == len(lines) - 1:
+        truncate(tree_path, lines[cut].offset)
+    elif not lines[-1].complete:
+        _write_end(tree_path, b"\n")
+
+
+# --- writing ------------------------------------------------------------------
+
+
+def _line(entry: dict) -> bytes:
+    entry = {"time": time.strftime("%Y-%m-%dT%H:%M:%S%z"), **entry}
+    text = json.dumps(entry, ensure_ascii=False, separators=(",", ":"))
     try:
-        text = path_for(tree_path).read_text(encoding="utf-8", errors="replace")
-    except FileNotFoundError:
-        return []
-    lines = text.split("\n")
-    torn = lines.pop()  # "" after a complete last line; else what a killed command left
-    result = []
-    for number, line in enumerate(lines, 1):
-        if not line.strip():
-            continue
+        return text.encode("utf-8") + b"\n"
+    except UnicodeEncodeError:  # a file name that is not UTF-8: keep it, escaped
+        return json.dumps(entry, separators=(",", ":")).encode("ascii") + b"\n"
+
+
+def _write_end(tree_path: Path, data: bytes) -> int:
+    """Append ``data`` and sync; returns the offset it was written at."""
+    where = path_for(tree_path)
+    try:
+        fd = os.open(where, os.O_WRONLY | os.O_CREAT | os.O_APPEND | os.O_CLOEXEC, 0o666)
+    except IsADirectoryError:
+        raise BtufError(f"{where}: is a folder, not btuf's history of {tree_path.name}") from None
+    except OSError as exc:
+        raise os_error(where, exc, "write the history") from None
+    try:
+        offset = os.lseek(fd, 0, os.SEEK_END)
         try:
-            result.append(json.loads(line))
-        except json.JSONDecodeError:
-            raise BtufError(f"{path_for(tree_path)}:{number}: damaged history line") from None
-    del torn  # never an edit that landed: the tree is replaced only after its line is complete
-    return result
+            view = memoryview(data)
+            while view:
+                view = view[os.write(fd, view):]
+            os.fsync(fd)
+        except BaseException as exc:
+            _cut(fd, offset)
+            if isinstance(exc, OSError):
+                raise os_error(where, exc, "write the history") from None
+            raise
+    finally:
+        os.close(fd)
+    return offset
+
+
+def _cut(fd: int, offset: int) -> None:
+    try:
+        os.ftruncate(fd, offset)
+        os.fsync(fd)
+    except OSError:
+        pass  # the next command's ``recover`` cuts it: the file still is as it was
+
+
+def append(tree_path: Path, entry: dict) -> int:
+    """Append one entry (callers hold the tree's lock); returns its offset for ``truncate``."""
+    return _write_end(tree_path, _line(entry))
+
+
+def truncate(tree_path: Path, offset: int) -> None:
+    """Cut the history back to ``offset`` (an entry whose change did not happen)."""
+    where = path_for(tree_path)
+    try:
+        fd = os.open(where, os.O_WRONLY | os.O_CLOEXEC)
+    except OSError:
+        return
+    try:
+        _cut(fd, offset)
+    finally:
+        os.close(fd)
+
+
+def compact(tree_path: Path) -> None:
+    """After ``new`` replaced a tree: keep only the history from that ``new`` on."""
+    from .store import write_atomic
+
+    lines, size = _read_lines(tree_path)
+    starts = [line.offset for line in lines if line.entry and line.entry.get("op") == "new"]
+    if not starts or starts[-1] == 0:
+        return
+    try:
+        with open(path_for(tree_path), "rb") as handle:
+            handle.seek(starts[-1])
+            rest = handle.read()
+        write_atomic(path_for(tree_path), rest.decode("utf-8", errors="surrogateescape"))
+    except (OSError, BtufError, UnicodeError):
+        pass  # ``entries`` starts at the last ``new`` anyway
+
+
+def edit_entry(command: str, created: list[str], before: str, after: str) -> dict:
+    """What an edit records: how to get ``before`` back from ``after``."""
+    entry: dict = {"op": "edit", "command": command, "created": created}
+    if len(before) >= DIFF_MIN_BYTES:
+        entry["before_diff"] = diff(after, before)
+    else:
+        entry["before"] = before
+    return entry
+
+
+def run_entry(summary: dict) -> dict:
+    return {"op": "run", **summary}
+
+
+# --- diffs of large trees ---------------------------------------------------------
+
+
+def _blocks(text: str) -> list[str]:
+    """A tree file cut before each ``[nodes.…]`` table: every block is unique (its header
+    names the node), so two versions diff quickly and exactly."""
+    parts = text.split("\n[")
+    return [parts[0]] + ["\n[" + p for p in parts[1:]]
+
+
+def diff(new: str, old: str) -> list:
+    """Hunks ``[start, end, text]`` that turn ``new``'s blocks into ``old``."""
+    from difflib import SequenceMatcher
+
+    a, b = _blocks(new), _blocks(old)
+    matcher = SequenceMatcher(None, a, b, autojunk=False)
+    return [[i1, i2, "".join(b[j1:j2])] for tag, i1, i2, j1, j2 in matcher.get_opcodes() if tag != "equal"]
+
+
+def patch(new: str, hunks) -> str:
+    """The text a ``diff`` was taken from."""
+    blocks = _blocks(new)
+    pieces, at = [], 0
+    for start, end, text in hunks:
+        pieces.append("".join(blocks[at:start]))
+        pieces.append(text)
+        at = end
+    pieces.append("".join(blocks[at:]))
+    return "".join(pieces)
+
+
+# --- undo ---------------------------------------------------------------------
 
 
 def _left(after: str | None, text: str) -> bool:
@@ -98,25 +299,32 @@ def undo_stack(items: list[dict]) -> list[int]:
     return stack
 
 
-def undo(tree_path: Path, current: str, force: bool = False) -> str:
-    """Return the text before the last edit in effect, and record the undo."""
+def undo(tree_path: Path, current: str, force: bool = False) -> tuple[str, dict]:
+    """The text before the last edit in effect, and the entry that records its undo.
+    The text is checked by the caller (it must parse as a tree) before it is written."""
     items = entries(tree_path)
     stack = undo_stack(items)
-    while stack:
-        index = stack.pop()
-        item = items[index]
-        if force or _left(item.get("after"), current):
-            before = item.get("before")
-            if before is None:
-                break
-            _append(tree_path, {"op": "undo", "undid": index, "command": item.get("command", "")})
-            return before
-        if item.get("before") == current:
-            # That edit was recorded but never landed (the writer was killed): skip it.
-            _append(tree_path, {"op": "undo", "undid": index, "command": item.get("command", "")})
-            continue
+    if not stack:
+        raise BtufError(f"{tree_path}: nothing to undo (the tree is as it was created)")
+    index = stack[-1]
+    item = items[index]
+    landed = _left(item.get("after"), current)
+    if not landed and not force:
         raise BtufError(
             f"{tree_path} was changed outside btuf after `{item.get('command', '?')}`; "
             "undo would lose that change (use --force to undo anyway)"
         )
-    raise BtufError(f"{tree_path}: nothing to undo (the tree is as it was created)")
+    where = f"{path_for(tree_path)}: the entry of `{item.get('command', '?')}`"
+    if "before_diff" in item:
+        if not landed:
+            raise BtufError(f"{where} holds a diff against the file it left, which was changed by hand since; "
+                            "undo cannot rebuild the earlier version from the changed file")
+        try:
+            before = patch(current, item["before_diff"])
+        except (TypeError, ValueError, IndexError):
+            raise BtufError(f"{where} has a damaged diff") from None
+    else:
+        before = item.get("before")
+    if not isinstance(before, str):
+        raise BtufError(f"{where} holds no earlier version of the tree (damaged history)")
+    return before, {"op": "undo", "undid": index, "command": item.get("command", "")}

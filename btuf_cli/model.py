@@ -54,8 +54,23 @@ PREFIX = {
     "decorator": "d",
 }
 
-NAME_RE = re.compile(r"^(?:([A-Za-z_][A-Za-z0-9_.-]*):)?([A-Za-z_][A-Za-z0-9_]*)\??$")
-ID_RE = re.compile(r"^[A-Za-z][A-Za-z0-9_-]*$")
+# \Z, not $: "$" also matches before a trailing newline, which would let "Reach\n" in.
+NAME_RE = re.compile(r"^(?:([A-Za-z_][A-Za-z0-9_.-]*):)?([A-Za-z_][A-Za-z0-9_]*)\??\Z")
+ID_RE = re.compile(r"^[A-Za-z][A-Za-z0-9_-]*\Z")
+#: C0 and C1 control characters and DEL: never part of a name, label or value, so that a
+#: shared tree file cannot retitle a reader's terminal or break a picture.
+CONTROL_RE = re.compile(r"[\x00-\x1f\x7f-\x9f]")
+#: TOML integers are signed 64-bit; btuf keeps ids and values inside that range.
+INT64_MAX = 2**63 - 1
+#: The structural nodes every guided tree has: id → (kind, role).
+GUIDED_SCAFFOLD = {
+    "R0": ("fallback", "root"),
+    "S0": ("sequence", "behaviour"),
+    "F0": ("fallback", "goal"),
+    "S1": ("sequence", "actions"),
+    "I1": ("action", "idle"),
+    "I0": ("action", "reset"),
+}
 
 
 @dataclass(frozen=True)
@@ -169,6 +184,52 @@ def split_name(text: str, kind: str) -> tuple[str | None, str]:
     return match.group(1), match.group(2)
 
 
+def check_text(text: str, what: str) -> str:
+    """A name, label or string value: refused when it holds a control character."""
+    found = CONTROL_RE.search(text)
+    if found:
+        raise BtufError(f"{what} contains the control character {found.group()!r}; use printable text")
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        raise BtufError(f"{what} is not valid UTF-8 text (a file name's bytes?); give it with --name") from None
+    return text
+
+
+def check_value(value, what: str):
+    """A parameter value as a TOML file can hold it and every run can use it."""
+    if isinstance(value, bool):
+        return value
+    if isinstance(value, int):
+        if not -INT64_MAX - 1 <= value <= INT64_MAX:
+            raise BtufError(f"{what} = {value} is outside the 64-bit integers a tree file can hold")
+    elif isinstance(value, float):
+        if value != value or value in (float("inf"), float("-inf")):
+            raise BtufError(f"{what} = {value} is not a finite number")
+    elif isinstance(value, str):
+        check_text(value, what)
+    return value
+
+
+def check_decorator_options(kind: str, params: Mapping[str, Any], what: str) -> None:
+    """repeat/retry count: an integer >= 1; timeout duration: finite simulated seconds > 0."""
+    allowed = DECORATORS[kind]
+    for key in params:
+        if key not in allowed:
+            options = f"options {', '.join(allowed)}" if allowed else "no options"
+            raise BtufError(f"{what}: decorator {kind} takes {options}, not {key!r}")
+    for key in allowed:
+        if key not in params:
+            raise BtufError(f"{what}: decorator {kind} needs --{key}")
+        value = params[key]
+        if key == "count" and not (isinstance(value, int) and not isinstance(value, bool) and 1 <= value <= INT64_MAX):
+            raise BtufError(f"{what}: {kind} --count must be a whole number of at least 1, not {value!r}")
+        if key == "duration" and not (
+            isinstance(value, (int, float)) and not isinstance(value, bool) and 0 < value < float("inf")
+        ):
+            raise BtufError(f"{what}: timeout --duration must be a positive, finite number of seconds, not {value!r}")
+
+
 def validate(tree: Tree, where: str = "tree") -> Tree:
     """Check the document's invariants; raise BtufError naming the first problem."""
 
@@ -179,6 +240,15 @@ def validate(tree: Tree, where: str = "tree") -> Tree:
         bad(f"structure must be 'guided' or 'free', not {tree.structure!r}")
     if tree.root not in tree.nodes:
         bad(f"root {tree.root!r} is not a node")
+    check_text(tree.name, f"{where}: the tree's name")
+    for prefix, number in tree.counters.items():
+        if isinstance(number, bool) or not isinstance(number, int) or not 0 <= number < INT64_MAX:
+            bad(f"counters.{prefix} must be a whole number from 0 to {INT64_MAX - 1}")
+    if tree.guided:
+        for node_id, (kind, role) in GUIDED_SCAFFOLD.items():
+            node = tree.nodes.get(node_id)
+            if node is None or node.kind != kind or node.role != role:
+                bad(f"a guided tree needs {node_id}, the {role} {kind} (create the tree with `btuf new`)")
     seen: set[str] = set()
     stack = [tree.root]
     while stack:
@@ -189,6 +259,8 @@ def validate(tree: Tree, where: str = "tree") -> Tree:
         node = tree.nodes.get(node_id)
         if node is None:
             bad(f"a child refers to {node_id!r}, which is not a node")
+        if not ID_RE.match(node_id):
+            bad(f"node id {node_id!r} is not valid (a letter, then letters, digits, _ or -)")
         if node.kind not in KINDS:
             bad(f"node {node_id}: unknown kind {node.kind!r} (one of {', '.join(KINDS)})")
         if node.is_leaf and node.children:
@@ -198,12 +270,20 @@ def validate(tree: Tree, where: str = "tree") -> Tree:
                 bad(f"node {node_id}: unknown decorator {node.name!r} (one of {', '.join(DECORATORS)})")
             if len(node.children) > 1:
                 bad(f"node {node_id}: a decorator has one child")
+            check_decorator_options(node.name, node.params, f"{where}: node {node_id}")
         if node.is_leaf and not NAME_RE.match(node.name):
             bad(f"node {node_id}: {node.name!r} is not a valid name")
+        for key in ("name", "label", "source", "plugin"):
+            value = getattr(node, key)
+            if value is not None:
+                check_text(value, f"{where}: node {node_id}'s {key}")
+        for key, value in node.params.items():
+            check_value(value, f"{where}: node {node_id}'s parameter {key}")
         if node.role is not None and node.role not in ROLES:
             bad(f"node {node_id}: unknown role {node.role!r}")
         if node.kind == "parallel" and not (
-            node.policy in ("all", "one") or (isinstance(node.policy, int) and node.policy >= 1)
+            node.policy in ("all", "one")
+            or (isinstance(node.policy, int) and not isinstance(node.policy, bool) and 1 <= node.policy <= INT64_MAX)
         ):
             bad(f"node {node_id}: parallel policy must be 'all', 'one' or a threshold >= 1")
         stack.extend(node.children)

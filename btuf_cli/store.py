@@ -154,32 +154,76 @@ def load(path: Path) -> Tree:
     return loads(read_text(path), str(path))
 
 
+def target(path: Path) -> Path:
+    """The file a write changes: a symbolic link's target, so that the link stays a link
+    and the lock, history and rename all belong to the file it points at (a dangling
+    link names the file that ``new`` creates)."""
+    if path.is_symlink():
+        return Path(os.path.realpath(path))
+    return path
+
+
+def os_error(path: Path | str, exc: OSError, doing: str) -> BtufError:
+    """A failed file operation as one line: full disk, I/O error, permissions (exit 2)."""
+    return BtufError(f"{path}: cannot {doing}: {exc.strerror or exc}")
+
+
 def write_atomic(path: Path, text: str) -> None:
     """Replace ``path`` with ``text`` so that a crash leaves the old or the new file."""
+    tmp = prepare(path, text)
+    try:
+        install(tmp, path)
+    except BaseException:
+        discard(tmp)
+        raise
+
+
+def prepare(path: Path, text: str) -> str:
+    """Write ``text`` into a new temporary file beside ``path`` (synced to disk, with
+    ``path``'s permissions); ``install`` puts it in place, ``discard`` removes it."""
     data = text.encode("utf-8")
-    folder = path.parent
     try:
         mode = path.stat().st_mode & 0o7777
     except FileNotFoundError:
         mode = new_file_mode()
+    except OSError as exc:
+        raise os_error(path, exc, "read its permissions") from None
     fd, tmp = temporary_beside(path)
     try:
-        with os.fdopen(fd, "wb") as handle:
-            handle.write(data)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.chmod(tmp, mode)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
+        try:
+            view = memoryview(data)
+            while view:
+                view = view[os.write(fd, view):]
+            os.fsync(fd)
+            os.fchmod(fd, mode)
+        finally:
+            os.close(fd)
+    except BaseException as exc:
+        discard(tmp)
+        if isinstance(exc, OSError):
+            raise os_error(path.parent, exc, f"write {path.name}") from None
         raise
+    return tmp
+
+
+def install(tmp: str, path: Path) -> None:
+    """Rename a prepared file over ``path`` (atomic), then sync the folder so the rename
+    itself survives a power cut."""
+    try:
+        os.replace(tmp, path)
+    except OSError as exc:
+        raise os_error(path, exc, "replace the file") from None
     with contextlib.suppress(OSError):
-        dir_fd = os.open(folder, os.O_RDONLY)
+        dir_fd = os.open(path.parent, os.O_RDONLY)
         try:
             os.fsync(dir_fd)
         finally:
             os.close(dir_fd)
+
+
+def discard(tmp: str) -> None:
+    with contextlib.suppress(OSError):
+        os.unlink(tmp)
 
 
 def new_file_mode() -> int:
@@ -192,11 +236,14 @@ def new_file_mode() -> int:
 
 def temporary_beside(path: Path) -> tuple[int, str]:
     """A new hidden temporary file in ``path``'s folder (so that it can replace ``path``
-    atomically): its descriptor and name. Named so that ``locked`` can tidy it away."""
+    atomically): its descriptor and name, ``.NAME.XXXXXXXX.tmp``, which ``locked`` can
+    tell apart from the temporaries of any other file."""
     import tempfile
 
     try:
         return tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except FileNotFoundError:
+        raise BtufError(f"{path.parent}: no such folder") from None
     except OSError as exc:
         raise BtufError(f"{path.parent}: cannot write here: {exc.strerror}") from None
 
@@ -209,13 +256,17 @@ def sidecar(path: Path, suffix: str) -> Path:
 @contextlib.contextmanager
 def locked(path: Path):
     """Serialize writers of one tree. flock is released by the kernel when a process
-    dies, so a killed command never leaves a stale lock behind."""
+    dies, so a killed command never leaves a stale lock behind. The lock file is never
+    followed through a symbolic link (O_NOFOLLOW), so a planted link cannot make btuf
+    create or truncate a file elsewhere."""
     lock_path = sidecar(path, "lock")
     try:
-        fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o666)
+        fd = os.open(lock_path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o666)
     except OSError as exc:
         if exc.errno == errno.ENOENT:
             raise BtufError(f"{path.parent}: no such folder") from None
+        if exc.errno == errno.ELOOP:
+            raise BtufError(f"{lock_path}: is a symbolic link; btuf's lock file must be a plain file (remove it)") from None
         raise BtufError(f"{path.parent}: cannot write here: {exc.strerror}") from None
     try:
         fcntl.flock(fd, fcntl.LOCK_EX)
@@ -227,10 +278,39 @@ def locked(path: Path):
 
 def _remove_stale_temporaries(path: Path) -> None:
     """Temporary files of a tree (and its history) that a killed writer left behind:
-    whoever holds the tree's lock is its only writer, so any that exist are stale."""
-    import glob
+    whoever holds the tree's lock is its only writer, so any that exist are stale. The
+    pattern is exact (``.NAME.`` + mkstemp's eight characters + ``.tmp``), so the
+    temporaries of ``NAME.v2`` or of a picture ``NAME.svg`` are never touched."""
+    import re
 
-    for name in (path.name, sidecar(path, "history").name):
-        for stale in path.parent.glob(f".{glob.escape(name)}.*.tmp"):
+    names = (path.name, sidecar(path, "history").name)
+    pattern = re.compile(r"\.(?:%s)\.[a-z0-9_]{8}\.tmp\Z" % "|".join(re.escape(n) for n in names))
+    try:
+        candidates = os.listdir(path.parent)
+    except OSError:
+        return
+    for name in candidates:
+        if pattern.match(name):
             with contextlib.suppress(OSError):
-                stale.unlink()
+                os.unlink(path.parent / name)
+
+
+def refuse_overwrite(output: Path | str, tree: Path, what: str) -> None:
+    """An output of a command (a picture, a trace, snapshots) must never replace the tree
+    it came from, its history or its lock, nor another btuf tree or history: exit 2
+    before anything is written."""
+    if str(output) == "-":
+        return
+    out = Path(os.path.realpath(output))
+    real = Path(os.path.realpath(tree))
+    if out in (real, sidecar(real, "history"), sidecar(real, "lock")) or out == Path(os.path.abspath(tree)):
+        raise BtufError(f"{output}: is the tree {tree} itself (or its history or lock); write {what} elsewhere")
+    if out.name.startswith(".") and out.name.endswith((".history", ".lock")):
+        raise BtufError(f"{output}: looks like btuf's history or lock of another tree; write {what} elsewhere")
+    try:
+        with open(out, "rb") as handle:
+            head = handle.read(len(HEADER))
+    except OSError:
+        return
+    if head == HEADER.encode():
+        raise BtufError(f"{output}: is a btuf tree; write {what} elsewhere")

@@ -7,6 +7,15 @@ from .model import Node, Tree
 SYMBOL = {"sequence": "→", "fallback": "?", "parallel": "⇒"}
 
 
+def printable(text: str) -> str:
+    """Text safe for a terminal: control characters (ESC sequences that could retitle or
+    clear it) shown as escapes, and bytes of a file name that are not UTF-8 as \\xNN."""
+    from .model import CONTROL_RE
+
+    text = CONTROL_RE.sub(lambda m: m.group().encode("unicode_escape").decode("ascii"), text)
+    return text.encode("utf-8", "backslashreplace").decode("utf-8")
+
+
 def label(node: Node) -> str:
     """A node in the thesis's vocabulary, without its id."""
     if node.kind == "decorator":
@@ -40,8 +49,9 @@ def _note(node: Node) -> str:
 
 
 def as_json(tree: Tree) -> dict:
-    def build(node_id: str) -> dict:
-        node = tree.nodes[node_id]
+    """The tree as nested objects (built without recursion: trees may be thousands of levels deep)."""
+    built: dict[str, dict] = {}
+    for node, _ in tree.walk():
         data = {"id": node.id, "kind": node.kind, "name": node.display_name if node.is_leaf else node.name}
         for key in ("plugin", "role", "label", "memory", "policy", "source"):
             value = getattr(node, key)
@@ -49,10 +59,11 @@ def as_json(tree: Tree) -> dict:
                 data[key] = value
         if node.params:
             data["params"] = dict(sorted(node.params.items()))
-        data["children"] = [build(c) for c in node.children]
-        return data
-
-    return {"name": tree.name, "structure": tree.structure, "root": build(tree.root)}
+        data["children"] = []
+        built[node.id] = data
+    for node_id, data in built.items():
+        data["children"] = [built[c] for c in tree.nodes[node_id].children]
+    return {"name": tree.name, "structure": tree.structure, "root": built[tree.root]}
 
 
 def print_tree(tree: Tree) -> None:

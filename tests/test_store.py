@@ -7,7 +7,8 @@ import stat
 
 import pytest
 
-from btuf_cli import edits, history, store
+from btuf_cli import edits, history, store, transaction
+from btuf_cli.cache import fingerprint
 from btuf_cli.errors import BtufError
 
 
@@ -80,72 +81,118 @@ def test_atomic_write_keeps_mode_and_leaves_no_temp(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["t.toml"]
 
 
+def _new(path, text):
+    with transaction.changing(path) as tx:
+        tx.commit(text, {"op": "new", "command": "new"}, None)
+
+
+def _edit(path, text, command="edit"):
+    with transaction.changing(path) as tx:
+        before = tx.read()
+        tx.commit(text, history.edit_entry(command, [], before, text), before)
+
+
+def _undo(path, force=False):
+    with transaction.changing(path) as tx:
+        current = tx.read()
+        before, entry = history.undo(tx.path, current, force)
+        tx.commit(before, entry, current)
+        return before
+
+
 def test_undo_restores_each_previous_version(tmp_path):
     path = tmp_path / "t.toml"
     tree = edits.new_guided("t")
     versions = [store.dumps(tree)]
-    history.start(path, "new", versions[0])
-    store.write_atomic(path, versions[0])
+    _new(path, versions[0])
     for name in ("A", "B", "C"):
         tree, _ = edits.add_leaf(tree, "action", name)
-        text = store.dumps(tree)
-        history.record_edit(path, f"add {name}", [], path.read_text(), text)
-        store.write_atomic(path, text)
-        versions.append(text)
+        versions.append(store.dumps(tree))
+        _edit(path, versions[-1], f"add {name}")
     for expected in reversed(versions[:-1]):
-        restored = history.undo(path, path.read_text())
-        store.write_atomic(path, restored)
+        assert _undo(path) == expected
         assert path.read_text() == expected
     with pytest.raises(BtufError, match="nothing to undo"):
-        history.undo(path, path.read_text())
+        _undo(path)
 
 
 def test_undo_refuses_to_lose_a_hand_edit(tmp_path):
     path = tmp_path / "t.toml"
     text = store.dumps(edits.new_guided("t"))
-    history.start(path, "new", text)
-    store.write_atomic(path, text)
+    _new(path, text)
     tree, _ = edits.add_leaf(edits.new_guided("t"), "action", "A")
-    history.record_edit(path, "add A", [], text, store.dumps(tree))
-    store.write_atomic(path, store.dumps(tree) + "# hand edit\n")
+    _edit(path, store.dumps(tree), "add A")
+    path.write_text(store.dumps(tree) + "# hand edit\n")
     with pytest.raises(BtufError, match="changed outside btuf"):
-        history.undo(path, path.read_text())
-    assert history.undo(path, path.read_text(), force=True) == text
+        _undo(path)
+    assert _undo(path, force=True) == text
 
 
-def test_undo_skips_an_edit_that_never_landed(tmp_path):
-    """A writer killed between recording and replacing leaves the old file: undo skips that entry."""
+def test_an_edit_that_never_landed_is_dropped(tmp_path):
+    """A writer killed between recording and replacing leaves the old file and an entry
+    naming it as prior: readers skip that entry, the next writer cuts it off."""
     path = tmp_path / "t.toml"
     v0 = store.dumps(edits.new_guided("t"))
-    history.start(path, "new", v0)
+    _new(path, v0)
     t1, _ = edits.add_leaf(edits.new_guided("t"), "action", "A")
     v1 = store.dumps(t1)
-    history.record_edit(path, "add A", [], v0, v1)
-    store.write_atomic(path, v1)
+    _edit(path, v1, "add A")
     t2, _ = edits.add_leaf(t1, "action", "B")
-    history.record_edit(path, "add B", [], v1, store.dumps(t2))  # never written
-    assert history.undo(path, path.read_text()) == v0
+    entry = history.edit_entry("add B", [], v1, store.dumps(t2))
+    entry.update(prior=fingerprint(v1), after=fingerprint(store.dumps(t2)))
+    history.append(path, entry)  # the tree file was never replaced
+    assert [e.get("command") for e in history.entries(path)] == ["new", "add A"]
+    assert _undo(path) == v0
+    assert "add B" not in history.path_for(path).read_text()
 
 
 def test_a_torn_history_line_from_a_killed_command_is_ignored_and_cut(tmp_path):
     path = tmp_path / "t.toml"
     v0 = store.dumps(edits.new_guided("t"))
-    history.start(path, "new", v0)
+    _new(path, v0)
     t1, _ = edits.add_leaf(edits.new_guided("t"), "action", "A")
-    history.record_edit(path, "add A", [], v0, store.dumps(t1))
-    store.write_atomic(path, store.dumps(t1))
+    _edit(path, store.dumps(t1), "add A")
     log = history.path_for(path)
     with open(log, "a", encoding="utf-8") as handle:
         handle.write('{"op":"edit","command":"add B","bef')  # killed mid-append
     assert [e["op"] for e in history.entries(path)] == ["new", "edit"]
     t2, _ = edits.add_leaf(t1, "action", "C")
-    history.record_edit(path, "add C", [], store.dumps(t1), store.dumps(t2))
-    store.write_atomic(path, store.dumps(t2))
+    _edit(path, store.dumps(t2), "add C")
     assert log.read_text().endswith("\n") and "add B" not in log.read_text()
     for expected in (store.dumps(t1), v0):
-        restored = history.undo(path, path.read_text())
-        store.write_atomic(path, restored)
-        assert restored == expected
+        assert _undo(path) == expected
+
+
+def test_a_whole_last_line_without_its_newline_is_kept(tmp_path):
+    path = tmp_path / "t.toml"
+    v0 = store.dumps(edits.new_guided("t"))
+    _new(path, v0)
+    t1, _ = edits.add_leaf(edits.new_guided("t"), "action", "A")
+    _edit(path, store.dumps(t1), "add A")
+    log = history.path_for(path)
+    log.write_bytes(log.read_bytes().rstrip(b"\n"))  # a hand edit or another tool
+    t2, _ = edits.add_leaf(t1, "action", "B")
+    _edit(path, store.dumps(t2), "add B")
+    assert [e.get("command") for e in history.entries(path)] == ["new", "add A", "add B"]
+    assert _undo(path) == store.dumps(t1) and _undo(path) == v0
+
+
+def test_large_trees_store_diffs_that_undo_exactly(tmp_path):
+    """A history grows with the change, not with the tree."""
+    path = tmp_path / "big.toml"
+    tree = edits.new_guided("big")
+    for i in range(3000):
+        tree, _ = edits.add_leaf(tree, "action", "Wait", {"ticks": i})
+    versions = [store.dumps(tree)]
+    assert len(versions[0]) > history.DIFF_MIN_BYTES
+    _new(path, versions[0])
+    for at in (0, 1500, None):
+        tree, _ = edits.add_leaf(tree, "action", "Grasp", {}, at)
+        versions.append(store.dumps(tree))
+        _edit(path, versions[-1])
+    assert history.path_for(path).stat().st_size < len(versions[0]) + 4000
+    for expected in reversed(versions[:-1]):
+        assert _undo(path) == expected
 
 
 def test_restored_nodes_equal_constructed_ones():

@@ -1,0 +1,100 @@
+"""btuf's one write protocol: a tree file and its history move together.
+
+Every command that changes a tree (edits, undo, ``new``) goes through ``changing``:
+
+1. **lock** ``.TREE.lock`` (flock, never through a symbolic link; the kernel drops it
+   when a process dies, so a killed command leaves no stale lock);
+2. **recover**: the history's torn last line, or a last change that never reached the
+   file, is cut off (``history.recover``), and stale temporary files are removed;
+3. **prepare** the new text in a temporary file beside the tree, synced to disk;
+4. **journal**: append the history entry (with the fingerprints of the file before and
+   after), synced;
+5. **deliver**: print the new ids on stdout and flush them — a script that cannot read
+   them would redo the edit, so an edit whose ids cannot be written does not happen;
+6. **install**: rename the temporary file over the tree, sync the folder.
+
+An error or Ctrl-C at 3–6 undoes what was done (the temporary file removed, the entry
+cut off) and leaves the tree and its history byte-identical. A crash (kill -9, power
+loss) at 4–6 leaves the old tree and an entry that names it as ``prior``, which step 2
+of the next command — or ``history.entries`` for a reader — recognises and drops. So
+after any failure, either the change happened and is recorded, or neither.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import stat
+from pathlib import Path
+from typing import Callable, Optional
+
+from . import history, store
+from .cache import fingerprint
+from .errors import BtufError
+
+
+class Change:
+    """One locked change of a tree: read it, then ``commit`` the new text once."""
+
+    def __init__(self, shown: Path, path: Path):
+        self.shown = shown  # the path as the user gave it (messages)
+        self.path = path  # the file actually written: a symbolic link's target
+
+    def exists(self) -> bool:
+        return self.path.exists() or self.path.is_symlink()
+
+    def read(self) -> str:
+        return store.read_text(self.path) if self.shown == self.path else _read_as(self.path, self.shown)
+
+    def commit(self, text: str, entry: dict, current: Optional[str], deliver: Optional[Callable[[], None]] = None) -> None:
+        """Write ``text`` as the tree and ``entry`` into its history (steps 3–6)."""
+        _refuse_read_only(self.path, self.shown)
+        entry = {**entry, "prior": None if current is None else fingerprint(current), "after": fingerprint(text)}
+        tmp = store.prepare(self.path, text)
+        offset = None
+        try:
+            offset = history.append(self.path, entry)
+            if deliver is not None:
+                deliver()
+            store.install(tmp, self.path)
+        except BaseException:
+            store.discard(tmp)
+            if offset is not None:
+                history.truncate(self.path, offset)
+            raise
+        if entry["op"] == "new":
+            history.compact(self.path)
+
+
+@contextlib.contextmanager
+def changing(path: Path):
+    """Lock ``path``'s tree and settle what an interrupted writer left (steps 1–2)."""
+    real = store.target(path)
+    with store.locked(real):
+        history.recover(real)
+        yield Change(path, real)
+
+
+def append_locked(path: Path, entry: dict) -> None:
+    """Record something that does not change the tree (a run) under the tree's lock."""
+    real = store.target(path)
+    with store.locked(real):
+        history.recover(real)
+        history.append(real, entry)
+
+
+def _read_as(path: Path, shown: Path) -> str:
+    try:
+        return store.read_text(path)
+    except BtufError as exc:
+        raise BtufError(f"{shown} (a link to {path}): {str(exc).split(': ', 1)[-1]}") from None
+
+
+def _refuse_read_only(path: Path, shown: Path) -> None:
+    """A tree without write permission is kept as it is (also for root, whom the kernel
+    would let write): the mode says someone wanted it left alone."""
+    try:
+        mode = path.stat().st_mode
+    except OSError:
+        return
+    if not mode & (stat.S_IWUSR | stat.S_IWGRP | stat.S_IWOTH):
+        raise BtufError(f"{shown} is read-only; make it writable (chmod u+w) to edit it")
