@@ -380,7 +380,8 @@ def show(
 
     loaded = store.load(tree)
     if as_json:
-        print_json(view.as_json(loaded), indent=2, ensure_ascii=False)
+        text = view.dumps_deep(view.as_json(loaded))
+        print(text.encode("utf-8", "backslashreplace").decode("utf-8"))
     else:
         view.print_tree(loaded)
 

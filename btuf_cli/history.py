@@ -137,15 +137,22 @@ def entries(tree_path: Path) -> list[dict]:
 
 def recover(tree_path: Path) -> None:
     """Settle what an interrupted writer left (callers hold the tree's lock): cut off a
-    torn last line or a change that never landed, end a whole last line with its newline."""
+    torn last line or a change that never landed, end a whole last line with its newline,
+    drop the history before the last ``new``."""
     lines, size = _read_lines(tree_path)
     if not lines:
         return
     cut = _unlanded(lines, _fingerprint_of(tree_path))
     if cut is not None and cut == len(lines) - 1:
+        if lines[cut].offset == 0:  # an empty history is no history: as before that command
+            _remove(path_for(tree_path))
+            return
         truncate(tree_path, lines[cut].offset)
+        lines.pop()
     elif not lines[-1].complete:
         _write_end(tree_path, b"\n")
+    if any(line.entry.get("op") == "new" for line in lines[1:]):
+        compact(tree_path)  # a ``new --force`` that died before cutting off the old history
 
 
 # --- writing ------------------------------------------------------------------
@@ -160,9 +167,11 @@ def _line(entry: dict) -> bytes:
         return json.dumps(entry, separators=(",", ":")).encode("ascii") + b"\n"
 
 
-def _write_end(tree_path: Path, data: bytes) -> int:
-    """Append ``data`` and sync; returns the offset it was written at."""
+def _write_end(tree_path: Path, data: bytes) -> tuple[int, bool]:
+    """Append ``data`` and sync; returns the offset it was written at and whether this
+    created the history (so that taking it back removes the file again)."""
     where = path_for(tree_path)
+    created = not os.path.lexists(where)
     try:
         fd = os.open(where, os.O_WRONLY | os.O_CREAT | os.O_APPEND | os.O_CLOEXEC, 0o666)
     except IsADirectoryError:
@@ -178,12 +187,21 @@ def _write_end(tree_path: Path, data: bytes) -> int:
             os.fsync(fd)
         except BaseException as exc:
             _cut(fd, offset)
+            if created:
+                _remove(where)
             if isinstance(exc, OSError):
                 raise os_error(where, exc, "write the history") from None
             raise
     finally:
         os.close(fd)
-    return offset
+    return offset, created
+
+
+def _remove(where: Path) -> None:
+    try:
+        os.unlink(where)
+    except OSError:
+        pass
 
 
 def _cut(fd: int, offset: int) -> None:
@@ -194,13 +212,23 @@ def _cut(fd: int, offset: int) -> None:
         pass  # the next command's ``recover`` cuts it: the file still is as it was
 
 
-def append(tree_path: Path, entry: dict) -> int:
-    """Append one entry (callers hold the tree's lock); returns its offset for ``truncate``."""
+def append(tree_path: Path, entry: dict) -> tuple[int, bool]:
+    """Append one entry (callers hold the tree's lock); returns the mark ``take_back`` needs."""
     return _write_end(tree_path, _line(entry))
 
 
+def take_back(tree_path: Path, mark: tuple[int, bool]) -> None:
+    """Undo an ``append`` whose change did not happen: cut the entry off, and remove the
+    history again if that entry created it."""
+    offset, created = mark
+    if created:
+        _remove(path_for(tree_path))
+    else:
+        truncate(tree_path, offset)
+
+
 def truncate(tree_path: Path, offset: int) -> None:
-    """Cut the history back to ``offset`` (an entry whose change did not happen)."""
+    """Cut the history back to ``offset``."""
     where = path_for(tree_path)
     try:
         fd = os.open(where, os.O_WRONLY | os.O_CLOEXEC)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import re
 
 from .errors import BtufError
@@ -36,6 +37,8 @@ def parse(pairs: list[str] | None) -> dict:
         if key in result:
             raise BtufError(f"--param {key!r} given twice")
         result[key] = parse_value(value.strip())
+        if isinstance(result[key], float) and not math.isfinite(result[key]):
+            raise BtufError(f"--param {pair!r}: {value.strip()} is not a finite number")
     return result
 
 

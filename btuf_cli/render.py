@@ -138,6 +138,8 @@ def read_trace(path: Path) -> list[Change]:
             raise BtufError(f"{where}: 'time' must be a number of seconds")
         message = item.get("message") or ""
         episode = next(((k, item[k]) for k in ("episode", "run") if k in item), ())
+        if episode and (not isinstance(episode[1], int) or isinstance(episode[1], bool)):
+            raise BtufError(f"{where}: {episode[0]!r} must be a whole number")
         changes.append(Change(tick, float(time), node, old, new, str(message), episode))
     if not changes:
         raise BtufError(f"{path}: no status changes in this trace (expected JSON lines with tick, node, new)")
@@ -199,19 +201,25 @@ def few(ids: list[str], limit: int = 5) -> str:
 # --- DOT ---------------------------------------------------------------------
 
 
-_NEEDS_ESCAPE = re.compile(r'[&<>"\n]')
+_NEEDS_ESCAPE = re.compile(r'[&<>"\n\\]')
 
 
 def _html(text: object) -> str:
+    """Text inside an HTML-like label. A backslash is doubled: dot expands ``\\G``,
+    ``\\N`` and the like even there (also when written as an entity)."""
     text = str(text)
     if not _NEEDS_ESCAPE.search(text):
         return text
-    text = text.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
+    text = text.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;").replace("\\", "\\\\")
     return text.replace('"', "&quot;").replace("\n", " ")
 
 
 def _quote(text: str) -> str:
-    return '"' + text.replace("\\", "\\\\").replace('"', '\\"').replace("\n", " ") + '"'
+    """A quoted DOT string (ids, tooltips, the graph's name). ``&`` is written as
+    ``&amp;``: dot copies what looks like an entity (``&nosuch;``) into SVG unchanged,
+    which would make the SVG ill-formed XML."""
+    text = text.replace("\\", "\\\\").replace('"', '\\"').replace("\n", " ").replace("&", "&amp;")
+    return '"' + text + '"'
 
 
 def _value(value) -> str:

@@ -88,7 +88,7 @@ def _from_doc(doc: dict, where: str) -> Tree:
     if "format" not in doc or "nodes" not in doc:
         raise BtufError(f"{where}: not a btuf tree (no 'format' or 'nodes'; create one with `btuf new`)")
     version = doc["format"]
-    if not isinstance(version, int) or version < 1:
+    if not isinstance(version, int) or isinstance(version, bool) or version < 1:
         raise BtufError(f"{where}: 'format' must be a positive integer")
     if version > FORMAT_VERSION:
         raise BtufError(

@@ -50,16 +50,16 @@ class Change:
         _refuse_read_only(self.path, self.shown)
         entry = {**entry, "prior": None if current is None else fingerprint(current), "after": fingerprint(text)}
         tmp = store.prepare(self.path, text)
-        offset = None
+        mark = None
         try:
-            offset = history.append(self.path, entry)
+            mark = history.append(self.path, entry)
             if deliver is not None:
                 deliver()
             store.install(tmp, self.path)
         except BaseException:
             store.discard(tmp)
-            if offset is not None:
-                history.truncate(self.path, offset)
+            if mark is not None:
+                history.take_back(self.path, mark)
             raise
         if entry["op"] == "new":
             history.compact(self.path)

@@ -66,6 +66,45 @@ def as_json(tree: Tree) -> dict:
     return {"name": tree.name, "structure": tree.structure, "root": built[tree.root]}
 
 
+def dumps_deep(data, indent: int = 2) -> str:
+    """``json.dumps(data, indent=indent, ensure_ascii=False)`` without recursion, for
+    trees thousands of levels deep (the standard encoder recurses once per level)."""
+    import json
+
+    out: list[str] = []
+    # Each frame: (items left, closing bracket, depth, whether the container is a dict).
+    stack: list = []
+
+    def open_value(value, depth: int) -> None:
+        if isinstance(value, dict) and value:
+            out.append("{")
+            stack.append((iter(value.items()), "}", depth + 1, True, [True]))
+        elif isinstance(value, list) and value:
+            out.append("[")
+            stack.append((iter(value), "]", depth + 1, False, [True]))
+        else:
+            out.append(json.dumps(value, ensure_ascii=False))
+
+    open_value(data, 0)
+    while stack:
+        items, closing, depth, is_dict, first = stack[-1]
+        item = next(items, _END)
+        if item is _END:
+            stack.pop()
+            out.append("\n" + " " * (indent * (depth - 1)) + closing)
+            continue
+        out.append(("" if first[0] else ",") + "\n" + " " * (indent * depth))
+        first[0] = False
+        if is_dict:
+            key, item = item
+            out.append(json.dumps(key, ensure_ascii=False) + ": ")
+        open_value(item, depth)
+    return "".join(out)
+
+
+_END = object()
+
+
 def print_tree(tree: Tree) -> None:
     from rich.console import Console
     from rich.markup import escape

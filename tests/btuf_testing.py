@@ -22,3 +22,17 @@ def btuf_executable() -> str:
     """The installed console script beside this interpreter."""
     candidate = Path(sys.executable).with_name("btuf")
     return str(candidate) if candidate.exists() else shutil.which("btuf")
+
+
+def run_btuf(*args) -> tuple[int, str, str]:
+    """Run one btuf command line in this process, as the console script does: (exit code,
+    stdout, stderr). Faster than a subprocess, with the same exit codes and one-line errors."""
+    import contextlib
+    import io
+
+    from btuf_cli import cli
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = cli.run([str(a) for a in args])
+    return code, out.getvalue(), err.getvalue()

@@ -77,3 +77,16 @@ def test_urdf_next_to_scene_wins(tmp_path):
     (tmp_path / "mine.urdf").write_text("<robot name='x'/>")
     scene = load_scene(write(tmp_path, BASE.replace('urdf = "table/table.urdf"', 'urdf = "mine.urdf"')))
     assert scene.table.urdf_path == str(tmp_path / "mine.urdf")
+
+
+def test_a_binary_scene_file_is_one_line(tmp_path):
+    path = tmp_path / "scene.toml"
+    path.write_bytes(b"\xff\xfe\x00binary")
+    with pytest.raises(BtufError, match="not a text file"):
+        load_scene(str(path))
+
+
+def test_a_urdf_that_is_not_one_is_bad_input(tmp_path):
+    (tmp_path / "cube.urdf").write_text("not a robot description")
+    assert "object.urdf = 'cube.urdf' is not a URDF file" in error(
+        tmp_path, BASE.replace('urdf = "cube_small.urdf"', 'urdf = "cube.urdf"'))

@@ -157,6 +157,17 @@ def resolve_urdf(urdf: str, scene_dir: str) -> str | None:
     return None
 
 
+def _looks_like_urdf(path: str) -> bool:
+    """Whether a file starts like a URDF robot description: PyBullet's loader would
+    otherwise fail on it mid-reset with an untyped error."""
+    try:
+        with open(path, "rb") as handle:
+            head = handle.read(64 * 1024)
+    except OSError:
+        return False
+    return b"<robot" in head
+
+
 def load_scene(path: str) -> SimpleNamespace:
     """Parse and validate ``path``; return sections as namespaces with defaults filled."""
     try:
@@ -168,6 +179,8 @@ def load_scene(path: str) -> SimpleNamespace:
         _fail(path, f"cannot read the scene file ({exc.strerror})")
     except tomllib.TOMLDecodeError as exc:
         _fail(path, f"not valid TOML ({exc})")
+    except UnicodeDecodeError:
+        _fail(path, "not a text file (a scene is TOML)")
 
     known_top = set(_SCHEMA[""]) | {s.split(".")[0] for s in _SCHEMA if s}
     for key in doc:
@@ -220,5 +233,7 @@ def load_scene(path: str) -> SimpleNamespace:
         resolved = resolve_urdf(urdf, scene_dir)
         if resolved is None:
             _fail(path, f"{section}.urdf = {urdf!r} not found next to the scene or in pybullet_data")
+        if not _looks_like_urdf(resolved):
+            _fail(path, f"{section}.urdf = {urdf!r} is not a URDF file (no <robot> element)")
         getattr(scene, section).urdf_path = resolved
     return scene
