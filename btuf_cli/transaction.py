@@ -14,9 +14,10 @@ Every command that changes a tree (edits, undo, ``new``) goes through ``changing
 6. **install**: rename the temporary file over the tree, sync the folder.
 
 An error or Ctrl-C at 3–6 undoes what was done (the temporary file removed, the entry
-cut off) and leaves the tree and its history byte-identical. A crash (kill -9, power
-loss) at 4–6 leaves the old tree and an entry that names it as ``prior``, which step 2
-of the next command — or ``history.entries`` for a reader — recognises and drops. So
+cut off) and leaves the tree and its history byte-identical, as does bad input found
+before. A crash (kill -9, power loss) at 4–6 leaves the old tree and an entry that
+names it as ``prior``, which step 2 of the next command that locks the tree — or
+``history.entries`` for a reader — recognises and drops. So
 after any failure, either the change happened and is recorded, or neither.
 """
 
@@ -67,7 +68,8 @@ class Change:
 
 @contextlib.contextmanager
 def changing(path: Path):
-    """Lock ``path``'s tree and settle what an interrupted writer left (steps 1–2)."""
+    """Lock ``path``'s tree and settle what an interrupted writer left (steps 1–2), so
+    that a hand edit made later cannot hide it; ``commit`` does the rest."""
     real = store.target(path)
     with store.locked(real):
         history.recover(real)
@@ -80,6 +82,13 @@ def append_locked(path: Path, entry: dict) -> None:
     with store.locked(real):
         history.recover(real)
         history.append(real, entry)
+
+
+def settle(path: Path) -> None:
+    """What the next writer does first: settle what a crashed one left (for tests and tools)."""
+    real = store.target(path)
+    with store.locked(real):
+        history.recover(real)
 
 
 def _read_as(path: Path, shown: Path) -> str:

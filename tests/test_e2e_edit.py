@@ -95,10 +95,22 @@ def test_killed_writer_leaves_old_or_new_file_and_no_stale_lock(tmp_path, btuf):
     assert btuf("undo", "big.toml").returncode == 0, btuf("log", "big.toml").stdout
 
 
+def _holds(pid: int, name: str) -> bool:
+    """Whether process ``pid`` has a file called ``name`` open."""
+    try:
+        return any(os.readlink(f"/proc/{pid}/fd/{fd}").endswith(name) for fd in os.listdir(f"/proc/{pid}/fd"))
+    except OSError:
+        return False
+
+
 def test_interrupted_writer_sigint(tmp_path, btuf):
     btuf("new", "t.toml", check=0)
     proc = subprocess.Popen([btuf_executable(), "add-action", "t.toml", "Wait"], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    time.sleep(0.04)
+    # Ctrl-C once btuf is running (a SIGINT that lands in the interpreter's own start-up,
+    # before any of btuf's code, is Python's to report): when it holds the tree's lock.
+    deadline = time.monotonic() + 10
+    while proc.poll() is None and time.monotonic() < deadline and not _holds(proc.pid, ".t.toml.lock"):
+        time.sleep(0.001)
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate()
     assert b"Traceback" not in err

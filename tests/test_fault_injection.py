@@ -104,8 +104,7 @@ def test_every_write_fails_or_dies_cleanly(base, tmp_path, name):
             assert view in (before, after), where
             _agree(folder)
             for tree in TREES(folder):  # the next writer settles what the dead one left
-                with transaction.changing(tree):
-                    pass
+                transaction.settle(tree)
                 log = history.path_for(tree)
                 raw = log.read_text().splitlines() if log.exists() else []
                 assert len(raw) == len(history.entries(tree)), f"{where}: a dropped entry is still in the file"
