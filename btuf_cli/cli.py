@@ -480,4 +480,4 @@ def _click_group(argv: List[str]):
 
 
 # Commands that live in their own modules register themselves on ``app`` (cheap imports only).
-from . import cli_render, cli_run  # noqa: E402,F401
+from . import cli_interchange, cli_render, cli_run  # noqa: E402,F401

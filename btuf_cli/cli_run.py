@@ -45,6 +45,7 @@ def run_cmd(
     snapshot: Optional[Path] = typer.Option(
         None, "--snapshot", help="Save start.png, end.png and failure.png pictures of the world in DIR."
     ),
+    btlog: Optional[Path] = typer.Option(None, "--btlog", help="Write the run as a Groot2 log (FILE.btlog)."),
 ):
     """Run the tree in a simulator until its root succeeds or fails; exit 0 on success, 1 on failure."""
     import gc
@@ -67,6 +68,10 @@ def run_cmd(
     if episodes is not None and repeat > 1:
         raise BtufError("--repeat and --episodes cannot be combined (an episode is one fresh world)")
 
+    if btlog is not None:
+        from .interchange.btlog import checked_path
+
+        checked_path(btlog)
     if gui and jobs > 1 and (episodes or 1) > 1:
         raise BtufError("--gui cannot be combined with --jobs (one window per process)")
     if gui and sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
@@ -94,7 +99,7 @@ def run_cmd(
         repeat=repeat,
         max_ticks=max_ticks,
         timeout=timeout,
-        trace=trace is not None,
+        trace=trace is not None or btlog is not None,
         snapshot=str(snapshot) if snapshot else None,
         snapshot_per_episode=count > 1,
         no_plugins=_state["no_plugins"],
@@ -120,10 +125,10 @@ def run_cmd(
             import traceback
 
             traceback.print_exc()
-        _write_trace(trace, results)
+        _write_trace(trace, results, btlog, document, registry)
         raise
     wall = time.perf_counter() - wall_start
-    _write_trace(trace, results)
+    _write_trace(trace, results, btlog, document, registry)
     if not results:
         print("btuf: interrupted", file=sys.stderr)
         raise typer.Exit(130)
@@ -264,7 +269,11 @@ def _summary(results: list[dict], count: int, repeat: int, wall: float) -> dict:
     }
 
 
-def _write_trace(path: Optional[Path], results: list[dict]) -> None:
+def _write_trace(path: Optional[Path], results: list[dict], btlog=None, document=None, registry=None) -> None:
+    if btlog is not None:
+        from .cli_interchange import write_run_log
+
+        write_run_log(btlog, document, registry, results)
     if path is None:
         return
     try:

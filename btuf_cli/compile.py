@@ -230,6 +230,9 @@ def plan(tree: Tree, registry, simulator: str) -> Plan:
     """Check every leaf and decorator of ``tree`` against ``registry`` for ``simulator``."""
     result = Plan(tree, simulator)
     for node, _ in tree.walk():
+        if node.role == "placeholder":
+            raise BtufError(f"node {node.id} is a placeholder for BehaviorTree.CPP's {node.label}, which btuf "
+                            f"cannot run (imported with --allow-unknown); replace it (`btuf remove TREE {node.id}`)")
         if node.is_leaf:
             kind = _LEAF_KIND[node.kind]
             what = "skill" if node.kind == "action" else "condition"

@@ -39,7 +39,10 @@ DECORATORS = {
 STRUCTURAL_ROLES = ("root", "behaviour", "goal", "actions", "idle", "reset")
 #: Roles of adapted parts, shown grouped in pictures.
 BRANCH_ROLES = ("chained", "attached")
-ROLES = STRUCTURAL_ROLES + BRANCH_ROLES
+#: A node imported from BehaviorTree.CPP that btuf cannot run (``import --allow-unknown``):
+#: its label is the BT.CPP tag and its params the attributes, so an export gives it back.
+PLACEHOLDER = "placeholder"
+ROLES = STRUCTURAL_ROLES + BRANCH_ROLES + (PLACEHOLDER,)
 
 #: Id prefixes for new nodes; ids are never reused within a tree.
 PREFIX = {

@@ -154,9 +154,9 @@ def load(path: Path) -> Tree:
     return loads(read_text(path), str(path))
 
 
-def write_atomic(path: Path, text: str) -> None:
-    """Replace ``path`` with ``text`` so that a crash leaves the old or the new file."""
-    data = text.encode("utf-8")
+def write_atomic(path: Path, text: str | bytes) -> None:
+    """Replace ``path`` with ``text`` (or bytes) so that a crash leaves the old or the new file."""
+    data = text.encode("utf-8") if isinstance(text, str) else text
     folder = path.parent
     try:
         mode = path.stat().st_mode & 0o7777
