@@ -74,7 +74,9 @@ class Tracker:
 
     def __init__(self):
         self.last: dict = {}  # behaviour → its last recorded status
-        self.running: set = set()  # behaviours last recorded as RUNNING
+        # behaviours last recorded as RUNNING, in the order they started (a dict, not a set, so
+        # that the stops recorded in one tick come in the same order on every run)
+        self.running: dict = {}
         self.changes: list = []
 
     def lines(self, compiled: Compiled, extra: dict | None = None):
@@ -210,9 +212,9 @@ def run(
                         last[b] = s
                         changes.append((tick, now, b, old, s, b.feedback_message))
                         if s is RUNNING:
-                            running.add(b)
+                            running[b] = None
                         elif old is RUNNING:
-                            running.discard(b)
+                            running.pop(b, None)
                         if s is FAILURE and not action_failed and b in actions:
                             action_failed = True
                             on_action_failure(compiled.node_of.get(b))
@@ -291,7 +293,7 @@ def _stopped_unvisited(tick, now, running, last, changes) -> None:
     """Record RUNNING behaviours that were stopped this tick without being visited."""
     done = [b for b in running if b.status is not RUNNING]
     for b in done:
-        running.discard(b)
+        running.pop(b, None)
         last[b] = b.status
         changes.append((tick, now, b, RUNNING, b.status, b.feedback_message))
 

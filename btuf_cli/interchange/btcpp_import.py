@@ -152,6 +152,7 @@ class _Converter:
         self.allow_unknown = allow_unknown
         self.trees: dict[str, tuple] = {}  # ID → (element, document)
         self.models: dict[str, tuple] = {}  # ID → (category, {port: btuf type or None})
+        self.categories: dict[str, str] = {}  # ID → Action or Condition, from explicit tags
         self.problems: dict[str, dict] = {}  # what → name → [places]
         self.notes: list[str] = []
         self.records: list[dict] = []  # the nodes, in tick order (pre-order)
@@ -181,6 +182,9 @@ class _Converter:
                 raise BtufError(f"{where}: <BehaviorTree ID={tree_id!r}> must have exactly one child, "
                                 f"not {len(list(element))}")
             self.trees[tree_id] = (element, document)
+        for element in root.iter():
+            if element.tag in ("Action", "Condition") and element.get("ID"):
+                self.categories.setdefault(element.get("ID"), element.tag)
         models = root.findall("TreeNodesModel")
         if len(models) > 1:
             raise BtufError(f"{self.where(document, models[1])}: a second <TreeNodesModel> (BT.CPP allows one)")
@@ -193,6 +197,11 @@ class _Converter:
 
     def where(self, document: Document, element) -> str:
         return f"{document.path}:{document.lines.get(element, '?')}"
+
+    def place(self, where: str) -> str:
+        """A place as problems list it: the line in the imported file, file:line in an included one."""
+        path, _, line = where.rpartition(":")
+        return line if path == str(self.first.path) else f"{Path(path).name}:{line}"
 
     # --- the main tree ---------------------------------------------------------
 
@@ -391,16 +400,17 @@ class _Converter:
         unsupported = None
         if name in mapping.COUNT_PORTS:
             count = port_value(ports.get(mapping.COUNT_PORTS[name], ""), "int")
+            port = mapping.COUNT_PORTS[name]
             if count is None or count < 1:
-                unsupported = f"{tag} {mapping.COUNT_PORTS[name]}={ports.get(mapping.COUNT_PORTS[name], '')!s}"
+                unsupported = f"{tag} {port}={ports[port]}" if port in ports else f"{tag} without {port}"
             params["count"] = count
             if not own:
-                self.note(f"{tag} ({where}): BT.CPP re-ticks a child that finishes at once within the same tick; "
-                          "btuf once a tick")
+                self.note(f"{tag} ({where}): BT.CPP wakes the tree after each attempt, so tickOnce() makes every "
+                          "attempt of a child that finishes at once in one call; btuf makes one a tick")
         elif name == "timeout":
             msec = port_value(ports.get("msec", ""), "int")
             if msec is None or msec < 1:
-                unsupported = f"Timeout msec={ports.get('msec', '')}"
+                unsupported = f"Timeout msec={ports['msec']}" if "msec" in ports else "Timeout without msec"
             else:
                 params["duration"] = msec / 1000
             if not own:
@@ -455,8 +465,11 @@ class _Converter:
                 found = [e for e in self.registry.entries[group].get(tag, []) if plugin is None or e.plugin == plugin]
                 if found:
                     return kind, found[0]
-        category = hint or self.models.get(tag, (None,))[0] or mapping.category(tag)
-        return ("condition" if category == "Condition" else "action"), None
+        return ("condition" if self.category(tag, hint) == "Condition" else "action"), None
+
+    def category(self, tag: str, hint) -> str | None:
+        """What the file says a node is: its explicit tag, its model, another explicit use, BT.CPP's own."""
+        return hint or self.models.get(tag, (None,))[0] or self.categories.get(tag) or mapping.category(tag)
 
     def placeholder(self, tag: str, hint, element, children: list, where: str, problem: str | None,
                     shown: str | None = None) -> dict:
@@ -467,15 +480,16 @@ class _Converter:
         if children:
             kind = "sequence"
         else:
-            category = hint or self.models.get(tag, (None,))[0] or mapping.category(tag)
-            kind = "condition" if category == "Condition" else "action"
+            kind = "condition" if self.category(tag, hint) == "Condition" else "action"
         return {"kind": kind, "name": re.sub(r"\W", "_", tag) if tag[:1].isalpha() else f"_{tag}", "label": tag,
                 "role": "placeholder", "params": params}
 
     # --- problems and notes ---------------------------------------------------------
 
     def problem(self, what: str, name: str, where: str) -> None:
-        self.problems.setdefault(what, {}).setdefault(name, []).append(where.rsplit(":", 1)[-1])
+        places = self.problems.setdefault(what, {}).setdefault(name, [])
+        if self.place(where) not in places:
+            places.append(self.place(where))
 
     def note(self, text: str) -> None:
         if text not in self.notes:

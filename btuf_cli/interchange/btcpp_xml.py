@@ -173,8 +173,8 @@ class _Builder:
         ports: dict = {}
         if name in mapping.COUNT_PORTS and "count" in node.params:
             ports[mapping.COUNT_PORTS[name]] = port_text(node.params["count"])
-            self.note(f"{name} {node.id}: BT.CPP re-ticks a child that finishes at once within the same tick; "
-                      "btuf once a tick")
+            self.note(f"{name} {node.id}: BT.CPP wakes the tree after each attempt, so tickOnce() makes every "
+                      "attempt of a child that finishes at once in one call; btuf makes one a tick")
         elif name == "timeout" and "duration" in node.params:
             ports["msec"] = str(round(float(node.params["duration"]) * 1000))
             self.note(f"timeout {node.id}: BT.CPP's Timeout counts wall-clock milliseconds, btuf's simulated seconds")
