@@ -10,6 +10,8 @@ import textwrap
 import time
 from concurrent.futures import ThreadPoolExecutor
 
+import pytest
+
 from btuf_cli import edits, store
 from btuf_testing import btuf_executable
 
@@ -139,7 +141,8 @@ def test_editing_imports_no_heavy_modules(tmp_path):
         "from btuf_cli.cli import main\n"
         "try: main()\n"
         "except SystemExit: pass\n"
-        "print(' '.join(m for m in ('py_trees','pybullet','numpy','graphviz','pydantic','rich') if m in sys.modules), file=sys.stderr)"
+        "print(' '.join(m for m in ('py_trees','pybullet','numpy','graphviz','pydantic','rich','defusedxml',"
+        "'xml.etree.ElementTree','pyexpat','behaviortreepy','btuf_cli.interchange') if m in sys.modules), file=sys.stderr)"
     )
     subprocess.run([btuf_executable(), "new", "t.toml"], cwd=tmp_path, check=True)
     proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True)
@@ -164,3 +167,22 @@ def test_one_shot_output_survives_the_quick_exit(tmp_path):
     proc = subprocess.run(f"'{btuf_executable()}' show big.toml --json | head -c 1", shell=True, cwd=tmp_path,
                           capture_output=True, text=True)
     assert proc.stdout == "{" and proc.stderr == ""
+
+
+@pytest.mark.parametrize("args", [("export", "t.toml", "-o", "t.xml"), ("import", "t.xml", "-o", "u.toml")])
+def test_export_and_import_load_no_simulator_and_no_bt_cpp(tmp_path, args):
+    """XML goes through defusedxml; py_trees, simulators and BehaviorTree.CPP stay out."""
+    import sys
+
+    subprocess.run([btuf_executable(), "new", "t.toml"], cwd=tmp_path, check=True)
+    subprocess.run([btuf_executable(), "export", "t.toml", "-o", "t.xml"], cwd=tmp_path, check=True)
+    code = (
+        f"import sys; sys.argv=['btuf', *{list(args)!r}]\n"
+        "from btuf_cli.cli import main\n"
+        "try: main()\n"
+        "except SystemExit as exc: assert not exc.code, exc.code\n"
+        "print(' '.join(m for m in ('py_trees','pybullet','numpy','behaviortreepy','rich') if m in sys.modules))"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == ""

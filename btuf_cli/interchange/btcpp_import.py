@@ -244,8 +244,9 @@ class _Converter:
 
     def node(self, element, document: Document, depth: int, calls: tuple) -> dict:
         """The record of one element and everything under it (SubTrees inlined)."""
-        if depth > MAX_DEPTH * 2:
-            raise BtufError(f"{self.where(document, element)}: nested more than {MAX_DEPTH * 2} levels deep")
+        if depth > MAX_DEPTH:
+            raise BtufError(f"{self.where(document, element)}: nested more than {MAX_DEPTH} levels deep "
+                            "(BehaviorTree.CPP's limit)")
         tag = element.tag
         hint = None
         if tag in ("Action", "Condition", "Control", "Decorator"):
