@@ -131,3 +131,44 @@ def test_subtask3_goal_condition_stops_the_pipeline_from_repeating(built):
     assert not {fixed_names.get(line["node"]) for line in second} & set(PICK_INSPECT_PLACE)
     data = report(built, "subtask3_fixed")
     assert data["result"] == "SUCCESS" and data["runs"][1]["ticks"] == 1
+
+
+#: Each tree `make demo` builds, with the traces its runs leave (trees/Makefile).
+DEMO_TRACES = {
+    "pick_inspect_place": ["pick_inspect_place", "pick_inspect_place.obstacle"],
+    "pick_inspect_place_obstacle": ["pick_inspect_place_obstacle", "pick_inspect_place_obstacle.clear"],
+    "subtask1": ["subtask1"], "subtask1_fixed": ["subtask1_fixed"],
+    "subtask2": ["subtask2"], "subtask2_fixed": ["subtask2_fixed"],
+    "subtask3": ["subtask3"], "subtask3_fixed": ["subtask3_fixed"],
+}
+
+
+@pytest.mark.parametrize("name", DEMO_TRACES)
+def test_every_demo_tree_runs_in_bt_cpp_as_in_btuf(built, name):
+    """The semantic round trip (issue: BT.CPP export): each demo tree, exported, loads in
+    BehaviorTree.CPP itself with every leaf registered from the file's own TreeNodesModel, and
+    ticked with leaves that replay its PyBullet run's statuses, ticks the same leaves in the
+    same order to the same root result; the export also imports back to the same file."""
+    pytest.importorskip("behaviortreepy")
+    from btcpp_replay import Script, btcpp_replay, btuf_replay, runs
+
+    from btuf_cli import store
+    from btuf_cli.plugins import registry_cached
+
+    tree = store.load(built / f"{name}.toml")
+    registry = registry_cached()
+    assert btuf(built, "export", f"{name}.toml", "-o", f"{name}.xml", "--check").returncode == 0
+    back = btuf(built, "import", f"{name}.xml", "-o", f"{name}.back.toml", "--name", tree.name)
+    assert back.returncode == 0 and (built / f"{name}.back.toml").read_text() == (built / f"{name}.toml").read_text()
+    for trace_name in DEMO_TRACES[name]:
+        results = [report(built, trace_name)] if "runs" not in report(built, trace_name) else \
+            report(built, trace_name)["runs"]
+        for run, lines in zip(results, runs(trace(built, trace_name))):
+            script = Script(lines).status
+            ticks = max(line["tick"] for line in lines) + 2
+            ours = btuf_replay(tree, script, ticks)
+            change = (lambda line: (line["tick"], line["node"], line["old"], line["new"]))
+            assert [change(line) for line in ours.trace] == [change(line) for line in lines]  # a faithful replay
+            theirs = btcpp_replay(tree, script, ticks, registry=registry)
+            assert ours.result == theirs.result == run["result"], trace_name
+            assert theirs.leaf_ticks == ours.leaf_ticks, trace_name
