@@ -130,6 +130,8 @@ def test_the_log_matches_bt_cpps_own_file_logger(tmp_path, registry):
 
     assert mine[0] == theirs[0] == 1  # the version byte
     assert tree_part(mine[1]) == tree_part(theirs[1])  # every node: tag, name, _uid, ports; _fullpath
+    models_at = mine[1].index("<TreeNodesModel>")
+    assert mine[1][:models_at] == theirs[1][:models_at]  # to the byte (no node here has two ports)
     models = {m.get("ID"): m for m in ET.fromstring(mine[1]).find("TreeNodesModel")}
     for model in ET.fromstring(theirs[1]).find("TreeNodesModel"):
         ours = models[model.get("ID")]  # every model BT.CPP writes is in btuf's log

@@ -276,6 +276,7 @@ class _Builder:
         kind = "skills" if node.kind == "action" else "conditions"
         found = self.registry.entries[kind].get(node.name, [])
         chosen = [e for e in found if node.plugin is None or e.plugin == node.plugin]
+        chosen.sort(key=lambda e: e.plugin == "builtin")  # a plugin's Idler says more than the null world's
         return chosen[0] if chosen else None
 
     def model(self, name: str, category: str, ports: list, description: str | None = None) -> None:
