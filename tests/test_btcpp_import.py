@@ -66,7 +66,7 @@ def test_losses_are_reported_not_silent(tmp_path):
                   "--allow-unknown")
     assert result.exit_code == 0
     warnings = result.stderr
-    assert "SubTree UpdPosPlus" in warnings and "blackboard remapping (_autoremap, new_pos) is left out" in warnings
+    assert "SubTree UpdPosPlus" in warnings and "_autoremap, new_pos left out (btuf has no blackboard" in warnings
     assert "Repeat (" in warnings and "tickOnce()" in warnings
     assert "imported as placeholders that `btuf run` reports - node types: SetBlackboard" in warnings
 

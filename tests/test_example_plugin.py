@@ -28,7 +28,7 @@ pytestmark = pytest.mark.slow
 
 REPO = Path(__file__).resolve().parents[1]
 EXAMPLE = REPO / "plugins" / "btuf-example"
-DEPENDENCIES = ("typer", "rich", "pluggy", "tomli_w", "py_trees")
+DEPENDENCIES = ("typer", "rich", "pluggy", "tomli_w", "py_trees", "defusedxml")
 IGNORE = shutil.ignore_patterns("build", "dist", "*.egg-info", "__pycache__", ".*")
 
 
@@ -218,3 +218,12 @@ def test_example_plugin_install_use_uninstall(env):
         assert gone.returncode == 2, f"expected exit 2, got {gone.returncode}:\n{gone.stdout}\n{gone.stderr}"
         assert "'Knock'" in gone.stderr or "'Knocked'" in gone.stderr, gone.stderr
         assert "Traceback" not in gone.stderr, gone.stderr
+
+
+def test_export_and_import_in_a_regular_install(env):
+    """The interchange subpackage ships in the wheel: a tree goes to BT.CPP XML and back."""
+    run, btuf, work = env["run"], env["btuf"], env["work"]
+    _check(run(btuf, "new", work / "x.toml"), "btuf new")
+    _check(run(btuf, "export", work / "x.toml", "-o", work / "x.xml"), "btuf export")
+    _check(run(btuf, "import", work / "x.xml", "-o", work / "y.toml", "--name", "x"), "btuf import")
+    assert (work / "y.toml").read_text() == (work / "x.toml").read_text()

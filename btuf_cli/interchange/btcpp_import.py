@@ -65,7 +65,6 @@ class Document:
 class Imported:
     tree: Tree
     notes: list = field(default_factory=list)  # what btuf keeps but runs differently, or left out
-    placeholders: list = field(default_factory=list)  # ids of placeholders (allow_unknown)
 
 
 def parse(path: Path) -> Document:
@@ -221,7 +220,8 @@ class _Converter:
             return named
         if len(self.trees) == 1:
             return next(iter(self.trees))
-        called = {sub.get("ID") for element, _ in self.trees.values() for sub in element.iter("SubTree")}
+        called = {sub.get("ID") for element, _ in self.trees.values() for sub in element.iter()
+                  if sub.tag in ("SubTree", "SubTreePlus")}
         top = [t for t in self.trees if t not in called]
         if len(top) == 1:
             self.notes.append(f"the main tree is {top[0]} (the one no SubTree calls; choose another with --tree)")
@@ -237,8 +237,7 @@ class _Converter:
         if self.renamed:
             self.notes.append("read as BehaviorTree.CPP 3: " + ", ".join(sorted(self.renamed)))
         tree = self.assemble(root_record, element, name)
-        placeholders = [r["id"] for r in self.records if r["fields"].get("role") == "placeholder"]
-        return Imported(validate(tree, str(self.first.path)), self.notes, placeholders)
+        return Imported(validate(tree, str(self.first.path)), self.notes)
 
     # --- nodes -------------------------------------------------------------------
 
@@ -261,7 +260,8 @@ class _Converter:
         children = list(element)
         btuf_id = element.get("_btuf_id")
         mine = self.from_btuf and btuf_id is not None
-        if tag == "ForceFailure" and not mine and len(children) == 1 and children[0].get("_btuf_role") == "reset":
+        if (tag == "ForceFailure" and self.from_btuf and not mine and len(children) == 1
+                and children[0].get("_btuf_role") == "reset"):
             return self.node(children[0], document, depth, calls)  # the wrapper btuf adds to its reset
         where = self.where(document, element)
         fields = self.fields(tag, hint, element, children, where, mine)
@@ -284,10 +284,10 @@ class _Converter:
             raise BtufError(f"{where}: recursive SubTree: {' → '.join(calls + (target,))}")
         if list(element):
             raise BtufError(f"{where}: <SubTree ID={target!r}> must not have children")
-        remaps = sorted(k for k in element.keys() if k not in ("ID", "name") and not k.startswith("_btuf_"))
-        if remaps and not self.from_btuf:
-            self.note(f"SubTree {target} ({where}): its blackboard remapping ({', '.join(remaps)}) is left out "
-                      "(btuf has no blackboard ports)")
+        dropped = sorted(k for k in element.keys() if k != "ID" and not k.startswith("_btuf_"))
+        if dropped and not self.from_btuf:
+            self.note(f"SubTree {target} ({where}): {', '.join(dropped)} left out (btuf has no blackboard "
+                      "ports to remap, and the inlined tree no node of its own to name)")
         tree_element, tree_document = self.trees[target]
         return self.node(list(tree_element)[0], tree_document, depth + 1, calls + (target,))
 
@@ -433,6 +433,9 @@ class _Converter:
             fields["label"] = instance
         if not re.match(r"^[A-Za-z_][A-Za-z0-9_]*$", tag):
             return self.placeholder(tag, hint, element, [], where, "node types")
+        for key, text in ports.items():
+            if text.startswith("{") and text.endswith("}") and not own:
+                self.note(f"{tag} ({where}): port {key}={text} is a blackboard entry in BT.CPP; btuf keeps it as text")
         if entry is None:
             self.problem("skills" if kind == "action" else "conditions", tag, where)
             model = self.models.get(tag, (None, {}))[1]
@@ -449,9 +452,6 @@ class _Converter:
                 if value is None:
                     self.problem("port values of the wrong type", f"{tag}.{key}={text}", where)
                     value = text
-                elif text.startswith("{") and text.endswith("}") and not own:
-                    self.note(f"{tag} ({where}): port {key}={text} is a blackboard entry in BT.CPP; "
-                              "btuf keeps it as text")
                 params[key] = value
             fields["params"] = params
         if own:
