@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import json
 import re
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 from pathlib import Path
 
 from ..errors import BtufError
@@ -27,9 +27,10 @@ from .btcpp_builtins import BUILTIN
 from .btcpp_xml import MAX_DEPTH, port_value
 
 #: What strict XML rejects and tinyxml2 accepts, found in one pass: comments (which may hold
-#: ``--``), CDATA (left alone), quoted attribute values (raw ``<`` and ``&``), and a bare ``&``.
+#: ``--``), CDATA (left alone), quoted attribute values with a ``<`` or ``&`` in them, and a bare ``&``.
 _LENIENT = re.compile(
-    r"<!--(?P<comment>.*?)-->|<!\[CDATA\[.*?\]\]>|(?P<eq>=\s*)(?P<value>\"[^\"]*\"|'[^']*')"
+    r"<!--(?P<comment>.*?)-->|<!\[CDATA\[.*?\]\]>"
+    r"|(?P<eq>=\s*)(?P<value>\"[^\"&<]*[&<][^\"]*\"|'[^'&<]*[&<][^']*')"
     r"|&(?!(?:amp|lt|gt|quot|apos|#[0-9]+|#x[0-9A-Fa-f]+);)",
     re.S,
 )
@@ -54,17 +55,18 @@ def strict(text: str) -> str:
     return _LENIENT.sub(fix, text)
 
 
-@dataclass
 class Document:
-    path: Path
-    root: object  # the <root> element
-    lines: dict  # element → line number
+    """One parsed file: its path, its <root> element, and each element's line number."""
+
+    def __init__(self, path: Path, root, lines: dict):
+        self.path, self.root, self.lines = path, root, lines
 
 
-@dataclass
 class Imported:
-    tree: Tree
-    notes: list = field(default_factory=list)  # what btuf keeps but runs differently, or left out
+    """The tree, and the notes on what btuf keeps but runs differently, or leaves out."""
+
+    def __init__(self, tree: Tree, notes: list):
+        self.tree, self.notes = tree, notes
 
 
 def parse(path: Path) -> Document:

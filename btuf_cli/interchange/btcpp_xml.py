@@ -12,8 +12,6 @@ re-imports to the same tree. What BT.CPP will do differently is returned as note
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field
-
 from ..errors import BtufError
 from ..model import Node, Tree
 from . import mapping
@@ -24,15 +22,13 @@ from .xmltext import COMMENT, Element, write
 MAX_DEPTH = 256
 
 
-@dataclass
 class Export:
-    """The parts of an exported file: what ``to_text`` and the ``.btlog`` writer print."""
+    """The parts of an exported file, which ``to_text`` and the ``.btlog`` writer print: the main
+    tree's ID, each <BehaviorTree> by ID (main first), the TreeNodesModel entries of the nodes
+    that are not BT.CPP built-ins, <root>'s attributes, and notes on what BT.CPP does differently."""
 
-    main: str  # the main tree's BehaviorTree ID
-    trees: dict  # BehaviorTree ID → its <BehaviorTree> element, main first
-    models: list  # TreeNodesModel entries of the nodes that are not BT.CPP built-ins
-    root_attrs: list
-    notes: list = field(default_factory=list)
+    def __init__(self, main: str, trees: dict, models: list, root_attrs: list, notes: list):
+        self.main, self.trees, self.models, self.root_attrs, self.notes = main, trees, models, root_attrs, notes
 
 
 def export(tree: Tree, registry=None) -> Export:

@@ -8,19 +8,19 @@ Parsing always goes through a maintained parser (``btcpp_import``).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 COMMENT = "!--"
 
 
-@dataclass
 class Element:
-    tag: str
-    attrs: list = field(default_factory=list)  # [(name, value)], in the order written
-    children: list = field(default_factory=list)
-    text: str | None = None
-    node: str | None = None  # the btuf node this element stands for
-    mirror: str | None = None  # a wrapper of ``node`` that is no node of its own: "same" or "reset"
+    """One element: ``attrs`` as (name, value) pairs in the order written; ``node`` is the btuf
+    node it stands for, ``mirror`` says it is a wrapper of that node ("same" or "reset")."""
+
+    __slots__ = ("tag", "attrs", "children", "text", "node", "mirror")
+
+    def __init__(self, tag: str, attrs=None, children=None, text: str | None = None, node: str | None = None,
+                 mirror: str | None = None):
+        self.tag, self.attrs, self.children = tag, list(attrs or ()), list(children or ())
+        self.text, self.node, self.mirror = text, node, mirror
 
     def get(self, name: str, default=None):
         for key, value in self.attrs:
