@@ -204,6 +204,23 @@ def _parse_params(pairs):
 # --- creating ---------------------------------------------------------------
 
 
+def create(ctx: typer.Context, tree: Path, text: str, force: bool, copied_from: Optional[str] = None) -> None:
+    """Write a new tree and start its history (``new``, ``import``): one ``new`` entry,
+    noting where a copy came from; with ``force`` an existing tree is replaced."""
+    from .transaction import changing
+
+    with changing(tree) as tx:
+        if tx.exists() and not force:
+            raise BtufError(f"{tree} already exists (use --force to overwrite it)")
+        if tx.path.is_dir():
+            raise BtufError(f"{tree} is a folder")
+        current = tx.read() if tx.exists() else None
+        entry = {"op": "new", "command": _invocation(ctx)}
+        if copied_from:
+            entry["from"] = copied_from
+        tx.commit(text, entry, current)
+
+
 @command("new")
 def new(
     ctx: typer.Context,
@@ -230,20 +247,8 @@ def new(
         new_tree = edits.new_free(name, root)
     else:
         new_tree = edits.new_guided(name)
-    text = store.dumps(new_tree)
     _check_render_target(render, tree)
-    from .transaction import changing
-
-    with changing(tree) as tx:
-        if tx.exists() and not force:
-            raise BtufError(f"{tree} already exists (use --force to overwrite it)")
-        if tx.path.is_dir():
-            raise BtufError(f"{tree} is a folder")
-        current = tx.read() if tx.exists() else None
-        entry = {"op": "new", "command": _invocation(ctx)}
-        if from_tree:
-            entry["from"] = str(from_tree)
-        tx.commit(text, entry, current)
+    create(ctx, tree, store.dumps(new_tree), force, str(from_tree) if from_tree else None)
     tell(f"{tree}: new {new_tree.structure} tree {name!r}" + (f" copied from {from_tree}" if from_tree else ""))
     _maybe_render(new_tree, render)
 
@@ -525,4 +530,4 @@ def _click_group(argv: List[str]):
 
 
 # Commands that live in their own modules register themselves on ``app`` (cheap imports only).
-from . import cli_render, cli_run  # noqa: E402,F401
+from . import cli_interchange, cli_render, cli_run  # noqa: E402,F401

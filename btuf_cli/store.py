@@ -168,8 +168,8 @@ def os_error(path: Path | str, exc: OSError, doing: str) -> BtufError:
     return BtufError(f"{path}: cannot {doing}: {exc.strerror or exc}")
 
 
-def write_atomic(path: Path, text: str) -> None:
-    """Replace ``path`` with ``text`` so that a crash leaves the old or the new file."""
+def write_atomic(path: Path, text: str | bytes) -> None:
+    """Replace ``path`` with ``text`` (or bytes) so that a crash leaves the old or the new file."""
     tmp = prepare(path, text)
     try:
         install(tmp, path)
@@ -178,10 +178,10 @@ def write_atomic(path: Path, text: str) -> None:
         raise
 
 
-def prepare(path: Path, text: str) -> str:
+def prepare(path: Path, text: str | bytes) -> str:
     """Write ``text`` into a new temporary file beside ``path`` (synced to disk, with
     ``path``'s permissions); ``install`` puts it in place, ``discard`` removes it."""
-    data = text.encode("utf-8")
+    data = text.encode("utf-8") if isinstance(text, str) else text
     try:
         mode = path.stat().st_mode & 0o7777
     except FileNotFoundError:
