@@ -49,18 +49,45 @@ Factory = Union[str, Callable[..., Any]]
 PARAM_TYPES = {int: "int", float: "float", bool: "bool", str: "str"}
 
 
+def _of_type(value, kind: type) -> bool:
+    """Whether ``value`` fits a parameter type (an int is a fine float, a bool is no number)."""
+    if kind is bool or isinstance(value, bool):
+        return kind is bool and isinstance(value, bool)
+    return isinstance(value, (int, float) if kind is float else kind)
+
+
 @dataclass(frozen=True)
 class Param:
-    """One declared parameter of a skill or condition."""
+    """One declared parameter of a skill or condition.
+
+    ``choices`` (the only values allowed) and ``min``/``max`` (inclusive bounds, for
+    numbers) are optional; btuf refuses other values when a tree is edited or run, and
+    ``btuf skills`` shows them.
+    """
 
     name: str
     type: type = str
     default: Any = None
     help: str = ""
+    choices: tuple = ()
+    min: int | float | None = None
+    max: int | float | None = None
 
     def __post_init__(self):
         if self.type not in PARAM_TYPES:
             raise TypeError(f"parameter {self.name!r}: type must be one of int, float, bool, str")
+        numeric = self.type in (int, float)
+        for value in self.choices:
+            if not _of_type(value, self.type):
+                raise TypeError(f"parameter {self.name!r}: choice {value!r} is not a {self.type_name}")
+        for bound in ("min", "max"):
+            value = getattr(self, bound)
+            if value is None:
+                continue
+            if not numeric or isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise TypeError(f"parameter {self.name!r}: {bound} is for int and float parameters, as a number")
+        if self.min is not None and self.max is not None and self.min > self.max:
+            raise TypeError(f"parameter {self.name!r}: min {self.min} is above max {self.max}")
 
     @property
     def type_name(self) -> str:
@@ -106,21 +133,31 @@ class Condition:
 @dataclass(frozen=True)
 class Simulator:
     """A simulator: ``factory(gui=False, **options)`` returns an object with the
-    simulator interface (see :class:`SimulatorInterface`)."""
+    simulator interface (see :class:`SimulatorInterface`).
+
+    ``facts`` are what holds (``"X"``) or does not hold (``"!X"``) whenever a run starts
+    in this world, whatever the scene; with ``closed_world`` every other fact that skills
+    declare does not hold at the start (the ``null`` world starts empty). ``btuf check``
+    reasons from them; facts it is not told about are left to the world.
+    """
 
     name: str
     description: str
     factory: Factory
+    facts: tuple[str, ...] = ()
+    closed_world: bool = False
 
 
 @dataclass(frozen=True)
 class Scene:
-    """A named scene file that a simulator can load."""
+    """A named scene file that a simulator can load; ``facts`` hold (or, with ``!``, do
+    not hold) when a run starts in it, on top of its simulator's."""
 
     name: str
     path: str
     simulator: str
     description: str = ""
+    facts: tuple[str, ...] = ()
 
 
 class SimulatorInterface:

@@ -13,7 +13,9 @@ _B = "btuf_cli.builtin_behaviours:"
 
 @hookimpl(trylast=True)
 def btuf_register_simulators(register):
-    register(Simulator("null", "No physics: a clock of facts, for dry runs of a tree's logic.", _B + "NullWorld"))
+    # Its world is a dict of facts that every run starts empty: no declared fact holds.
+    register(Simulator("null", "No physics: a clock of facts, for dry runs of a tree's logic.", _B + "NullWorld",
+                       closed_world=True))
 
 
 @hookimpl(trylast=True)
@@ -25,8 +27,8 @@ def btuf_register_skills(register):
             "Run for some ticks, then end with the given result.",
             _B + "Wait",
             params=(
-                Param("ticks", int, 1, "ticks to stay RUNNING"),
-                Param("result", str, "SUCCESS", "SUCCESS or FAILURE at the end"),
+                Param("ticks", int, 1, "ticks to stay RUNNING", min=0),
+                Param("result", str, "SUCCESS", "the result at the end", choices=("SUCCESS", "FAILURE")),
             ),
             simulators=SIM,
         )
@@ -39,7 +41,7 @@ def btuf_register_skills(register):
             params=(
                 Param("fact", str, "done", "the fact's name"),
                 Param("value", bool, True, "whether it holds afterwards"),
-                Param("ticks", int, 1, "ticks to stay RUNNING first"),
+                Param("ticks", int, 1, "ticks to stay RUNNING first", min=0),
             ),
             simulators=SIM,
         )

@@ -386,12 +386,19 @@ def stats(
 
 
 @command("plugins")
-def plugins_cmd(as_json: bool = typer.Option(False, "--json", help="JSON instead of a table.")):
+def plugins_cmd(
+    as_json: bool = typer.Option(False, "--json", help="JSON instead of a table."),
+    check: bool = typer.Option(False, "--check", help="Check the plugins' declarations instead (exit 1 on an error)."),
+):
     """List installed plugins, their versions and what each provides (broken ones with their error)."""
     from . import view
     from .plugins import load_registry
 
     registry = load_registry(_state["no_plugins"])
+    if check:
+        from .cli_check import check_plugins
+
+        raise typer.Exit(check_plugins(registry, as_json))
     if as_json:
         print_json(view.plugins_json(registry), indent=2)
     else:
@@ -480,4 +487,4 @@ def _click_group(argv: List[str]):
 
 
 # Commands that live in their own modules register themselves on ``app`` (cheap imports only).
-from . import cli_render, cli_run  # noqa: E402,F401
+from . import cli_check, cli_render, cli_run  # noqa: E402,F401

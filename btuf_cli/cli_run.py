@@ -83,6 +83,7 @@ def run_cmd(
     from . import compile as compiler
 
     plan = compiler.plan(document, registry, simulator)
+    _warn_check(document, registry, simulator, scene_name, str(tree))
     count = episodes or 1
     seeds = [seed + i for i in range(count)]
     spec = Spec(
@@ -142,6 +143,20 @@ def run_cmd(
 
 
 # --- helpers ----------------------------------------------------------------------
+
+
+def _warn_check(document, registry, simulator: str, scene: str | None, target: str) -> None:
+    """`btuf check`'s errors as warnings before the run; the run goes ahead whatever they say."""
+    from . import check
+
+    try:
+        report = check.check(document, registry, simulator, scene, target=target)
+    except Exception as exc:  # noqa: BLE001 - a check must never stop a run
+        print(f"btuf: warning: the check before the run failed: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return
+    for finding in report.findings:
+        if finding.severity == "error":
+            print(f"btuf: warning: check: {finding.line()[len('error '):]}", file=sys.stderr)
 
 
 def _simulate(spec, seeds, jobs, count, registry, simulator, gui, plan, console, title, results):

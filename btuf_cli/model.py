@@ -56,6 +56,8 @@ PREFIX = {
 
 NAME_RE = re.compile(r"^(?:([A-Za-z_][A-Za-z0-9_.-]*):)?([A-Za-z_][A-Za-z0-9_]*)\??$")
 ID_RE = re.compile(r"^[A-Za-z][A-Za-z0-9_-]*$")
+#: An entry of a tree's ``check.ignore`` list: a rule of ``btuf check``, or a rule at one node.
+IGNORE_RE = re.compile(r"^[a-z][a-z0-9-]*(?:@[A-Za-z][A-Za-z0-9_-]*)?$")
 
 
 @dataclass(frozen=True)
@@ -121,6 +123,7 @@ class Tree:
     root: str
     nodes: Mapping[str, Node]
     counters: Mapping[str, int] = field(default_factory=dict)
+    ignore: tuple[str, ...] = ()  # findings of `btuf check` not to report: "RULE" or "RULE@NODE"
 
     @property
     def guided(self) -> bool:

@@ -52,6 +52,20 @@ def coerce(value, type_name: str, key: str, owner: str):
     raise BtufError(f"{owner}: parameter {key!r} must be {_A[type_name]}, not {value!r}")
 
 
+def within(value, declared: dict, owner: str):
+    """Check a typed value against a declared parameter's ``choices`` and ``min``/``max``."""
+    key, choices = declared["name"], declared.get("choices")
+    if choices and value not in choices:
+        allowed = ", ".join(_as_text(c) for c in choices)
+        raise BtufError(f"{owner}: parameter {key!r} must be one of {allowed}, not {_as_text(value)}")
+    low, high = declared.get("min"), declared.get("max")
+    if low is not None and value < low:
+        raise BtufError(f"{owner}: parameter {key!r} must be at least {low}, not {value}")
+    if high is not None and value > high:
+        raise BtufError(f"{owner}: parameter {key!r} must be at most {high}, not {value}")
+    return value
+
+
 def _as_text(value) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"

@@ -34,7 +34,7 @@ HOOKS = {
     "simulators": "btuf_register_simulators",
     "scenes": "btuf_register_scenes",
 }
-CACHE_FORMAT = 1
+CACHE_FORMAT = 2  # 2: start facts of simulators and scenes, parameter choices and bounds
 
 
 def plugins_disabled() -> bool:
@@ -69,6 +69,8 @@ class Entry:
     violates: list = field(default_factory=list)
     path: str | None = None  # scenes
     simulator: str | None = None  # scenes
+    facts: list = field(default_factory=list)  # simulators and scenes: what holds when a run starts
+    closed_world: bool | None = None  # simulators: every other declared fact does not hold at the start
     record: object = None  # the live record (not cached)
 
     def as_json(self) -> dict:
@@ -137,7 +139,7 @@ class Registry:
 
     def check_params(self, entry: Entry, params: dict) -> dict:
         """Typed parameters with defaults left to the plugin; unknown keys and wrong types are errors."""
-        from .params import coerce
+        from .params import coerce, within
 
         declared = {p["name"]: p for p in entry.params}
         owner = f"{entry.name}"
@@ -146,7 +148,7 @@ class Registry:
             if key not in declared:
                 names = ", ".join(declared) or "none"
                 raise BtufError(f"{owner} has no parameter {key!r} (its parameters: {names})")
-            checked[key] = coerce(value, declared[key]["type"], key, owner)
+            checked[key] = within(coerce(value, declared[key]["type"], key, owner), declared[key], owner)
         return checked
 
 
@@ -172,17 +174,30 @@ def _entry_from_record(kind: str, plugin: str, record) -> Entry:
     if kind == "scenes":
         entry.path = str(record.path)
         entry.simulator = record.simulator
+        entry.facts = list(record.facts)
         return entry
     entry.factory = record.factory if isinstance(record.factory, str) else None
+    if kind == "simulators":
+        entry.facts = list(record.facts)
+        entry.closed_world = record.closed_world or None
     if kind in ("skills", "conditions"):
-        entry.params = [
-            {"name": p.name, "type": p.type_name, "default": p.default, "help": p.help} for p in record.params
-        ]
+        entry.params = [_param_json(p) for p in record.params]
         entry.simulators = list(record.simulators)
         entry.requires = list(record.requires)
         entry.achieves = list(record.achieves)
         entry.violates = list(record.violates)
     return entry
+
+
+def _param_json(param) -> dict:
+    """A declared parameter as plain data; choices and bounds only when declared."""
+    data = {"name": param.name, "type": param.type_name, "default": param.default, "help": param.help}
+    if param.choices:
+        data["choices"] = list(param.choices)
+    for bound in ("min", "max"):
+        if getattr(param, bound) is not None:
+            data[bound] = getattr(param, bound)
+    return data
 
 
 def load_registry(no_plugins: bool | None = None, extra: tuple = ()) -> Registry:

@@ -14,13 +14,13 @@ from pathlib import Path
 
 from . import cache
 from .errors import BtufError
-from .model import FORMAT_VERSION, Node, Tree, validate
+from .model import FORMAT_VERSION, IGNORE_RE, Node, Tree, validate
 
 # tomllib, tomli_w, tempfile and glob are imported where they are used: a command that
 # only reads a cached large tree, or only writes, should not pay for the others.
 
 HEADER = "# A btuf behaviour tree. Edit it with btuf commands; `btuf show` prints it.\n"
-TOP_KEYS = ("format", "name", "structure", "root", "counters", "nodes")
+TOP_KEYS = ("format", "name", "structure", "root", "check", "counters", "nodes")
 NODE_FIELDS = {
     # field: the type(s) its value must have
     "kind": str,
@@ -56,9 +56,11 @@ def serialize(tree: Tree) -> tuple[str, dict]:
         "name": tree.name,
         "structure": tree.structure,
         "root": tree.root,
-        "counters": {k: tree.counters[k] for k in sorted(tree.counters)},
-        "nodes": {node.id: _node_table(node) for node, _ in tree.walk()},
     }
+    if tree.ignore:  # only when set, so files without it keep every byte
+        doc["check"] = {"ignore": list(tree.ignore)}
+    doc["counters"] = {k: tree.counters[k] for k in sorted(tree.counters)}
+    doc["nodes"] = {node.id: _node_table(node) for node, _ in tree.walk()}
     import tomli_w
 
     return HEADER + tomli_w.dumps(doc), doc
@@ -107,8 +109,23 @@ def _from_doc(doc: dict, where: str) -> Tree:
     if not isinstance(doc["nodes"], dict):
         raise BtufError(f"{where}: 'nodes' must be a table")
     nodes = {node_id: _parse_node(node_id, table, where) for node_id, table in doc["nodes"].items()}
-    tree = Tree(doc["name"], doc["structure"], doc["root"], nodes, counters)
+    tree = Tree(doc["name"], doc["structure"], doc["root"], nodes, counters, _parse_check(doc.get("check"), where))
     return validate(tree, where)
+
+
+def _parse_check(table, where: str) -> tuple[str, ...]:
+    """The ``[check]`` table: ``ignore``, a list of ``RULE`` or ``RULE@NODE`` (btuf check)."""
+    if table is None:
+        return ()
+    if not isinstance(table, dict):
+        raise BtufError(f"{where}: 'check' must be a table")
+    unknown = sorted(set(table) - {"ignore"})
+    if unknown:
+        raise BtufError(f"{where}: check: unknown key {unknown[0]!r}")
+    ignore = table.get("ignore", [])
+    if not isinstance(ignore, list) or not all(isinstance(item, str) and IGNORE_RE.match(item) for item in ignore):
+        raise BtufError(f"{where}: check.ignore must list rule ids, each optionally @NODE (like 'no-goal@F0')")
+    return tuple(ignore)
 
 
 def _parse_node(node_id: str, table, where: str) -> Node:

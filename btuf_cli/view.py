@@ -157,4 +157,21 @@ def print_skills(registry, simulator: str | None = None) -> None:
             console.print(f"      {escape(item.get('description', ''))}")
             for p in item["params"]:
                 help_text = f"  {p['help']}" if p.get("help") else ""
-                console.print(f"      [cyan]{escape(p['name'])}[/]: {escape(p['type'])} = {escape(repr(p['default']))}{escape(help_text)}")
+                allowed = param_range(p)
+                allowed = f" ({allowed})" if allowed else ""
+                console.print(f"      [cyan]{escape(p['name'])}[/]: {escape(p['type'])} = {escape(repr(p['default']))}"
+                              f"{escape(allowed)}{escape(help_text)}")
+
+
+def param_range(param: dict) -> str:
+    """What a parameter allows beyond its type: ``one of A, B``, ``0.05 to 4``, ``at least 0``."""
+    if param.get("choices"):
+        return "one of " + ", ".join(_value(c) for c in param["choices"])
+    low, high = param.get("min"), param.get("max")
+    if low is not None and high is not None:
+        return f"{low} to {high}"
+    if low is not None:
+        return f"at least {low}"
+    if high is not None:
+        return f"at most {high}"
+    return ""

@@ -17,7 +17,7 @@ _HERE = os.path.dirname(os.path.abspath(__file__))
 
 def _common(timeout: float) -> tuple[Param, ...]:
     return (
-        Param("speed", float, 1.0, "motion speed scale (1.0 = normal)"),
+        Param("speed", float, 1.0, "motion speed scale (1.0 = normal)", min=0.05),
         Param("timeout", float, timeout, "give up after this many simulated seconds"),
     )
 
@@ -37,12 +37,12 @@ SKILLS = (
     _skill("FreeArmFromUnderneathTable", "Swing the tucked arm out from under the table and unfold it to home.",
            15.0, achieves=("!ArmBlockedByTable",)),
     _skill("ReachObjectWithArm", "Move the open gripper above the object and down around it.", 10.0,
-           (Param("hover", float, 0.12, "height above the object before the final descent (m)"),),
+           (Param("hover", float, 0.12, "height above the object before the final descent (m)", min=0.0),),
            requires=("!ArmBlockedByTable", "ObstacleRemoved"), achieves=("ObjectReachedWithArm",)),
     _skill("GraspObjectWithGripper", "Close the fingers on the object; fails when they close on nothing.", 4.0,
            requires=("ObjectReachedWithArm",), achieves=("ObjectGraspedWithGripper",)),
     _skill("LiftObjectFromTableWithArm", "Lift the grasped object straight up from the table.", 6.0,
-           (Param("height", float, 0.15, "lift the object's bottom this far above the table (m)"),),
+           (Param("height", float, 0.15, "lift the object's bottom this far above the table (m)", min=0.0),),
            requires=("ObjectGraspedWithGripper",), violates=("ObjectPlacedOnTable",)),
     _skill("InspectObjectWhileLiftedFromTable", "Turn and tilt the lifted object in front of the inspection camera.",
            25.0, requires=("ObjectGraspedWithGripper",), achieves=("ObjectInspectedWhileLiftedFromTable",)),
@@ -96,14 +96,19 @@ def btuf_register_simulators(register):
         name="pybullet",
         description="PyBullet physics: a Franka Panda, a table and a cube (30 Hz ticks, 240 Hz physics).",
         factory="btuf_pybullet.world:World",
+        # Whatever the scene, a run starts with nothing reached, grasped, inspected or placed.
+        facts=("!ObjectReachedWithArm", "!ObjectGraspedWithGripper", "!ObjectInspectedWhileLiftedFromTable",
+               "!ObjectPlacedOnTable"),
     ))
 
 
 @hookimpl
 def btuf_register_scenes(register):
-    for name, description in (
-        ("pick_place", "The thesis's pick-and-place task: arm tucked under the table, a cube on it."),
-        ("pick_place_obstacle", "pick_place with a box between robot and cube that blocks the plain reach."),
+    for name, description, facts in (
+        ("pick_place", "The thesis's pick-and-place task: arm tucked under the table, a cube on it.",
+         ("ArmBlockedByTable", "ObstacleRemoved")),
+        ("pick_place_obstacle", "pick_place with a box between robot and cube that blocks the plain reach.",
+         ("ArmBlockedByTable", "!ObstacleRemoved")),
     ):
         register(Scene(name=name, path=os.path.join(_HERE, "scenes", f"{name}.toml"),
-                       simulator="pybullet", description=description))
+                       simulator="pybullet", description=description, facts=facts))

@@ -1,0 +1,1067 @@
+"""`btuf check`: a tree's mistakes found from the facts its skills declare, before any run.
+
+Ögren's design criteria for backward-chained trees (thesis 3.2.4) as a static check:
+every action's required facts are established before it runs, no action undoes a
+sub-goal that a later one still needs, every goal can be reached, nothing is dead.
+The analysis is the thesis's AND-OR view of the tree: the facts that hold are pushed
+through it in tick order (a sequence is AND, a fallback OR), with three values per
+fact - holds, does not hold, or left to the world (not known at the start). The
+README ("Checking a tree") states the exact rules and their limits.
+
+Pure functions on the Tree model and the registry's plain declarations: nothing here
+imports py_trees, a simulator or the command line, so a check costs milliseconds.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass, field
+
+from . import suggest
+from .errors import BtufError
+from .model import Node, Tree
+
+#: Every rule: id → (severity, what it finds). Ids are what --ignore and check.ignore take.
+RULES = {
+    "precondition": ("error", "an action's required fact is not established on every path that reaches it"),
+    "violated-subgoal": ("error", "an action undoes a fact that held before it and that a later action needs"),
+    "assumption": ("note", "an action relies on a fact the world decides at the start: nothing achieves or checks it"),
+    "branch-cannot-succeed": ("error", "a chained branch whose actions cannot succeed where it stands"),
+    "always-holds": ("warning", "a condition that always holds where it is checked, so what it guards never runs"),
+    "never-runs": ("warning", "a part of the tree that can never run"),
+    "cannot-succeed": ("error", "by the declarations the tree can never succeed"),
+    "goal-unachieved": ("warning", "a goal condition that its action list does not achieve"),
+    "no-goal": ("warning", "an action list without a goal condition: every run redoes all of it"),
+    "reactive-retry": ("warning", "a fallback without memory with an action before another child"),
+    "reactive-restart": ("warning", "a sequence without memory with two children that run actions"),
+    "self-preempt": ("warning", "a reactive check above an action that the action's own side effects flip"),
+    "parallel-threshold": ("error", "a parallel whose success threshold exceeds its children"),
+    "decorator-empty": ("error", "a decorator without a child"),
+    "empty-actions": ("error", "an empty action list: nothing can achieve its goal"),
+    "unknown-leaf": ("error", "a skill or condition that no installed plugin provides"),
+    "wrong-simulator": ("error", "a skill or condition that does not work with the simulator"),
+    "ambiguous": ("error", "a name that several plugins register"),
+    "bad-param": ("error", "a parameter the skill does not declare, of the wrong type, or outside its range or choices"),
+    "unknown-fact": ("warning", "a declared fact that names no known condition"),
+    "ignore-list": ("warning", "an ignore entry that names no rule or no node of the tree"),
+}
+#: Rules of `btuf plugins --check` (the plugins' own declarations).
+PLUGIN_RULES = {
+    "unknown-fact": ("error", "a declared fact that names no known condition"),
+    "untyped-param": ("error", "a parameter whose default does not fit its type (the type was left out)"),
+    "param-default": ("error", "a parameter whose default is outside its own choices or range"),
+    "no-idler": ("error", "a simulator without an Idler skill (the guided structure needs one)"),
+    "fact-conflict": ("warning", "a skill that both achieves and violates a fact"),
+    "unknown-simulator": ("warning", "a skill, condition or scene for a simulator that is not installed"),
+    "broken-plugin": ("error", "a plugin that could not be loaded"),
+}
+SEVERITIES = ("error", "warning", "note")
+
+
+@dataclass(frozen=True)
+class Finding:
+    """One finding: what is wrong at a node, why, and the commands that fix it (best first)."""
+
+    severity: str
+    rule: str
+    node: str | None
+    message: str
+    why: str = ""
+    fixes: tuple[str, ...] = ()
+    related: tuple[str, ...] = ()  # other nodes it names (the action that fails, for violated-subgoal)
+
+    def line(self) -> str:
+        text = f"{self.severity} {self.node or '-'} [{self.rule}] {self.message}"
+        if self.why:
+            text += f": {self.why}"
+        if self.fixes:
+            text += f"; fix: {self.fixes[0]}"
+        return text
+
+    def as_json(self, subject: str = "node") -> dict:
+        return {"severity": self.severity, "rule": self.rule, subject: self.node, "message": self.message,
+                "why": self.why, "fix": self.fixes[0] if self.fixes else None, "fixes": list(self.fixes),
+                "related": list(self.related)}
+
+
+@dataclass
+class Report:
+    findings: list[Finding] = field(default_factory=list)
+    ignored: int = 0
+
+    def count(self, severity: str) -> int:
+        return sum(f.severity == severity for f in self.findings)
+
+
+# --- facts --------------------------------------------------------------------------
+
+HOLDS, FAILS, WORLD = "T", "F", "S"  # a fact holds, does not hold, or as the world starts (unknown)
+
+
+def literal(text: str) -> tuple[str, bool]:
+    """``"!ArmBlockedByTable"`` → ("ArmBlockedByTable", False): a fact and whether it must hold."""
+    return (text[1:], False) if text.startswith("!") else (text, True)
+
+
+def _show(fact: str, want: bool) -> str:
+    return fact if want else f"not {fact}"
+
+
+def _truth(want: bool) -> str:
+    return HOLDS if want else FAILS
+
+
+class Value(tuple):
+    """One fact's possible values on the paths that reach a point: ``vals`` ⊆ {T, F, S};
+    ``by``: the nodes that set it last ("" for the start); ``broke``: (violator, value)
+    pairs of actions that undid it after it held."""
+
+    __slots__ = ()
+
+    def __new__(cls, vals, by=frozenset(), broke=frozenset()):
+        return tuple.__new__(cls, (vals, by, broke))
+
+    vals = property(lambda self: self[0])
+    by = property(lambda self: self[1])
+    broke = property(lambda self: self[2])
+
+    def join(self, other: "Value") -> "Value":
+        if self == other:
+            return self
+        return Value(self[0] | other[0], self[1] | other[1], self[2] | other[2])
+
+    def refined(self, truth: str) -> "Value":
+        return Value(frozenset((truth,)), self[1], frozenset(b for b in self[2] if b[1] == truth))
+
+
+_ONE = {t: frozenset((t,)) for t in (HOLDS, FAILS, WORLD)}
+_START = frozenset(("",))
+EMPTY = (None, None)  # a flow that reaches nothing
+
+
+# --- the analysis ----------------------------------------------------------------------
+
+
+@dataclass
+class _Leaf:
+    """A leaf as the analysis sees it: its declared facts (actions) or checked fact (conditions)."""
+
+    node: Node
+    entry: object = None  # the registry entry, None when unknown
+    requires: tuple = ()
+    achieves: tuple = ()
+    violates: tuple = ()
+    fact: str = ""  # conditions: the fact it checks (name, with its parameters when it has any)
+
+
+class _Watch:
+    """A reactive ancestor's earlier, action-free children: re-checked before an action's
+    second tick; a fallback's check that now holds (or a sequence's that now fails) ends
+    the ancestor at once. ``exits`` collects the flows that leave that way."""
+
+    __slots__ = ("node", "fallback", "guards", "exits")
+
+    def __init__(self, node: str, fallback: bool, guards: tuple, exits: list):
+        self.node, self.fallback, self.guards, self.exits = node, fallback, guards, exits
+
+
+class Analysis:
+    """Facts pushed through the tree. A flow is (ideal, recovery): states reached when every
+    skill does what it declares and the world's start is as assumed, and states reached only
+    after some action failed anyway (physics) or an assumption about the start broke.
+    A state maps facts to Values; a fact it does not name has its start value."""
+
+    def __init__(self, tree: Tree, leaves: dict, start: dict, default: Value, tracked: frozenset):
+        self.tree, self.leaves, self.start, self.default, self.tracked = tree, leaves, start, default, tracked
+        self.inputs: dict = {}  # node id → the flow that reaches it (joined over every visit)
+        self.outputs: dict = {}  # node id → (success flow, failure flow)
+        self.action_free: set = set()
+        self.touched: dict = {}  # node id → facts its actions change
+        for node, _ in reversed(list(tree.walk())):
+            if node.kind == "action":
+                leaf = leaves.get(node.id)
+                facts = frozenset(f for f, _ in (leaf.achieves + leaf.violates)) if leaf else frozenset()
+                self.touched[node.id] = facts
+            else:
+                facts = frozenset().union(*(self.touched[c] for c in node.children)) if node.children else frozenset()
+                self.touched[node.id] = facts
+                if all(c in self.action_free for c in node.children):
+                    self.action_free.add(node.id)
+
+    # --- states and flows --------------------------------------------------
+
+    def value(self, state: dict, fact: str) -> Value:
+        found = state.get(fact)
+        if found is not None:
+            return found
+        start = self.start.get(fact)
+        if start is not None:
+            return start
+        return self.default if fact in self.tracked else _WORLD_VALUE
+
+    def join_states(self, a, b):
+        if a is None:
+            return b
+        if b is None or a is b:
+            return a
+        joined = dict(a)
+        for fact in set(a) | set(b):
+            va, vb = self.value(a, fact), self.value(b, fact)
+            joined[fact] = va.join(vb)
+        return joined
+
+    def join(self, x, y):
+        if x is EMPTY or x == EMPTY:
+            return y
+        if y is EMPTY or y == EMPTY:
+            return x
+        return (self.join_states(x[0], y[0]), self.join_states(x[1], y[1]))
+
+    def refine(self, state, fact: str, truth: str):
+        """The state where ``fact`` has ``truth``, or None when it cannot have it there."""
+        if state is None:
+            return None
+        value = self.value(state, fact)
+        if truth not in value.vals and WORLD not in value.vals:
+            return None
+        if value.vals == _ONE[truth]:
+            return state
+        changed = dict(state)
+        changed[fact] = value.refined(truth)
+        return changed
+
+    def loosen(self, state, facts):
+        """The state where ``facts`` may have changed either way (parallel children, partial work)."""
+        if state is None or not facts:
+            return state
+        changed = dict(state)
+        for fact in facts:
+            value = self.value(state, fact)
+            changed[fact] = Value(value.vals | _BOTH, value.by, value.broke)
+        return changed
+
+    # --- nodes -------------------------------------------------------------
+
+    def run(self, node_id: str, flow, watches=(), record=True):
+        """(success flow, failure flow) of ``node_id`` entered with ``flow``."""
+        if flow == EMPTY:
+            return EMPTY, EMPTY
+        node = self.tree.nodes[node_id]
+        kind = node.kind
+        if kind == "action":
+            out = self._action(node, flow, watches)
+        elif kind == "condition":
+            out = self._condition(node, flow)
+        elif kind == "sequence":
+            out = self._sequence(node, flow, watches, record)
+        elif kind == "fallback":
+            out = self._fallback(node, flow, watches, record)
+        elif kind == "parallel":
+            out = self._parallel(node, flow, watches, record)
+        else:
+            out = self._decorator(node, flow, watches, record)
+        if node.role == "reset":  # compiled inside SuccessIsFailure: the reset reads as failure
+            out = (EMPTY, self.join(*out))
+        if record:
+            seen = self.inputs.get(node_id)
+            self.inputs[node_id] = flow if seen is None else self.join(seen, flow)
+            before = self.outputs.get(node_id)
+            self.outputs[node_id] = out if before is None else (self.join(before[0], out[0]),
+                                                                self.join(before[1], out[1]))
+        return out
+
+    def _condition(self, node: Node, flow):
+        fact = self.leaves[node.id].fact
+        return ((self.refine(flow[0], fact, HOLDS), self.refine(flow[1], fact, HOLDS)),
+                (self.refine(flow[0], fact, FAILS), self.refine(flow[1], fact, FAILS)))
+
+    def _action(self, node: Node, flow, watches):
+        leaf = self.leaves.get(node.id)
+        if leaf is None or leaf.entry is None:
+            return flow, flow  # unknown skill: anything may happen (and the run refuses it)
+        ok_ideal, bad_ideal, assumed = self._requirements(flow[0], leaf, True)
+        ok_recovery, bad_recovery, _ = self._requirements(flow[1], leaf, False)
+        ok = self._recheck((ok_ideal, ok_recovery), watches)
+        success = (self._apply(ok[0], leaf, node.id), self._apply(ok[1], leaf, node.id))
+        # It may still fail for reasons no declaration names (physics), part-way through its effects.
+        faults = [self.join_states(s, self._apply(s, leaf, node.id)) for s in ok if s is not None]
+        recovery_failure = bad_recovery
+        for state in [assumed, *faults]:
+            recovery_failure = self.join_states(recovery_failure, state)
+        return success, (bad_ideal, recovery_failure)
+
+    def _requirements(self, state, leaf: _Leaf, ideal: bool):
+        """(where all requirements hold, where one is known not to, where one the world decides
+        may not). In the ideal flow what the world decides is assumed to hold."""
+        if state is None:
+            return None, None, None
+        ok, bad, assumed = state, None, None
+        for fact, want in leaf.requires:
+            vals = self.value(state, fact).vals
+            if _truth(not want) in vals:
+                bad = state
+            if WORLD in vals:
+                if ideal:
+                    assumed = state
+                else:
+                    bad = state
+            ok = self.refine(ok, fact, _truth(want))
+        return ok, bad, assumed
+
+    def _apply(self, state, leaf: _Leaf, node_id: str):
+        """The state after the action succeeded: its achieves hold, then its violates do not."""
+        if state is None:
+            return None
+        changed = dict(state)
+        mark = frozenset((node_id,))
+        for fact, want in leaf.achieves:
+            changed[fact] = Value(_ONE[_truth(want)], mark)
+        for fact, want in leaf.violates:
+            before = self.value(changed, fact)
+            after = _truth(not want)
+            held = _truth(want) in before.vals or WORLD in before.vals
+            changed[fact] = Value(_ONE[after], mark, frozenset(((node_id, after),)) if held else frozenset())
+        return changed
+
+    def _recheck(self, flow, watches):
+        """Before an action's second tick, every reactive ancestor re-checks its earlier checks
+        (outermost first) on the state the action started in; what leaves is an exit."""
+        for watch in watches:
+            for guard in watch.guards:
+                if flow == EMPTY:
+                    return flow
+                holds, fails = self.run(guard, flow, (), record=False)
+                if watch.fallback:
+                    watch.exits[0] = self.join(watch.exits[0], holds)
+                    flow = fails
+                else:
+                    watch.exits[0] = self.join(watch.exits[0], fails)
+                    flow = holds
+        return flow
+
+    def _guards(self, node: Node, index: int, watches, exits):
+        if node.keeps_memory or index == 0:
+            return watches
+        guards = tuple(c for c in node.children[:index] if c in self.action_free)
+        if not guards:
+            return watches
+        return watches + (_Watch(node.id, node.kind == "fallback", guards, exits),)
+
+    def _sequence(self, node: Node, flow, watches, record):
+        if not node.children:
+            return (EMPTY, flow) if node.role == "actions" else (flow, EMPTY)  # an empty action list fails
+        exits = [EMPTY]
+        failure, current = EMPTY, flow
+        for index, child in enumerate(node.children):
+            if current == EMPTY:
+                break
+            success, fails = self.run(child, current, self._guards(node, index, watches, exits), record)
+            failure = self.join(failure, fails)
+            current = success
+        return current, self.join(failure, exits[0])
+
+    def _fallback(self, node: Node, flow, watches, record):
+        exits = [EMPTY]
+        success, current = EMPTY, flow
+        for index, child in enumerate(node.children):
+            if current == EMPTY:
+                break
+            holds, fails = self.run(child, current, self._guards(node, index, watches, exits), record)
+            success = self.join(success, holds)
+            current = fails
+        return self.join(success, exits[0]), current
+
+    def _parallel(self, node: Node, flow, watches, record):
+        children = node.children
+        if not children:
+            return flow, EMPTY
+        every = frozenset().union(*(self.touched[c] for c in children))
+        outs = []
+        for child in children:
+            others = frozenset().union(*(self.touched[c] for c in children if c != child))
+            outs.append(self.run(child, (self.loosen(flow[0], others), self.loosen(flow[1], others)), watches, record))
+        policy = node.policy if node.policy is not None else "all"
+        need = len(children) if policy == "all" else 1 if policy == "one" else int(policy)
+        failure = EMPTY
+        for success, fails in outs:
+            failure = self.join(failure, fails)
+        failure = (self.loosen(failure[0], every), self.loosen(failure[1], every))
+        if need > len(children):
+            return EMPTY, failure
+        if need < len(children):
+            success = EMPTY
+            for out in outs:
+                success = self.join(success, out[0])
+            return (self.loosen(success[0], every), self.loosen(success[1], every)), failure
+        return tuple(self._all_succeeded(flow[part], [out[0][part] for out in outs], children)
+                     for part in (0, 1)), failure
+
+    def _all_succeeded(self, state, states, children):
+        """After every child of a parallel succeeded: each fact as the children that change it left it."""
+        if state is None or any(s is None for s in states):
+            return None
+        result = dict(state)
+        for fact in frozenset().union(*(self.touched[c] for c in children)):
+            value = None
+            for child, after in zip(children, states):
+                if fact in self.touched[child]:
+                    here = self.value(after, fact)
+                    value = here if value is None else value.join(here)
+            result[fact] = value
+        return result
+
+    def _decorator(self, node: Node, flow, watches, record):
+        if not node.children:
+            return flow, flow  # refused by `btuf run`; reported as decorator-empty
+        child, name = node.children[0], node.name
+        if name in ("repeat", "retry"):
+            return self._loop(node, child, flow, watches, record, int(node.params.get("count", 1)))
+        success, failure = self.run(child, flow, watches, record)
+        if name == "inverter":
+            return failure, success
+        if name == "success-is-failure":
+            return EMPTY, self.join(success, failure)
+        if name == "failure-is-success":
+            return self.join(success, failure), EMPTY
+        if name == "success-is-running":
+            return EMPTY, failure
+        if name == "failure-is-running":
+            return success, EMPTY
+        midway = (self.loosen(flow[0], self.touched[child]), self.loosen(flow[1], self.touched[child]))
+        if name == "running-is-success":
+            return self.join(success, midway), failure
+        if name == "running-is-failure":
+            return success, self.join(failure, midway)
+        if name == "timeout":  # durations are no declaration: a time-out is a failure like physics
+            return success, self.join(failure, (None, self.join_states(midway[0], midway[1])))
+        return success, failure  # one-shot: its child's result, once a run
+
+    def _loop(self, node: Node, child: str, flow, watches, record, count: int):
+        """repeat: the child must succeed ``count`` times in a row; retry: up to ``count`` tries.
+        Beyond 16 rounds the rounds' flows are joined until nothing changes (sound, not exact)."""
+        repeat = node.name == "repeat"
+        settled, current = EMPTY, flow
+        exact = count <= 16
+        for _ in range(max(count, 1) if exact else 64):
+            success, failure = self.run(child, current, watches, record)
+            settled = self.join(settled, failure if repeat else success)
+            following = success if repeat else failure
+            if exact:
+                current = following
+                if current == EMPTY:
+                    break
+            else:  # every round from the join of all rounds' starts, until that settles
+                widened = self.join(current, following)
+                if widened == current:
+                    break
+                current = widened
+        return (current, settled) if repeat else (settled, current)
+
+
+_BOTH = frozenset((HOLDS, FAILS))
+_WORLD_VALUE = Value(_ONE[WORLD], _START)
+
+
+# --- from the registry --------------------------------------------------------------
+
+
+def _entry_for(registry, node: Node, simulator: str, findings: list):
+    """The registry entry a leaf uses, or None; its problems become findings."""
+    kind = "skills" if node.kind == "action" else "conditions"
+    what = "skill" if node.kind == "action" else "condition"
+    found = registry.entries[kind].get(node.name, [])
+    if not found:
+        if registry.entries["conditions" if kind == "skills" else "skills"].get(node.name):
+            why = f"{node.name} is a {'condition' if kind == 'skills' else 'skill'}"
+        else:
+            why = registry._unknown(kind, what, node.name) + " (was it uninstalled?)"
+        findings.append(_finding("unknown-leaf", node.id, f"no installed plugin provides the {what} {node.name!r}", why))
+        return None
+    if node.plugin is not None:
+        found = [e for e in found if e.plugin == node.plugin]
+        if not found:
+            findings.append(_finding("unknown-leaf", node.id, f"plugin {node.plugin!r} provides no {what} {node.name!r}"))
+            return None
+    usable = [e for e in found if e.works_with(simulator)]
+    if not usable:
+        sims = ", ".join(sorted({s for e in found for s in e.simulators}))
+        findings.append(_finding("wrong-simulator", node.id, f"{what} {node.name!r} does not work with simulator "
+                                 f"{simulator!r}", f"only with {sims}"))
+        return None  # what it declares is about another world
+    try:
+        entry = registry.find(kind, node.name, node.plugin, simulator)
+    except BtufError as exc:
+        findings.append(_finding("ambiguous", node.id, str(exc)))
+        return usable[0]
+    try:
+        registry.check_params(entry, dict(node.params))
+    except BtufError as exc:
+        findings.append(_finding("bad-param", node.id, str(exc)))
+    return entry
+
+
+def _leaves(tree: Tree, registry, simulator: str, findings: list) -> dict:
+    leaves = {}
+    for node in tree.nodes.values():
+        if not node.is_leaf:
+            continue
+        entry = _entry_for(registry, node, simulator, findings)
+        leaf = _Leaf(node, entry)
+        if node.kind == "condition":
+            params = ",".join(f"{k}={node.params[k]}" for k in sorted(node.params))
+            leaf.fact = f"{node.name}({params})" if params else node.name
+        elif entry is not None:
+            leaf.requires = tuple(literal(f) for f in entry.requires)
+            leaf.achieves = tuple(literal(f) for f in entry.achieves)
+            leaf.violates = tuple(literal(f) for f in entry.violates)
+        leaves[node.id] = leaf
+    return leaves
+
+
+def declared_facts(registry) -> frozenset:
+    """Every fact a skill declares: the facts the check reasons about."""
+    return frozenset(literal(f)[0] for entries in registry.entries["skills"].values() for e in entries
+                     for f in (*e.requires, *e.achieves, *e.violates))
+
+
+def start_facts(registry, simulator: str, scene: str | None) -> tuple[dict, bool]:
+    """(fact → HOLDS/FAILS known when a run starts, closed world?) for a simulator and a scene.
+
+    ``scene`` None means any of the simulator's registered scenes: a scene's fact counts
+    only when every one of them agrees. A scene that is no registered name (a file) adds nothing."""
+    known: dict = {}
+    closed = False
+    for entry in registry.entries["simulators"].get(simulator, [])[:1]:
+        closed = bool(entry.closed_world)
+        for text in entry.facts:
+            fact, want = literal(text)
+            known[fact] = _truth(want)
+    scenes = [e for entries in registry.entries["scenes"].values() for e in entries if e.simulator == simulator]
+    if scene is not None:
+        scenes = [e for e in scenes if e.name == scene][:1]
+    if not scenes:
+        return known, closed
+    per_scene = [dict((literal(t)[0], _truth(literal(t)[1])) for t in e.facts) for e in scenes]
+    for fact in set().union(*per_scene):
+        values = {facts.get(fact) for facts in per_scene}
+        if len(values) == 1 and None not in values:
+            known[fact] = values.pop()
+        else:
+            known[fact] = WORLD  # the scenes disagree: the world decides
+    return known, closed
+
+
+# --- the check -------------------------------------------------------------------------
+
+
+def check(tree: Tree, registry, simulator: str, scene: str | None = None, target: str = "TREE",
+          ignore: tuple = ()) -> Report:
+    """Every finding for ``tree`` against the installed declarations, in tick order, with
+    the tree's own ``check.ignore`` and ``ignore`` left out (counted in ``Report.ignored``)."""
+    findings: list[Finding] = []
+    leaves = _leaves(tree, registry, simulator, findings)
+    known, closed = start_facts(registry, simulator, scene)
+    tracked = declared_facts(registry)
+    start = {fact: Value(_ONE[truth], _START) for fact, truth in known.items()}
+    default = Value(_ONE[FAILS if closed else WORLD], _START)
+    analysis = Analysis(tree, leaves, start, default, tracked)
+    limit = sys.getrecursionlimit()
+    sys.setrecursionlimit(max(limit, 4 * tree.depth() + 200))
+    try:
+        analysis.run(tree.root, ({}, None))
+    finally:
+        sys.setrecursionlimit(limit)
+    context = _Context(tree, registry, simulator, target, analysis, leaves)
+    findings += _structure(context)
+    findings += _facts(context)
+    findings += _goals(context)
+    findings += _dead(context, findings)
+    if not any(f.severity == "error" for f in findings):
+        findings += _cannot_succeed(context)
+    findings += _ignore_list(tree, ignore)
+    return _silenced(tree, findings, tuple(tree.ignore) + tuple(ignore))
+
+
+@dataclass
+class _Context:
+    tree: Tree
+    registry: object
+    simulator: str
+    target: str
+    analysis: Analysis
+    leaves: dict
+
+    def __post_init__(self):
+        self.parents = self.tree.parents()
+        self.order = {node.id: index for index, (node, _) in enumerate(self.tree.walk())}
+
+    def ideal_in(self, node_id):
+        return self.analysis.inputs.get(node_id, EMPTY)[0]
+
+    def ideal_out(self, node_id):
+        out = self.analysis.outputs.get(node_id)
+        return (None, None) if out is None else (out[0][0], out[1][0])
+
+    def node(self, node_id) -> Node:
+        return self.tree.nodes[node_id]
+
+    def label(self, node_id: str) -> str:
+        node = self.tree.nodes[node_id]
+        return f"{node_id} {node.display_name if node.is_leaf else (node.label or node.name)}"
+
+    def has_condition(self, fact: str) -> bool:
+        return suggest._has_condition(self.registry, self.simulator, fact)
+
+    def achievers(self, fact: str, want: bool, exclude: str | None = None) -> list[str]:
+        return suggest._achievers(self.registry, self.simulator, fact if want else f"!{fact}", exclude)
+
+    def establish(self, node: Node, fact: str, want: bool, check_first: bool) -> tuple[str, ...]:
+        """Commands that establish ``fact`` before ``node``: backward chaining (check it first,
+        act only when it fails) when ``check_first``, else the achieving action before it."""
+        where = suggest._where(self.tree, node.id)
+        if where is None:
+            return ()
+        chained, added = [], []
+        for skill in self.achievers(fact, want, exclude=node.name):
+            if want and self.has_condition(fact):
+                chained.append(suggest._chain_before(self.tree, self.target, fact, skill, *where))
+            added.append(suggest._add_action(self.tree, self.target, skill, *where))
+        return tuple(chained + added if check_first else added + chained)
+
+
+def _finding(rule: str, node: str | None, message: str, why: str = "", fixes=(), related=(), severity=None):
+    return Finding(severity or RULES[rule][0], rule, node, message, why, tuple(fixes), tuple(related))
+
+
+def _structure(ctx: _Context) -> list[Finding]:
+    """Rules on the tree's shape and reactivity (no facts needed)."""
+    out = []
+    tree = ctx.tree
+    acting = set(tree.nodes) - ctx.analysis.action_free
+    for node, _ in tree.walk():
+        if node.kind == "parallel" and isinstance(node.policy, int) and node.policy > len(node.children):
+            out.append(_finding("parallel-threshold", node.id, f"parallel {node.id} needs {node.policy} successes "
+                                f"but has {len(node.children)} children", "it can never succeed"))
+        if node.kind == "decorator" and not node.children:
+            out.append(_finding("decorator-empty", node.id, f"decorator {node.id} ({node.name}) has no child",
+                                "`btuf run` refuses it", (f"btuf add-action {ctx.target} SKILL --in {node.id}",)))
+        if node.kind == "sequence" and node.role == "actions" and not node.children:
+            out.append(_empty_actions(ctx, node))
+        if node.kind in ("sequence", "fallback") and not node.keeps_memory:
+            busy = [c for c in node.children if c in acting]
+            if len(busy) >= 2 and node.kind == "fallback":
+                out.append(_finding(
+                    "reactive-retry", node.id,
+                    f"fallback {node.id} has no memory and {ctx.label(busy[0])} comes before {ctx.label(busy[1])}",
+                    f"it re-tries {busy[0]} every tick while {busy[1]} runs, and pre-empts it as soon as {busy[0]} "
+                    f"runs again; give the fallback memory (`btuf add-node {ctx.target} fallback --memory`)",
+                    related=busy[:2]))
+            elif len(busy) >= 2:
+                out.append(_finding(
+                    "reactive-restart", node.id,
+                    f"sequence {node.id} has no memory and two children that run actions, {busy[0]} and {busy[1]}",
+                    f"it re-ticks {busy[0]} from the start every tick, so while {busy[1]} runs {busy[0]} starts "
+                    "again and pre-empts it: two running children", related=busy[:2]))
+        if node.kind == "action":
+            out += _self_preempt(ctx, node)
+    return out
+
+
+def _empty_actions(ctx: _Context, node: Node) -> Finding:
+    goal = ctx.parents.get(node.id)
+    wanted = [c for c in ctx.node(goal).children if ctx.node(c).kind == "condition"] if goal else []
+    words = "" if (ctx.tree.guided and node.id == "S1") else f" --in {node.id}"
+    skills = [s for c in wanted for s in ctx.achievers(ctx.node(c).name, True)]
+    fixes = [f"btuf add-action {ctx.target} {skill}{words}" for skill in dict.fromkeys(skills)]
+    return _finding("empty-actions", node.id, f"the action list {node.id} is empty",
+                    "nothing can achieve its goal, so it fails whenever it runs",
+                    fixes or (f"btuf add-action {ctx.target} SKILL{words}",))
+
+
+def _self_preempt(ctx: _Context, node: Node) -> list[Finding]:
+    leaf = ctx.leaves.get(node.id)
+    if leaf is None or leaf.entry is None:
+        return []
+    out = []
+    flips = {(fact, not want) for fact, want in leaf.violates}  # side effects, possibly mid-motion
+    child, parent = node.id, ctx.parents.get(node.id)
+    while parent is not None:
+        above = ctx.node(parent)
+        if above.kind in ("sequence", "fallback") and not above.keeps_memory:
+            for earlier in above.children[: above.children.index(child)]:
+                check = ctx.node(earlier)
+                if check.kind != "condition":
+                    continue
+                # A sequence's check pre-empts when it fails, a fallback's when it holds.
+                ends = (check.name, above.kind == "fallback")
+                if ends in flips:
+                    state = "hold" if ends[1] else "stop holding"
+                    out.append(_finding(
+                        "self-preempt", node.id,
+                        f"{node.name} makes {check.name} {state} as a side effect, and {ctx.label(earlier)} above it "
+                        f"in {above.kind} {above.id} is re-checked every tick",
+                        f"{node.name} can pre-empt itself mid-motion; keep the check out of the reactive part "
+                        f"(memory) or check it before", related=(earlier,)))
+        child, parent = parent, ctx.parents.get(parent)
+    return out
+
+
+def _facts(ctx: _Context) -> list[Finding]:
+    """Preconditions, violated sub-goals, assumptions, unknown facts, branches that cannot succeed."""
+    out: list[Finding] = []
+    violated: dict = {}  # (violator, fact, want) → victims
+    conditions = ctx.registry.entries["conditions"]
+    reported_facts: set = set()
+    for node, _ in ctx.tree.walk():
+        leaf = ctx.leaves.get(node.id)
+        if node.kind != "action" or leaf is None or leaf.entry is None:
+            continue
+        for text in (*leaf.entry.requires, *leaf.entry.achieves, *leaf.entry.violates):
+            fact = literal(text)[0]
+            if fact not in conditions and (node.name, fact) not in reported_facts:
+                reported_facts.add((node.name, fact))
+                out.append(_finding("unknown-fact", node.id, f"{node.name} declares the fact {fact!r}, which names "
+                                    "no known condition", _close(fact, conditions) + "the check cannot see it"))
+        flow = ctx.analysis.inputs.get(node.id)
+        if flow is None:
+            continue
+        ideal, recovery = flow
+        for fact, want in leaf.requires:
+            if ideal is not None:
+                value = ctx.analysis.value(ideal, fact)
+                wrong = _truth(not want)
+                if wrong in value.vals:
+                    breakers = sorted({v for v, truth in value.broke if truth == wrong})
+                    if breakers:
+                        for violator in breakers:
+                            violated.setdefault((violator, fact, want), []).append(node.id)
+                        continue
+                    out.append(_precondition(ctx, node, fact, want, value))
+                elif WORLD in value.vals:
+                    fixes = ctx.establish(node, fact, want, check_first=True)
+                    out.append(_finding("assumption", node.id, f"{node.name} needs {_show(fact, want)}, which nothing "
+                                        "before it achieves or checks",
+                                        "it relies on the world to start that way", fixes))
+            elif recovery is not None:
+                value = ctx.analysis.value(recovery, fact)
+                if _truth(not want) in value.vals:
+                    out.append(_finding(
+                        "precondition", node.id, f"{node.name} needs {_show(fact, want)}, which is not established "
+                        "when it runs", "it runs only after an earlier action failed, and then that may not hold",
+                        ctx.establish(node, fact, want, check_first=True), severity="warning"))
+    for (violator, fact, want), victims in violated.items():
+        first = ctx.node(victims[0])
+        names = ", ".join(ctx.label(v) for v in dict.fromkeys(victims))
+        out.append(_finding(
+            "violated-subgoal", violator, f"{ctx.node(violator).name} undoes {_show(fact, want)}, which held before it",
+            f"{names} still needs it later", ctx.establish(first, fact, want, check_first=False),
+            related=tuple(dict.fromkeys(victims))))
+    return _branches(ctx, out)
+
+
+def _close(name: str, known) -> str:
+    import difflib
+
+    close = difflib.get_close_matches(name, list(known), n=2, cutoff=0.6)
+    return f"did you mean {' or '.join(close)}? " if close else ""
+
+
+def _precondition(ctx: _Context, node: Node, fact: str, want: bool, value: Value) -> Finding:
+    definite = value.vals == _ONE[_truth(not want)]
+    reasons = []
+    for source in sorted(value.by, key=lambda s: ctx.order.get(s, -1)):
+        if source == "":
+            reasons.append("the run starts without it" if want else "it holds when the run starts")
+        elif ctx.node(source).kind == "condition":
+            reasons.append(f"it runs only when {ctx.label(source)} fails")
+        else:
+            reasons.append(f"{ctx.label(source)} leaves it {'false' if want else 'true'}")
+    if definite and "" in value.by and len(value.by) == 1:
+        reasons.append("nothing before it achieves it")
+    what = f"{node.name} needs {_show(fact, want)}, which " + (
+        "does not hold here" if definite else "does not hold on every path that reaches it")
+    return _finding("precondition", node.id, what, " and ".join(reasons),
+                    ctx.establish(node, fact, want, check_first=not definite))
+
+
+def _branches(ctx: _Context, out: list[Finding]) -> list[Finding]:
+    """A chained branch whose action list can never succeed: one finding for the branch in place
+    of its actions' precondition errors; removing it is the fix when later actions achieve its
+    condition anyway (the thesis's subtask 2)."""
+    for node, _ in ctx.tree.walk():
+        if node.role != "chained" or not node.children:
+            continue
+        actions = node.children[-1]
+        if ctx.ideal_in(actions) is None or ctx.ideal_out(actions)[0] is not None:
+            continue
+        inside = set(ctx.tree.subtree_ids(actions))
+        causes = [f for f in out if f.node in inside and f.severity == "error"
+                  and f.rule in ("precondition", "violated-subgoal")]
+        checks = [c for c in node.children[:-1] if ctx.node(c).kind == "condition"]
+        later = _later_achievers(ctx, node, [ctx.node(c).name for c in checks])
+        fixes = ((f"btuf remove {ctx.target} {node.id}",) if later else ()) + tuple(
+            fix for f in causes for fix in f.fixes)
+        why = "; ".join(f"{f.node}: {f.message}" for f in causes) or "its actions never succeed here"
+        if later:
+            why += f"; {ctx.label(later)} achieves {ctx.node(checks[0]).name} later anyway"
+        for cause in causes:
+            out.remove(cause)
+        out.append(_finding("branch-cannot-succeed", node.id,
+                            f"the actions of chained branch {node.id} ({node.name}?) cannot succeed where it stands",
+                            why, fixes))
+    return out
+
+
+def _later_achievers(ctx: _Context, node: Node, facts: list[str]) -> str | None:
+    """A later action in the same list that achieves one of ``facts``."""
+    parent = ctx.parents.get(node.id)
+    if parent is None:
+        return None
+    siblings = ctx.node(parent).children
+    for sibling in siblings[siblings.index(node.id) + 1:]:
+        for inner, _ in ctx.tree.walk(sibling):
+            leaf = ctx.leaves.get(inner.id)
+            if inner.kind == "action" and leaf is not None and any(
+                    fact in facts and want for fact, want in leaf.achieves):
+                return inner.id
+    return None
+
+
+def _goal_parts(ctx: _Context, node: Node):
+    """A goal-like fallback (the guided F0 and its copies, a chained branch): (checks, action list)."""
+    if node.kind != "fallback" or node.role not in ("goal", "chained") or not node.children:
+        return None
+    actions = ctx.node(node.children[-1])
+    if actions.role != "actions":
+        return None
+    return [c for c in node.children[:-1] if ctx.node(c).kind == "condition"], actions
+
+
+def _goals(ctx: _Context) -> list[Finding]:
+    out = []
+    for node, _ in ctx.tree.walk():
+        parts = _goal_parts(ctx, node)
+        if parts is None:
+            continue
+        checks, actions = parts
+        if not actions.children:
+            continue  # empty-actions says it
+        start, (after, _) = ctx.ideal_in(actions.id), ctx.ideal_out(actions.id)
+        place = "" if (ctx.tree.guided and actions.id == "S1") else f" --in {actions.id}"
+        if not checks and len(node.children) == 1:
+            out.append(_no_goal(ctx, node, actions, start, after))
+            continue
+        if after is None:
+            continue
+        for check in checks:
+            fact = ctx.leaves[check].fact
+            if fact not in ctx.analysis.tracked:
+                continue
+            value = ctx.analysis.value(after, fact)
+            if HOLDS in value.vals:
+                continue
+            skills = ctx.achievers(fact, True)
+            fixes = [f"btuf add-action {ctx.target} {skill}{place}" for skill in skills]
+            out.append(_finding(
+                "goal-unachieved", check, f"{ctx.label(check)} is the goal of {node.id}, but it does not hold "
+                f"after the actions of {actions.id}",
+                "no action there achieves it" if WORLD in value.vals or not value.by - {""} else
+                "an action there undoes it", fixes))
+    return out
+
+
+def _no_goal(ctx: _Context, node: Node, actions: Node, start, after) -> Finding:
+    """Subtask 3: without a goal check nothing tells the tree that the work is done."""
+    candidates = []
+    if after is not None:
+        for fact, value in after.items():
+            achieved = value.vals == _ONE[HOLDS] and value.by - {""}
+            already = start is not None and ctx.analysis.value(start, fact).vals == _ONE[HOLDS]
+            if achieved and not already and ctx.has_condition(fact):
+                latest = max(ctx.order.get(b, -1) for b in value.by)
+                candidates.append((-latest, fact))
+    words = "" if (ctx.tree.guided and node.id == "F0") else f" --in {node.id}"
+    fixes = [f"btuf add-condition {ctx.target} {fact}{words}" for _, fact in sorted(candidates)]
+    return _finding("no-goal", node.id, f"{node.id} has no goal condition before its actions {actions.id}",
+                    "nothing checks whether their work is done, so every run does all of it again", fixes)
+
+
+def _dead(ctx: _Context, findings: list[Finding]) -> list[Finding]:
+    """never-runs and always-holds: parts the ideal flow never reaches."""
+    out = []
+    flagged = {f.node for f in findings if f.severity != "note"}
+    inputs = ctx.analysis.inputs
+    for node, _ in ctx.tree.walk():
+        if node.id not in inputs or not node.children:
+            continue
+        children = node.children
+        for index, child in enumerate(children[:-1]):
+            check = ctx.node(child)
+            ideal = ctx.ideal_in(child)
+            if node.kind == "fallback" and check.kind == "condition" and ideal is not None:
+                value = ctx.analysis.value(ideal, ctx.leaves[child].fact)
+                if value.vals == _ONE[HOLDS]:
+                    out.append(_always_holds(ctx, node, check, value))
+                    flagged.add(node.id if node.role == "chained" else child)
+        for index, child in enumerate(children):
+            if child in inputs or index == 0:
+                continue
+            before = children[index - 1]
+            if before not in inputs:
+                continue  # the run of dead siblings was reported at its first
+            explained = node.id in flagged or any(n in flagged for n in ctx.tree.subtree_ids(before))
+            if explained:
+                continue
+            cause = (f"{ctx.label(before)} before it never succeeds here" if node.kind != "fallback" else
+                     f"{ctx.label(before)} before it always succeeds here")
+            out.append(_finding("never-runs", child, f"{ctx.label(child)} never runs", cause))
+    return out
+
+
+def _always_holds(ctx: _Context, parent: Node, check: Node, value: Value) -> Finding:
+    sources = [s for s in sorted(value.by, key=lambda s: ctx.order.get(s, -1)) if s]
+    why = (f"{', '.join(ctx.label(s) for s in sources)} achieved it before" if sources and
+           ctx.node(sources[0]).kind == "action" else
+           "the run starts with it" if "" in value.by else "it was checked before")
+    if parent.role == "chained":
+        return _finding("always-holds", parent.id, f"the condition {check.name}? of chained branch {parent.id} "
+                        "always holds where it stands, so its actions never run", why,
+                        (f"btuf remove {ctx.target} {parent.id}",))
+    return _finding("always-holds", check.id, f"{ctx.label(check)} always holds here, so the rest of {parent.id} "
+                    "never runs", why)
+
+
+def _cannot_succeed(ctx: _Context) -> list[Finding]:
+    root = ctx.tree.root
+    if ctx.ideal_in(root) is None or ctx.ideal_out(root)[0] is not None:
+        return []
+    node_id, trail = root, []
+    while True:
+        node = ctx.node(node_id)
+        if not node.children:
+            break
+        reached = [c for c in node.children if c in ctx.analysis.inputs and ctx.ideal_in(c) is not None]
+        if not reached:
+            break
+        if node.kind == "sequence":
+            failing = [c for c in reached if ctx.ideal_out(c)[0] is None]
+            node_id = failing[0] if failing else reached[-1]
+        else:
+            choices = [c for c in reached if ctx.node(c).role != "reset"]
+            node_id = (choices or reached)[0 if node_id == root else -1]
+        trail.append(node_id)
+    why = f"{ctx.label(node_id)} never succeeds where it stands" if trail else "nothing in it can succeed"
+    return [_finding("cannot-succeed", root, "by its skills' declarations this tree can never succeed", why)]
+
+
+def _ignore_list(tree: Tree, extra: tuple) -> list[Finding]:
+    out = []
+    for entry in (*tree.ignore, *extra):
+        rule, _, node = entry.partition("@")
+        if rule not in RULES:
+            out.append(_finding("ignore-list", None, f"the ignore entry {entry!r} names no rule of btuf check",
+                                _close(rule, RULES) + "see the README's list of rules"))
+        elif node and node not in tree.nodes:
+            out.append(_finding("ignore-list", None, f"the ignore entry {entry!r} names no node of the tree",
+                                "was the node removed?"))
+    return out
+
+
+def _silenced(tree: Tree, findings: list[Finding], ignore: tuple) -> Report:
+    wanted = set(ignore)
+    report = Report()
+    order = {node.id: index for index, (node, _) in enumerate(tree.walk())}
+    for finding in findings:
+        if finding.rule in wanted or f"{finding.rule}@{finding.node}" in wanted:
+            report.ignored += 1
+        else:
+            report.findings.append(finding)
+    report.findings.sort(key=lambda f: (order.get(f.node, len(order)), SEVERITIES.index(f.severity)))
+    return report
+
+
+def parse_ignore(entries) -> tuple[str, ...]:
+    """``--ignore`` values: known rule ids, each optionally ``@NODE``; a one-line error otherwise."""
+    from .model import IGNORE_RE
+
+    for entry in entries or ():
+        rule = entry.partition("@")[0]
+        if not IGNORE_RE.match(entry) or rule not in RULES:
+            hint = _close(rule, RULES).strip() or "the README lists them"
+            raise BtufError(f"--ignore {entry!r}: takes a rule of btuf check, optionally @NODE ({hint})")
+    return tuple(entries or ())
+
+
+# --- the plugins' own declarations ----------------------------------------------------
+
+
+def check_plugins(registry) -> list[Finding]:
+    """`btuf plugins --check`: facts naming no condition, parameters without a fitting type or
+    with a default outside their range, simulators without an Idler, broken plugins."""
+    out = []
+
+    def add(rule, subject, message, why=""):
+        out.append(Finding(PLUGIN_RULES[rule][0], rule, subject, message, why))
+
+    conditions = registry.entries["conditions"]
+    simulators = registry.entries["simulators"]
+    for info in registry.broken():
+        add("broken-plugin", info.name, f"plugin {info.name!r} is broken", info.error)
+    for kind in ("skills", "conditions"):
+        what = kind[:-1]
+        for name in registry.names(kind):
+            for entry in registry.entries[kind][name]:
+                subject = f"{entry.plugin}:{name}"
+                for field_name in ("requires", "achieves", "violates"):
+                    for text in getattr(entry, field_name):
+                        fact = literal(text)[0]
+                        if fact not in conditions:
+                            add("unknown-fact", subject, f"{what} {name} {field_name} {fact!r}, which names no "
+                                "known condition", _close(fact, conditions).rstrip() or "facts are condition names")
+                both = {literal(t) for t in entry.achieves} & {literal(t) for t in entry.violates}
+                for fact, want in sorted(both):
+                    add("fact-conflict", subject, f"skill {name} both achieves and violates {_show(fact, want)}")
+                for param in entry.params:
+                    out += _param_findings(subject, name, param)
+                for sim in entry.simulators:
+                    if sim not in simulators:
+                        add("unknown-simulator", subject, f"{what} {name} is for simulator {sim!r}, which is not "
+                            "installed")
+    for name in registry.incomplete_simulators():
+        add("no-idler", name, f"simulator {name!r} has no Idler skill",
+            "the guided structure's I0 and I1 need one (register Skill('Idler', …, simulators=(…,)))")
+    for name in registry.names("simulators"):
+        for entry in simulators[name]:
+            for text in entry.facts:
+                if literal(text)[0] not in conditions:
+                    add("unknown-fact", f"{entry.plugin}:{name}", f"simulator {name} starts with {text!r}, which "
+                        "names no known condition")
+    for name in registry.names("scenes"):
+        for entry in registry.entries["scenes"][name]:
+            if entry.simulator not in simulators:
+                add("unknown-simulator", f"{entry.plugin}:{name}", f"scene {name} is for simulator "
+                    f"{entry.simulator!r}, which is not installed")
+            for text in entry.facts:
+                if literal(text)[0] not in conditions:
+                    add("unknown-fact", f"{entry.plugin}:{name}", f"scene {name} starts with {text!r}, which names "
+                        "no known condition")
+    return out
+
+
+def _param_findings(subject: str, owner: str, param: dict) -> list[Finding]:
+    from .params import coerce, within
+
+    default, kind = param.get("default"), param["type"]
+    if default is None:
+        return []
+    if kind == "str" and not isinstance(default, str):
+        guess = {bool: "bool", int: "int", float: "float"}.get(type(default), "the right type")
+        return [Finding("error", "untyped-param", subject, f"parameter {param['name']!r} of {owner} has no type: "
+                        f"its default {default!r} is not a string",
+                        f"declare it as Param({param['name']!r}, {guess}, {default!r}, …)")]
+    try:
+        within(coerce(default, kind, param["name"], owner), param, owner)
+    except BtufError as exc:
+        return [Finding("error", "param-default", subject, f"the default of parameter {param['name']!r} does not fit "
+                        "its own declaration", str(exc))]
+    return []
