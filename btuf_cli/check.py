@@ -576,10 +576,14 @@ def check(tree: Tree, registry, simulator: str, scene: str | None = None, target
     findings += _facts(context)
     findings += _goals(context)
     findings += _dead(context, findings)
-    if not any(f.severity == "error" for f in findings):
-        findings += _cannot_succeed(context)
     findings += _ignore_list(tree, ignore)
-    return _silenced(tree, findings, tuple(tree.ignore) + tuple(ignore))
+    ignore = tuple(tree.ignore) + tuple(ignore)
+    report = _silenced(tree, findings, ignore)
+    if not report.count("error"):  # what is left says nothing of why the tree cannot succeed
+        extra = _silenced(tree, _cannot_succeed(context), ignore)
+        report.findings += extra.findings
+        report.ignored += extra.ignored
+    return report
 
 
 @dataclass
@@ -792,18 +796,19 @@ def _branches(ctx: _Context, out: list[Finding]) -> list[Finding]:
         if node.role != "chained" or not node.children:
             continue
         actions = node.children[-1]
-        if ctx.ideal_in(actions) is None or ctx.ideal_out(actions)[0] is not None:
-            continue
+        success, failure = ctx.ideal_out(actions)
+        if ctx.ideal_in(actions) is None or success is not None or failure is None:
+            continue  # it reaches its goal, or a check above always ends it first
         inside = set(ctx.tree.subtree_ids(actions))
         causes = [f for f in out if f.node in inside and f.severity == "error"
                   and f.rule in ("precondition", "violated-subgoal")]
         checks = [c for c in node.children[:-1] if ctx.node(c).kind == "condition"]
-        later = _later_achievers(ctx, node, [ctx.node(c).name for c in checks])
+        later = _later_achiever(ctx, node, [ctx.node(c).name for c in checks])
         fixes = ((f"btuf remove {ctx.target} {node.id}",) if later else ()) + tuple(
             fix for f in causes for fix in f.fixes)
         why = "; ".join(f"{f.node}: {f.message}" for f in causes) or "its actions never succeed here"
         if later:
-            why += f"; {ctx.label(later)} achieves {ctx.node(checks[0]).name} later anyway"
+            why += f"; {ctx.label(later[0])} achieves {later[1]} later anyway"
         for cause in causes:
             out.remove(cause)
         out.append(_finding("branch-cannot-succeed", node.id,
@@ -812,8 +817,8 @@ def _branches(ctx: _Context, out: list[Finding]) -> list[Finding]:
     return out
 
 
-def _later_achievers(ctx: _Context, node: Node, facts: list[str]) -> str | None:
-    """A later action in the same list that achieves one of ``facts``."""
+def _later_achiever(ctx: _Context, node: Node, facts: list[str]) -> tuple[str, str] | None:
+    """(a later action in the same list, the fact) when one achieves one of ``facts``."""
     parent = ctx.parents.get(node.id)
     if parent is None:
         return None
@@ -821,9 +826,10 @@ def _later_achievers(ctx: _Context, node: Node, facts: list[str]) -> str | None:
     for sibling in siblings[siblings.index(node.id) + 1:]:
         for inner, _ in ctx.tree.walk(sibling):
             leaf = ctx.leaves.get(inner.id)
-            if inner.kind == "action" and leaf is not None and any(
-                    fact in facts and want for fact, want in leaf.achieves):
-                return inner.id
+            if inner.kind == "action" and leaf is not None:
+                for fact, want in leaf.achieves:
+                    if want and fact in facts:
+                        return inner.id, fact
     return None
 
 
@@ -890,6 +896,7 @@ def _dead(ctx: _Context, findings: list[Finding]) -> list[Finding]:
     """never-runs and always-holds: parts the ideal flow never reaches."""
     out = []
     flagged = {f.node for f in findings if f.severity != "note"}
+    ends = {f.node for f in findings if f.rule == "branch-cannot-succeed"}  # findings that say a part is dead
     inputs = ctx.analysis.inputs
     for node, _ in ctx.tree.walk():
         if node.id not in inputs or not node.children:
@@ -903,19 +910,39 @@ def _dead(ctx: _Context, findings: list[Finding]) -> list[Finding]:
                 if value.vals == _ONE[HOLDS]:
                     out.append(_always_holds(ctx, node, check, value))
                     flagged.add(node.id if node.role == "chained" else child)
+                    ends.add(node.id if node.role == "chained" else child)
         for index, child in enumerate(children):
             if child in inputs or index == 0:
                 continue
             before = children[index - 1]
             if before not in inputs:
                 continue  # the run of dead siblings was reported at its first
-            explained = node.id in flagged or any(n in flagged for n in ctx.tree.subtree_ids(before))
-            if explained:
+            if _explained(ctx, node.id, before, flagged, ends):
                 continue
-            cause = (f"{ctx.label(before)} before it never succeeds here" if node.kind != "fallback" else
-                     f"{ctx.label(before)} before it always succeeds here")
-            out.append(_finding("never-runs", child, f"{ctx.label(child)} never runs", cause))
+            out.append(_finding("never-runs", child, f"{ctx.label(child)} never runs", _dead_because(ctx, node, before)))
     return out
+
+
+def _explained(ctx: _Context, parent: str, before: str, flagged: set, ends: set) -> bool:
+    """Whether a finding in the sibling before, or one above that says the part is dead, says why."""
+    if any(n in flagged for n in ctx.tree.subtree_ids(before)):
+        return True
+    while parent is not None:
+        if parent in ends:
+            return True
+        parent = ctx.parents.get(parent)
+    return False
+
+
+def _dead_because(ctx: _Context, parent: Node, before: str) -> str:
+    success, failure = ctx.ideal_out(before)
+    if success is None and failure is None:
+        return f"{ctx.label(before)} before it never finishes: a reactive check above it ends it first"
+    if parent.kind == "fallback":
+        return f"{ctx.label(before)} before it always succeeds here"
+    if ctx.node(before).kind == "condition":
+        return f"{ctx.label(before)} before it never holds here"
+    return f"{ctx.label(before)} before it never succeeds here"
 
 
 def _always_holds(ctx: _Context, parent: Node, check: Node, value: Value) -> Finding:
@@ -927,7 +954,7 @@ def _always_holds(ctx: _Context, parent: Node, check: Node, value: Value) -> Fin
         return _finding("always-holds", parent.id, f"the condition {check.name}? of chained branch {parent.id} "
                         "always holds where it stands, so its actions never run", why,
                         (f"btuf remove {ctx.target} {parent.id}",))
-    return _finding("always-holds", check.id, f"{ctx.label(check)} always holds here, so the rest of {parent.id} "
+    return _finding("always-holds", check.id, f"{ctx.label(check.id)} always holds here, so the rest of {parent.id} "
                     "never runs", why)
 
 

@@ -1,0 +1,79 @@
+"""`btuf check` on the thesis's experiment, the trees built by trees/Makefile's own recipes
+(without their PyBullet runs): phases 2 and 3 and the fixed subtasks check clean (no error,
+no warning), and each broken subtask names the intended fix of the thesis's Table 4.4."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from btuf_testing import btuf_executable
+
+ROOT = Path(__file__).resolve().parent.parent
+TREES = ["pick_inspect_place", "pick_inspect_place_obstacle", "subtask1", "subtask1_fixed", "subtask2",
+         "subtask2_fixed", "subtask3", "subtask3_fixed"]
+
+
+@pytest.fixture(scope="module")
+def folder(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("trees")
+    shutil.copy(ROOT / "trees" / "Makefile", folder / "Makefile")
+    env = dict(os.environ, BTUF_CACHE_DIR=str(folder / "cache"))
+    # -o: the phase-3 tree is a copy of phase 2 after its failed run; take that run as done.
+    proc = subprocess.run(["make", "-j2", f"BTUF={btuf_executable()}", "-o", "pick_inspect_place.obstacle.trace.jsonl",
+                           *(f"{t}.toml" for t in TREES)], cwd=folder, capture_output=True, text=True, env=env)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    return folder
+
+
+def check(folder, tree, *args):
+    proc = subprocess.run([btuf_executable(), "check", f"{tree}.toml", "--json", *args], cwd=folder,
+                          capture_output=True, text=True, env=dict(os.environ, BTUF_CACHE_DIR=str(folder / "cache")))
+    assert proc.returncode in (0, 1), proc.stderr
+    return proc.returncode, json.loads(proc.stdout)
+
+
+@pytest.mark.parametrize("tree", ["pick_inspect_place", "pick_inspect_place_obstacle", "subtask1_fixed",
+                                  "subtask2_fixed", "subtask3_fixed"])
+def test_working_trees_check_clean(folder, tree):
+    code, report = check(folder, tree, "--strict")
+    assert code == 0 and report["errors"] == report["warnings"] == 0, report["findings"]
+
+
+def test_subtask1_the_missing_grasp(folder):
+    code, report = check(folder, "subtask1")
+    (error,) = [f for f in report["findings"] if f["severity"] == "error"]
+    assert code == 1 and error["rule"] == "precondition" and error["node"] == "a3"
+    assert error["fix"] == "btuf add-action subtask1.toml GraspObjectWithGripper --at 2"
+
+
+def test_subtask2_the_superfluous_branch(folder):
+    code, report = check(folder, "subtask2")
+    (error,) = [f for f in report["findings"] if f["severity"] == "error"]
+    assert code == 1 and error["rule"] == "branch-cannot-succeed" and error["node"] == "bc1"
+    assert error["fix"] == "btuf remove subtask2.toml bc1"
+
+
+def test_subtask3_the_missing_goal_condition(folder):
+    code, report = check(folder, "subtask3")
+    (warning,) = [f for f in report["findings"] if f["severity"] == "warning"]
+    assert code == 0 and report["errors"] == 0 and warning["rule"] == "no-goal"
+    assert warning["fix"] == "btuf add-condition subtask3.toml ObjectPlacedOnTable"
+    assert check(folder, "subtask3", "--strict")[0] == 1
+
+
+def test_phase2_relies_on_the_world_and_the_obstacle_scene_breaks_it(folder):
+    """Phase 2 assumes no obstacle (a note proposing the phase-3 chain); checked against the
+    obstacle scene, that assumption is an error."""
+    _, report = check(folder, "pick_inspect_place")
+    (note,) = report["findings"]
+    assert note["rule"] == "assumption" and note["fix"] == (
+        "btuf chain pick_inspect_place.toml --at 1 --condition ObstacleRemoved --action RemoveObstacleWithGripper")
+    code, report = check(folder, "pick_inspect_place", "--scene", "pick_place_obstacle")
+    assert code == 1 and [f["rule"] for f in report["findings"]] == ["precondition"]
+    assert check(folder, "pick_inspect_place_obstacle", "--scene", "pick_place_obstacle")[1]["findings"] == []
