@@ -19,6 +19,8 @@ from dataclasses import dataclass, field
 
 from . import suggest
 from .errors import BtufError
+from .factflow import (EMPTY, FAILS, HOLDS, WORLD, Analysis, Value, Leaf, ONE, START, truth, declared_facts,
+                       literal, start_facts)
 from .model import Node, Tree
 
 #: Every rule: id → (severity, what it finds). Ids are what --ignore and check.ignore take.
@@ -93,375 +95,6 @@ class Report:
         return sum(f.severity == severity for f in self.findings)
 
 
-# --- facts --------------------------------------------------------------------------
-
-HOLDS, FAILS, WORLD = "T", "F", "S"  # a fact holds, does not hold, or as the world starts (unknown)
-
-
-def literal(text: str) -> tuple[str, bool]:
-    """``"!ArmBlockedByTable"`` → ("ArmBlockedByTable", False): a fact and whether it must hold."""
-    return (text[1:], False) if text.startswith("!") else (text, True)
-
-
-def _show(fact: str, want: bool) -> str:
-    return fact if want else f"not {fact}"
-
-
-def _truth(want: bool) -> str:
-    return HOLDS if want else FAILS
-
-
-class Value(tuple):
-    """One fact's possible values on the paths that reach a point: ``vals`` ⊆ {T, F, S};
-    ``by``: the nodes that set it last ("" for the start); ``broke``: (violator, value)
-    pairs of actions that undid it after it held."""
-
-    __slots__ = ()
-
-    def __new__(cls, vals, by=frozenset(), broke=frozenset()):
-        return tuple.__new__(cls, (vals, by, broke))
-
-    vals = property(lambda self: self[0])
-    by = property(lambda self: self[1])
-    broke = property(lambda self: self[2])
-
-    def join(self, other: "Value") -> "Value":
-        if self == other:
-            return self
-        return Value(self[0] | other[0], self[1] | other[1], self[2] | other[2])
-
-    def refined(self, truth: str) -> "Value":
-        return Value(frozenset((truth,)), self[1], frozenset(b for b in self[2] if b[1] == truth))
-
-
-_ONE = {t: frozenset((t,)) for t in (HOLDS, FAILS, WORLD)}
-_START = frozenset(("",))
-EMPTY = (None, None)  # a flow that reaches nothing
-
-
-# --- the analysis ----------------------------------------------------------------------
-
-
-@dataclass
-class _Leaf:
-    """A leaf as the analysis sees it: its declared facts (actions) or checked fact (conditions)."""
-
-    node: Node
-    entry: object = None  # the registry entry, None when unknown
-    requires: tuple = ()
-    achieves: tuple = ()
-    violates: tuple = ()
-    fact: str = ""  # conditions: the fact it checks (name, with its parameters when it has any)
-
-
-class _Watch:
-    """A reactive ancestor's earlier, action-free children: re-checked before an action's
-    second tick; a fallback's check that now holds (or a sequence's that now fails) ends
-    the ancestor at once. ``exits`` collects the flows that leave that way."""
-
-    __slots__ = ("node", "fallback", "guards", "exits")
-
-    def __init__(self, node: str, fallback: bool, guards: tuple, exits: list):
-        self.node, self.fallback, self.guards, self.exits = node, fallback, guards, exits
-
-
-class Analysis:
-    """Facts pushed through the tree. A flow is (ideal, recovery): states reached when every
-    skill does what it declares and the world's start is as assumed, and states reached only
-    after some action failed anyway (physics) or an assumption about the start broke.
-    A state maps facts to Values; a fact it does not name has its start value."""
-
-    def __init__(self, tree: Tree, leaves: dict, start: dict, default: Value, tracked: frozenset):
-        self.tree, self.leaves, self.start, self.default, self.tracked = tree, leaves, start, default, tracked
-        self.inputs: dict = {}  # node id → the flow that reaches it (joined over every visit)
-        self.outputs: dict = {}  # node id → (success flow, failure flow)
-        self.action_free: set = set()
-        self.touched: dict = {}  # node id → facts its actions change
-        for node, _ in reversed(list(tree.walk())):
-            if node.kind == "action":
-                leaf = leaves.get(node.id)
-                facts = frozenset(f for f, _ in (leaf.achieves + leaf.violates)) if leaf else frozenset()
-                self.touched[node.id] = facts
-            else:
-                facts = frozenset().union(*(self.touched[c] for c in node.children)) if node.children else frozenset()
-                self.touched[node.id] = facts
-                if all(c in self.action_free for c in node.children):
-                    self.action_free.add(node.id)
-
-    # --- states and flows --------------------------------------------------
-
-    def value(self, state: dict, fact: str) -> Value:
-        found = state.get(fact)
-        if found is not None:
-            return found
-        start = self.start.get(fact)
-        if start is not None:
-            return start
-        return self.default if fact in self.tracked else _WORLD_VALUE
-
-    def join_states(self, a, b):
-        if a is None:
-            return b
-        if b is None or a is b:
-            return a
-        joined = dict(a)
-        for fact in set(a) | set(b):
-            va, vb = self.value(a, fact), self.value(b, fact)
-            joined[fact] = va.join(vb)
-        return joined
-
-    def join(self, x, y):
-        if x is EMPTY or x == EMPTY:
-            return y
-        if y is EMPTY or y == EMPTY:
-            return x
-        return (self.join_states(x[0], y[0]), self.join_states(x[1], y[1]))
-
-    def refine(self, state, fact: str, truth: str):
-        """The state where ``fact`` has ``truth``, or None when it cannot have it there."""
-        if state is None:
-            return None
-        value = self.value(state, fact)
-        if truth not in value.vals and WORLD not in value.vals:
-            return None
-        if value.vals == _ONE[truth]:
-            return state
-        changed = dict(state)
-        changed[fact] = value.refined(truth)
-        return changed
-
-    def loosen(self, state, facts):
-        """The state where ``facts`` may have changed either way (parallel children, partial work)."""
-        if state is None or not facts:
-            return state
-        changed = dict(state)
-        for fact in facts:
-            value = self.value(state, fact)
-            changed[fact] = Value(value.vals | _BOTH, value.by, value.broke)
-        return changed
-
-    # --- nodes -------------------------------------------------------------
-
-    def run(self, node_id: str, flow, watches=(), record=True):
-        """(success flow, failure flow) of ``node_id`` entered with ``flow``."""
-        if flow == EMPTY:
-            return EMPTY, EMPTY
-        node = self.tree.nodes[node_id]
-        kind = node.kind
-        if kind == "action":
-            out = self._action(node, flow, watches)
-        elif kind == "condition":
-            out = self._condition(node, flow)
-        elif kind == "sequence":
-            out = self._sequence(node, flow, watches, record)
-        elif kind == "fallback":
-            out = self._fallback(node, flow, watches, record)
-        elif kind == "parallel":
-            out = self._parallel(node, flow, watches, record)
-        else:
-            out = self._decorator(node, flow, watches, record)
-        if node.role == "reset":  # compiled inside SuccessIsFailure: the reset reads as failure
-            out = (EMPTY, self.join(*out))
-        if record:
-            seen = self.inputs.get(node_id)
-            self.inputs[node_id] = flow if seen is None else self.join(seen, flow)
-            before = self.outputs.get(node_id)
-            self.outputs[node_id] = out if before is None else (self.join(before[0], out[0]),
-                                                                self.join(before[1], out[1]))
-        return out
-
-    def _condition(self, node: Node, flow):
-        fact = self.leaves[node.id].fact
-        return ((self.refine(flow[0], fact, HOLDS), self.refine(flow[1], fact, HOLDS)),
-                (self.refine(flow[0], fact, FAILS), self.refine(flow[1], fact, FAILS)))
-
-    def _action(self, node: Node, flow, watches):
-        leaf = self.leaves.get(node.id)
-        if leaf is None or leaf.entry is None:
-            return flow, flow  # unknown skill: anything may happen (and the run refuses it)
-        ok_ideal, bad_ideal, assumed = self._requirements(flow[0], leaf, True)
-        ok_recovery, bad_recovery, _ = self._requirements(flow[1], leaf, False)
-        ok = self._recheck((ok_ideal, ok_recovery), watches)
-        success = (self._apply(ok[0], leaf, node.id), self._apply(ok[1], leaf, node.id))
-        # It may still fail for reasons no declaration names (physics), part-way through its effects.
-        faults = [self.join_states(s, self._apply(s, leaf, node.id)) for s in ok if s is not None]
-        recovery_failure = bad_recovery
-        for state in [assumed, *faults]:
-            recovery_failure = self.join_states(recovery_failure, state)
-        return success, (bad_ideal, recovery_failure)
-
-    def _requirements(self, state, leaf: _Leaf, ideal: bool):
-        """(where all requirements hold, where one is known not to, where one the world decides
-        may not). In the ideal flow what the world decides is assumed to hold."""
-        if state is None:
-            return None, None, None
-        ok, bad, assumed = state, None, None
-        for fact, want in leaf.requires:
-            vals = self.value(state, fact).vals
-            if _truth(not want) in vals:
-                bad = state
-            if WORLD in vals:
-                if ideal:
-                    assumed = state
-                else:
-                    bad = state
-            ok = self.refine(ok, fact, _truth(want))
-        return ok, bad, assumed
-
-    def _apply(self, state, leaf: _Leaf, node_id: str):
-        """The state after the action succeeded: its achieves hold, then its violates do not."""
-        if state is None:
-            return None
-        changed = dict(state)
-        mark = frozenset((node_id,))
-        for fact, want in leaf.achieves:
-            changed[fact] = Value(_ONE[_truth(want)], mark)
-        for fact, want in leaf.violates:
-            before = self.value(changed, fact)
-            after = _truth(not want)
-            held = _truth(want) in before.vals or WORLD in before.vals
-            changed[fact] = Value(_ONE[after], mark, frozenset(((node_id, after),)) if held else frozenset())
-        return changed
-
-    def _recheck(self, flow, watches):
-        """Before an action's second tick, every reactive ancestor re-checks its earlier checks
-        (outermost first) on the state the action started in; what leaves is an exit."""
-        for watch in watches:
-            for guard in watch.guards:
-                if flow == EMPTY:
-                    return flow
-                holds, fails = self.run(guard, flow, (), record=False)
-                if watch.fallback:
-                    watch.exits[0] = self.join(watch.exits[0], holds)
-                    flow = fails
-                else:
-                    watch.exits[0] = self.join(watch.exits[0], fails)
-                    flow = holds
-        return flow
-
-    def _guards(self, node: Node, index: int, watches, exits):
-        if node.keeps_memory or index == 0:
-            return watches
-        guards = tuple(c for c in node.children[:index] if c in self.action_free)
-        if not guards:
-            return watches
-        return watches + (_Watch(node.id, node.kind == "fallback", guards, exits),)
-
-    def _sequence(self, node: Node, flow, watches, record):
-        if not node.children:
-            return (EMPTY, flow) if node.role == "actions" else (flow, EMPTY)  # an empty action list fails
-        exits = [EMPTY]
-        failure, current = EMPTY, flow
-        for index, child in enumerate(node.children):
-            if current == EMPTY:
-                break
-            success, fails = self.run(child, current, self._guards(node, index, watches, exits), record)
-            failure = self.join(failure, fails)
-            current = success
-        return current, self.join(failure, exits[0])
-
-    def _fallback(self, node: Node, flow, watches, record):
-        exits = [EMPTY]
-        success, current = EMPTY, flow
-        for index, child in enumerate(node.children):
-            if current == EMPTY:
-                break
-            holds, fails = self.run(child, current, self._guards(node, index, watches, exits), record)
-            success = self.join(success, holds)
-            current = fails
-        return self.join(success, exits[0]), current
-
-    def _parallel(self, node: Node, flow, watches, record):
-        children = node.children
-        if not children:
-            return flow, EMPTY
-        every = frozenset().union(*(self.touched[c] for c in children))
-        outs = []
-        for child in children:
-            others = frozenset().union(*(self.touched[c] for c in children if c != child))
-            outs.append(self.run(child, (self.loosen(flow[0], others), self.loosen(flow[1], others)), watches, record))
-        policy = node.policy if node.policy is not None else "all"
-        need = len(children) if policy == "all" else 1 if policy == "one" else int(policy)
-        failure = EMPTY
-        for success, fails in outs:
-            failure = self.join(failure, fails)
-        failure = (self.loosen(failure[0], every), self.loosen(failure[1], every))
-        if need > len(children):
-            return EMPTY, failure
-        if need < len(children):
-            success = EMPTY
-            for out in outs:
-                success = self.join(success, out[0])
-            return (self.loosen(success[0], every), self.loosen(success[1], every)), failure
-        return tuple(self._all_succeeded(flow[part], [out[0][part] for out in outs], children)
-                     for part in (0, 1)), failure
-
-    def _all_succeeded(self, state, states, children):
-        """After every child of a parallel succeeded: each fact as the children that change it left it."""
-        if state is None or any(s is None for s in states):
-            return None
-        result = dict(state)
-        for fact in frozenset().union(*(self.touched[c] for c in children)):
-            value = None
-            for child, after in zip(children, states):
-                if fact in self.touched[child]:
-                    here = self.value(after, fact)
-                    value = here if value is None else value.join(here)
-            result[fact] = value
-        return result
-
-    def _decorator(self, node: Node, flow, watches, record):
-        if not node.children:
-            return flow, flow  # refused by `btuf run`; reported as decorator-empty
-        child, name = node.children[0], node.name
-        if name in ("repeat", "retry"):
-            return self._loop(node, child, flow, watches, record, int(node.params.get("count", 1)))
-        success, failure = self.run(child, flow, watches, record)
-        if name == "inverter":
-            return failure, success
-        if name == "success-is-failure":
-            return EMPTY, self.join(success, failure)
-        if name == "failure-is-success":
-            return self.join(success, failure), EMPTY
-        if name == "success-is-running":
-            return EMPTY, failure
-        if name == "failure-is-running":
-            return success, EMPTY
-        midway = (self.loosen(flow[0], self.touched[child]), self.loosen(flow[1], self.touched[child]))
-        if name == "running-is-success":
-            return self.join(success, midway), failure
-        if name == "running-is-failure":
-            return success, self.join(failure, midway)
-        if name == "timeout":  # durations are no declaration: a time-out is a failure like physics
-            return success, self.join(failure, (None, self.join_states(midway[0], midway[1])))
-        return success, failure  # one-shot: its child's result, once a run
-
-    def _loop(self, node: Node, child: str, flow, watches, record, count: int):
-        """repeat: the child must succeed ``count`` times in a row; retry: up to ``count`` tries.
-        Beyond 16 rounds the rounds' flows are joined until nothing changes (sound, not exact)."""
-        repeat = node.name == "repeat"
-        settled, current = EMPTY, flow
-        exact = count <= 16
-        for _ in range(max(count, 1) if exact else 64):
-            success, failure = self.run(child, current, watches, record)
-            settled = self.join(settled, failure if repeat else success)
-            following = success if repeat else failure
-            if exact:
-                current = following
-                if current == EMPTY:
-                    break
-            else:  # every round from the join of all rounds' starts, until that settles
-                widened = self.join(current, following)
-                if widened == current:
-                    break
-                current = widened
-        return (current, settled) if repeat else (settled, current)
-
-
-_BOTH = frozenset((HOLDS, FAILS))
-_WORLD_VALUE = Value(_ONE[WORLD], _START)
-
-
 # --- from the registry --------------------------------------------------------------
 
 
@@ -506,7 +139,7 @@ def _leaves(tree: Tree, registry, simulator: str, findings: list) -> dict:
         if not node.is_leaf:
             continue
         entry = _entry_for(registry, node, simulator, findings)
-        leaf = _Leaf(node, entry)
+        leaf = Leaf(node, entry)
         if node.kind == "condition":
             params = ",".join(f"{k}={node.params[k]}" for k in sorted(node.params))
             leaf.fact = f"{node.name}({params})" if params else node.name
@@ -516,39 +149,6 @@ def _leaves(tree: Tree, registry, simulator: str, findings: list) -> dict:
             leaf.violates = tuple(literal(f) for f in entry.violates)
         leaves[node.id] = leaf
     return leaves
-
-
-def declared_facts(registry) -> frozenset:
-    """Every fact a skill declares: the facts the check reasons about."""
-    return frozenset(literal(f)[0] for entries in registry.entries["skills"].values() for e in entries
-                     for f in (*e.requires, *e.achieves, *e.violates))
-
-
-def start_facts(registry, simulator: str, scene: str | None) -> tuple[dict, bool]:
-    """(fact → HOLDS/FAILS known when a run starts, closed world?) for a simulator and a scene.
-
-    ``scene`` None means any of the simulator's registered scenes: a scene's fact counts
-    only when every one of them agrees. A scene that is no registered name (a file) adds nothing."""
-    known: dict = {}
-    closed = False
-    for entry in registry.entries["simulators"].get(simulator, [])[:1]:
-        closed = bool(entry.closed_world)
-        for text in entry.facts:
-            fact, want = literal(text)
-            known[fact] = _truth(want)
-    scenes = [e for entries in registry.entries["scenes"].values() for e in entries if e.simulator == simulator]
-    if scene is not None:
-        scenes = [e for e in scenes if e.name == scene][:1]
-    if not scenes:
-        return known, closed
-    per_scene = [dict((literal(t)[0], _truth(literal(t)[1])) for t in e.facts) for e in scenes]
-    for fact in set().union(*per_scene):
-        values = {facts.get(fact) for facts in per_scene}
-        if len(values) == 1 and None not in values:
-            known[fact] = values.pop()
-        else:
-            known[fact] = WORLD  # the scenes disagree: the world decides
-    return known, closed
 
 
 # --- the check -------------------------------------------------------------------------
@@ -562,8 +162,8 @@ def check(tree: Tree, registry, simulator: str, scene: str | None = None, target
     leaves = _leaves(tree, registry, simulator, findings)
     known, closed = start_facts(registry, simulator, scene)
     tracked = declared_facts(registry)
-    start = {fact: Value(_ONE[truth], _START) for fact, truth in known.items()}
-    default = Value(_ONE[FAILS if closed else WORLD], _START)
+    start = {fact: Value(ONE[truth], START) for fact, truth in known.items()}
+    default = Value(ONE[FAILS if closed else WORLD], START)
     analysis = Analysis(tree, leaves, start, default, tracked)
     limit = sys.getrecursionlimit()
     sys.setrecursionlimit(max(limit, 4 * tree.depth() + 200))
@@ -631,6 +231,10 @@ class _Context:
                 chained.append(suggest._chain_before(self.tree, self.target, fact, skill, *where))
             added.append(suggest._add_action(self.tree, self.target, skill, *where))
         return tuple(chained + added if check_first else added + chained)
+
+
+def _show(fact: str, want: bool) -> str:
+    return fact if want else f"not {fact}"
 
 
 def _finding(rule: str, node: str | None, message: str, why: str = "", fixes=(), related=(), severity=None):
@@ -733,7 +337,7 @@ def _facts(ctx: _Context) -> list[Finding]:
         for fact, want in leaf.requires:
             if ideal is not None:
                 value = ctx.analysis.value(ideal, fact)
-                wrong = _truth(not want)
+                wrong = truth(not want)
                 if wrong in value.vals:
                     breakers = sorted({v for v, truth in value.broke if truth == wrong})
                     if breakers:
@@ -748,7 +352,7 @@ def _facts(ctx: _Context) -> list[Finding]:
                                         "it relies on the world to start that way", fixes))
             elif recovery is not None:
                 value = ctx.analysis.value(recovery, fact)
-                if _truth(not want) in value.vals:
+                if truth(not want) in value.vals:
                     out.append(_finding(
                         "precondition", node.id, f"{node.name} needs {_show(fact, want)}, which is not established "
                         "when it runs", "it runs only after an earlier action failed, and then that may not hold",
@@ -771,13 +375,13 @@ def _close(name: str, known) -> str:
 
 
 def _precondition(ctx: _Context, node: Node, fact: str, want: bool, value: Value) -> Finding:
-    definite = value.vals == _ONE[_truth(not want)]
+    definite = value.vals == ONE[truth(not want)]
     reasons = []
     for source in sorted(value.by, key=lambda s: ctx.order.get(s, -1)):
         if source == "":
             reasons.append("the run starts without it" if want else "it holds when the run starts")
         elif ctx.node(source).kind == "condition":
-            reasons.append(f"it runs only when {ctx.label(source)} fails")
+            reasons.append(f"it runs only when {ctx.label(source)} {'fails' if want else 'holds'}")
         else:
             reasons.append(f"{ctx.label(source)} leaves it {'false' if want else 'true'}")
     if definite and "" in value.by and len(value.by) == 1:
@@ -881,8 +485,8 @@ def _no_goal(ctx: _Context, node: Node, actions: Node, start, after) -> Finding:
     candidates = []
     if after is not None:
         for fact, value in after.items():
-            achieved = value.vals == _ONE[HOLDS] and value.by - {""}
-            already = start is not None and ctx.analysis.value(start, fact).vals == _ONE[HOLDS]
+            achieved = value.vals == ONE[HOLDS] and any(b and ctx.node(b).kind == "action" for b in value.by)
+            already = start is not None and ctx.analysis.value(start, fact).vals == ONE[HOLDS]
             if achieved and not already and ctx.has_condition(fact):
                 latest = max(ctx.order.get(b, -1) for b in value.by)
                 candidates.append((-latest, fact))
@@ -907,7 +511,7 @@ def _dead(ctx: _Context, findings: list[Finding]) -> list[Finding]:
             ideal = ctx.ideal_in(child)
             if node.kind == "fallback" and check.kind == "condition" and ideal is not None:
                 value = ctx.analysis.value(ideal, ctx.leaves[child].fact)
-                if value.vals == _ONE[HOLDS]:
+                if value.vals == ONE[HOLDS]:
                     out.append(_always_holds(ctx, node, check, value))
                     flagged.add(node.id if node.role == "chained" else child)
                     ends.add(node.id if node.role == "chained" else child)
