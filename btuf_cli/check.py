@@ -410,7 +410,7 @@ def _branches(ctx: _Context, out: list[Finding]) -> list[Finding]:
         later = _later_achiever(ctx, node, [ctx.node(c).name for c in checks])
         fixes = ((f"btuf remove {ctx.target} {node.id}",) if later else ()) + tuple(
             fix for f in causes for fix in f.fixes)
-        why = "; ".join(f"{f.node}: {f.message}" for f in causes) or "its actions never succeed here"
+        why = "; ".join(f"{f.node}: {f.message} ({f.why})" for f in causes) or "its actions never succeed here"
         if later:
             why += f"; {ctx.label(later[0])} achieves {later[1]} later anyway"
         for cause in causes:
@@ -550,10 +550,14 @@ def _dead_because(ctx: _Context, parent: Node, before: str) -> str:
 
 
 def _always_holds(ctx: _Context, parent: Node, check: Node, value: Value) -> Finding:
-    sources = [s for s in sorted(value.by, key=lambda s: ctx.order.get(s, -1)) if s]
-    why = (f"{', '.join(ctx.label(s) for s in sources)} achieved it before" if sources and
-           ctx.node(sources[0]).kind == "action" else
-           "the run starts with it" if "" in value.by else "it was checked before")
+    actions = [s for s in sorted(value.by, key=lambda s: ctx.order.get(s, -1)) if s and ctx.node(s).kind == "action"]
+    checks = [s for s in sorted(value.by, key=lambda s: ctx.order.get(s, -1)) if s and s not in actions]
+    if actions:
+        why = f"{', '.join(ctx.label(s) for s in actions)} achieved it before"
+    elif checks:
+        why = f"{', '.join(ctx.label(s) for s in checks)} found it holding before, and nothing undid it since"
+    else:
+        why = "the run starts with it"
     if parent.role == "chained":
         return _finding("always-holds", parent.id, f"the condition {check.name}? of chained branch {parent.id} "
                         "always holds where it stands, so its actions never run", why,
