@@ -98,47 +98,48 @@ class Report:
 # --- from the registry --------------------------------------------------------------
 
 
-def _entry_for(registry, node: Node, simulator: str, findings: list):
-    """The registry entry a leaf uses, or None; its problems become findings."""
-    kind = "skills" if node.kind == "action" else "conditions"
-    what = "skill" if node.kind == "action" else "condition"
-    found = registry.entries[kind].get(node.name, [])
+def _lookup(registry, kind: str, name: str, plugin: str | None, simulator: str):
+    """(the registry entry a leaf's name means or None, its problem as (rule, message, why) or None)."""
+    what = kind[:-1]
+    found = registry.entries[kind].get(name, [])
     if not found:
-        if registry.entries["conditions" if kind == "skills" else "skills"].get(node.name):
-            why = f"{node.name} is a {'condition' if kind == 'skills' else 'skill'}"
+        if registry.entries["conditions" if kind == "skills" else "skills"].get(name):
+            why = f"{name} is a {'condition' if kind == 'skills' else 'skill'}"
         else:
-            why = registry._unknown(kind, what, node.name) + " (was it uninstalled?)"
-        findings.append(_finding("unknown-leaf", node.id, f"no installed plugin provides the {what} {node.name!r}", why))
-        return None
-    if node.plugin is not None:
-        found = [e for e in found if e.plugin == node.plugin]
+            why = registry._unknown(kind, what, name) + " (was it uninstalled?)"
+        return None, ("unknown-leaf", f"no installed plugin provides the {what} {name!r}", why)
+    if plugin is not None:
+        found = [e for e in found if e.plugin == plugin]
         if not found:
-            findings.append(_finding("unknown-leaf", node.id, f"plugin {node.plugin!r} provides no {what} {node.name!r}"))
-            return None
+            return None, ("unknown-leaf", f"plugin {plugin!r} provides no {what} {name!r}", "")
     usable = [e for e in found if e.works_with(simulator)]
-    if not usable:
+    if not usable:  # what it declares is about another world
         sims = ", ".join(sorted({s for e in found for s in e.simulators}))
-        findings.append(_finding("wrong-simulator", node.id, f"{what} {node.name!r} does not work with simulator "
-                                 f"{simulator!r}", f"only with {sims}"))
-        return None  # what it declares is about another world
+        return None, ("wrong-simulator", f"{what} {name!r} does not work with simulator {simulator!r}", f"only with {sims}")
     try:
-        entry = registry.find(kind, node.name, node.plugin, simulator)
+        return registry.find(kind, name, plugin, simulator), None
     except BtufError as exc:
-        findings.append(_finding("ambiguous", node.id, str(exc)))
-        return usable[0]
-    try:
-        registry.check_params(entry, dict(node.params))
-    except BtufError as exc:
-        findings.append(_finding("bad-param", node.id, str(exc)))
-    return entry
+        return usable[0], ("ambiguous", str(exc), "")
 
 
 def _leaves(tree: Tree, registry, simulator: str, findings: list) -> dict:
-    leaves = {}
+    """Every leaf with what its registry entry declares; problems with names and parameters become findings."""
+    leaves, looked_up = {}, {}
     for node in tree.nodes.values():
         if not node.is_leaf:
             continue
-        entry = _entry_for(registry, node, simulator, findings)
+        kind = "skills" if node.kind == "action" else "conditions"
+        key = (kind, node.name, node.plugin)
+        if key not in looked_up:
+            looked_up[key] = _lookup(registry, kind, node.name, node.plugin, simulator)
+        entry, problem = looked_up[key]
+        if problem is not None:
+            findings.append(_finding(problem[0], node.id, problem[1], problem[2]))
+        if entry is not None and problem is None and node.params:
+            try:
+                registry.check_params(entry, dict(node.params))
+            except BtufError as exc:
+                findings.append(_finding("bad-param", node.id, str(exc)))
         leaf = Leaf(node, entry)
         if node.kind == "condition":
             params = ",".join(f"{k}={node.params[k]}" for k in sorted(node.params))
@@ -159,28 +160,29 @@ def check(tree: Tree, registry, simulator: str, scene: str | None = None, target
     """Every finding for ``tree`` against the installed declarations, in tick order, with
     the tree's own ``check.ignore`` and ``ignore`` left out (counted in ``Report.ignored``)."""
     findings: list[Finding] = []
+    walked = list(tree.walk())  # tick order, walked once
     leaves = _leaves(tree, registry, simulator, findings)
     known, closed = start_facts(registry, simulator, scene)
     tracked = declared_facts(registry)
     start = {fact: Value(ONE[truth], START) for fact, truth in known.items()}
     default = Value(ONE[FAILS if closed else WORLD], START)
-    analysis = Analysis(tree, leaves, start, default, tracked)
+    analysis = Analysis(tree, leaves, start, default, tracked, walked)
     limit = sys.getrecursionlimit()
-    sys.setrecursionlimit(max(limit, 4 * tree.depth() + 200))
+    sys.setrecursionlimit(max(limit, 4 * max(depth for _, depth in walked) + 200))
     try:
         analysis.run(tree.root, ({}, None))
     finally:
         sys.setrecursionlimit(limit)
-    context = _Context(tree, registry, simulator, target, analysis, leaves)
+    context = _Context(tree, registry, simulator, target, analysis, leaves, [node for node, _ in walked])
     findings += _structure(context)
     findings += _facts(context)
     findings += _goals(context)
     findings += _dead(context, findings)
     findings += _ignore_list(tree, ignore)
     ignore = tuple(tree.ignore) + tuple(ignore)
-    report = _silenced(tree, findings, ignore)
+    report = _silenced(context.order, findings, ignore)
     if not report.count("error"):  # what is left says nothing of why the tree cannot succeed
-        extra = _silenced(tree, _cannot_succeed(context), ignore)
+        extra = _silenced(context.order, _cannot_succeed(context), ignore)
         report.findings += extra.findings
         report.ignored += extra.ignored
     return report
@@ -194,10 +196,11 @@ class _Context:
     target: str
     analysis: Analysis
     leaves: dict
+    nodes: list  # in tick order
 
     def __post_init__(self):
         self.parents = self.tree.parents()
-        self.order = {node.id: index for index, (node, _) in enumerate(self.tree.walk())}
+        self.order = {node.id: index for index, node in enumerate(self.nodes)}
 
     def ideal_in(self, node_id):
         return self.analysis.inputs.get(node_id, EMPTY)[0]
@@ -246,7 +249,7 @@ def _structure(ctx: _Context) -> list[Finding]:
     out = []
     tree = ctx.tree
     acting = set(tree.nodes) - ctx.analysis.action_free
-    for node, _ in tree.walk():
+    for node in ctx.nodes:
         if node.kind == "parallel" and isinstance(node.policy, int) and node.policy > len(node.children):
             out.append(_finding("parallel-threshold", node.id, f"parallel {node.id} needs {node.policy} successes "
                                 f"but has {len(node.children)} children", "it can never succeed"))
@@ -320,7 +323,7 @@ def _facts(ctx: _Context) -> list[Finding]:
     violated: dict = {}  # (violator, fact, want) → victims
     conditions = ctx.registry.entries["conditions"]
     reported_facts: set = set()
-    for node, _ in ctx.tree.walk():
+    for node in ctx.nodes:
         leaf = ctx.leaves.get(node.id)
         if node.kind != "action" or leaf is None or leaf.entry is None:
             continue
@@ -396,7 +399,7 @@ def _branches(ctx: _Context, out: list[Finding]) -> list[Finding]:
     """A chained branch whose action list can never succeed: one finding for the branch in place
     of its actions' precondition errors; removing it is the fix when later actions achieve its
     condition anyway (the thesis's subtask 2)."""
-    for node, _ in ctx.tree.walk():
+    for node in ctx.nodes:
         if node.role != "chained" or not node.children:
             continue
         actions = node.children[-1]
@@ -449,7 +452,7 @@ def _goal_parts(ctx: _Context, node: Node):
 
 def _goals(ctx: _Context) -> list[Finding]:
     out = []
-    for node, _ in ctx.tree.walk():
+    for node in ctx.nodes:
         parts = _goal_parts(ctx, node)
         if parts is None:
             continue
@@ -502,7 +505,7 @@ def _dead(ctx: _Context, findings: list[Finding]) -> list[Finding]:
     flagged = {f.node for f in findings if f.severity != "note"}
     ends = {f.node for f in findings if f.rule == "branch-cannot-succeed"}  # findings that say a part is dead
     inputs = ctx.analysis.inputs
-    for node, _ in ctx.tree.walk():
+    for node in ctx.nodes:
         if node.id not in inputs or not node.children:
             continue
         children = node.children
@@ -602,10 +605,9 @@ def _ignore_list(tree: Tree, extra: tuple) -> list[Finding]:
     return out
 
 
-def _silenced(tree: Tree, findings: list[Finding], ignore: tuple) -> Report:
+def _silenced(order: dict, findings: list[Finding], ignore: tuple) -> Report:
     wanted = set(ignore)
     report = Report()
-    order = {node.id: index for index, (node, _) in enumerate(tree.walk())}
     for finding in findings:
         if finding.rule in wanted or f"{finding.rule}@{finding.node}" in wanted:
             report.ignored += 1

@@ -88,13 +88,13 @@ class Analysis:
     after some action failed anyway (physics) or an assumption about the start broke.
     A state maps facts to Values; a fact it does not name has its start value."""
 
-    def __init__(self, tree: Tree, leaves: dict, start: dict, default: Value, tracked: frozenset):
+    def __init__(self, tree: Tree, leaves: dict, start: dict, default: Value, tracked: frozenset, walked=None):
         self.tree, self.leaves, self.start, self.default, self.tracked = tree, leaves, start, default, tracked
         self.inputs: dict = {}  # node id → the flow that reaches it (joined over every visit)
         self.outputs: dict = {}  # node id → (success flow, failure flow)
         self.action_free: set = set()
         self.touched: dict = {}  # node id → facts its actions change
-        for node, _ in reversed(list(tree.walk())):
+        for node, _ in reversed(walked if walked is not None else list(tree.walk())):
             if node.kind == "action":
                 leaf = leaves.get(node.id)
                 facts = frozenset(f for f, _ in (leaf.achieves + leaf.violates)) if leaf else frozenset()
