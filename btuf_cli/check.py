@@ -199,6 +199,9 @@ class _Context:
     nodes: list  # in tick order
 
     def __post_init__(self):
+        import shlex
+
+        self.quoted = shlex.quote(self.target)  # the tree as fix commands name it
         self.parents = self.tree.parents()
         self.order = {node.id: index for index, node in enumerate(self.nodes)}
 
@@ -255,7 +258,7 @@ def _structure(ctx: _Context) -> list[Finding]:
                                 f"but has {len(node.children)} children", "it can never succeed"))
         if node.kind == "decorator" and not node.children:
             out.append(_finding("decorator-empty", node.id, f"decorator {node.id} ({node.name}) has no child",
-                                "`btuf run` refuses it", (f"btuf add-action {ctx.target} SKILL --in {node.id}",)))
+                                "`btuf run` refuses it", (f"btuf add-action {ctx.quoted} SKILL --in {node.id}",)))
         if node.kind == "sequence" and node.role == "actions" and not node.children:
             out.append(_empty_actions(ctx, node))
         if node.kind in ("sequence", "fallback") and not node.keeps_memory:
@@ -265,7 +268,7 @@ def _structure(ctx: _Context) -> list[Finding]:
                     "reactive-retry", node.id,
                     f"fallback {node.id} has no memory and {ctx.label(busy[0])} comes before {ctx.label(busy[1])}",
                     f"it re-tries {busy[0]} every tick while {busy[1]} runs, and pre-empts it as soon as {busy[0]} "
-                    f"runs again; give the fallback memory (`btuf add-node {ctx.target} fallback --memory`)",
+                    f"runs again; give the fallback memory (`btuf add-node {ctx.quoted} fallback --memory`)",
                     related=busy[:2]))
             elif len(busy) >= 2:
                 out.append(_finding(
@@ -283,10 +286,10 @@ def _empty_actions(ctx: _Context, node: Node) -> Finding:
     wanted = [c for c in ctx.node(goal).children if ctx.node(c).kind == "condition"] if goal else []
     words = "" if (ctx.tree.guided and node.id == "S1") else f" --in {node.id}"
     skills = [s for c in wanted for s in ctx.achievers(ctx.node(c).name, True)]
-    fixes = [f"btuf add-action {ctx.target} {skill}{words}" for skill in dict.fromkeys(skills)]
+    fixes = [f"btuf add-action {ctx.quoted} {skill}{words}" for skill in dict.fromkeys(skills)]
     return _finding("empty-actions", node.id, f"the action list {node.id} is empty",
                     "nothing can achieve its goal, so it fails whenever it runs",
-                    fixes or (f"btuf add-action {ctx.target} SKILL{words}",))
+                    fixes or (f"btuf add-action {ctx.quoted} SKILL{words}",))
 
 
 def _self_preempt(ctx: _Context, node: Node) -> list[Finding]:
@@ -342,7 +345,7 @@ def _facts(ctx: _Context) -> list[Finding]:
                 value = ctx.analysis.value(ideal, fact)
                 wrong = truth(not want)
                 if wrong in value.vals:
-                    breakers = sorted({v for v, truth in value.broke if truth == wrong})
+                    breakers = sorted({v for v, left in value.broke if left == wrong})
                     if breakers:
                         for violator in breakers:
                             violated.setdefault((violator, fact, want), []).append(node.id)
@@ -398,8 +401,8 @@ def _precondition(ctx: _Context, node: Node, fact: str, want: bool, value: Value
 def _branches(ctx: _Context, out: list[Finding]) -> list[Finding]:
     """A chained branch whose action list can never succeed: one finding for the branch in place
     of its actions' precondition errors; removing it is the fix when later actions achieve its
-    condition anyway (the thesis's subtask 2)."""
-    for node in ctx.nodes:
+    condition anyway (the thesis's subtask 2). Inner branches first, so each says its own."""
+    for node in reversed(ctx.nodes):
         if node.role != "chained" or not node.children:
             continue
         actions = node.children[-1]
@@ -409,11 +412,13 @@ def _branches(ctx: _Context, out: list[Finding]) -> list[Finding]:
         inside = set(ctx.tree.subtree_ids(actions))
         causes = [f for f in out if f.node in inside and f.severity == "error"
                   and f.rule in ("precondition", "violated-subgoal")]
+        inner = [f.node for f in out if f.node in inside and f.rule == "branch-cannot-succeed"]
         checks = [c for c in node.children[:-1] if ctx.node(c).kind == "condition"]
         later = _later_achiever(ctx, node, [ctx.node(c).name for c in checks])
-        fixes = ((f"btuf remove {ctx.target} {node.id}",) if later else ()) + tuple(
+        fixes = ((f"btuf remove {ctx.quoted} {node.id}",) if later else ()) + tuple(
             fix for f in causes for fix in f.fixes)
-        why = "; ".join(f"{f.node}: {f.message} ({f.why})" for f in causes) or "its actions never succeed here"
+        why = "; ".join([f"{f.node}: {f.message} ({f.why})" for f in causes] +
+                        [f"its branch {b} cannot succeed either" for b in inner]) or "its actions never succeed here"
         if later:
             why += f"; {ctx.label(later[0])} achieves {later[1]} later anyway"
         for cause in causes:
@@ -474,7 +479,7 @@ def _goals(ctx: _Context) -> list[Finding]:
             if HOLDS in value.vals:
                 continue
             skills = ctx.achievers(fact, True)
-            fixes = [f"btuf add-action {ctx.target} {skill}{place}" for skill in skills]
+            fixes = [f"btuf add-action {ctx.quoted} {skill}{place}" for skill in skills]
             out.append(_finding(
                 "goal-unachieved", check, f"{ctx.label(check)} is the goal of {node.id}, but it does not hold "
                 f"after the actions of {actions.id}",
@@ -494,7 +499,7 @@ def _no_goal(ctx: _Context, node: Node, actions: Node, start, after) -> Finding:
                 latest = max(ctx.order.get(b, -1) for b in value.by)
                 candidates.append((-latest, fact))
     words = "" if (ctx.tree.guided and node.id == "F0") else f" --in {node.id}"
-    fixes = [f"btuf add-condition {ctx.target} {fact}{words}" for _, fact in sorted(candidates)]
+    fixes = [f"btuf add-condition {ctx.quoted} {fact}{words}" for _, fact in sorted(candidates)]
     return _finding("no-goal", node.id, f"{node.id} has no goal condition before its actions {actions.id}",
                     "nothing checks whether their work is done, so every run does all of it again", fixes)
 
@@ -564,7 +569,7 @@ def _always_holds(ctx: _Context, parent: Node, check: Node, value: Value) -> Fin
     if parent.role == "chained":
         return _finding("always-holds", parent.id, f"the condition {check.name}? of chained branch {parent.id} "
                         "always holds where it stands, so its actions never run", why,
-                        (f"btuf remove {ctx.target} {parent.id}",))
+                        (f"btuf remove {ctx.quoted} {parent.id}",))
     return _finding("always-holds", check.id, f"{ctx.label(check.id)} always holds here, so the rest of {parent.id} "
                     "never runs", why)
 
