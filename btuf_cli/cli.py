@@ -69,7 +69,10 @@ def command(name: str, **kwargs):
 
 
 def error(message: str) -> None:
-    print(f"btuf: error: {message}", file=sys.stderr)
+    """One line on stderr; what the user gave is shown with control characters escaped."""
+    from .view import printable
+
+    print(f"btuf: error: {printable(message)}", file=sys.stderr)
 
 
 def print_json(data, **options) -> None:
@@ -436,12 +439,19 @@ def stats(
 
 
 @command("plugins")
-def plugins_cmd(as_json: bool = typer.Option(False, "--json", help="JSON instead of a table.")):
+def plugins_cmd(
+    as_json: bool = typer.Option(False, "--json", help="JSON instead of a table."),
+    check: bool = typer.Option(False, "--check", help="Check the plugins' declarations instead (exit 1 on an error)."),
+):
     """List installed plugins, their versions and what each provides (broken ones with their error)."""
     from . import view
     from .plugins import load_registry
 
     registry = load_registry(_state["no_plugins"])
+    if check:
+        from .cli_check import check_plugins
+
+        raise typer.Exit(check_plugins(registry, as_json))
     if as_json:
         print_json(view.plugins_json(registry), indent=2)
     else:
@@ -530,4 +540,4 @@ def _click_group(argv: List[str]):
 
 
 # Commands that live in their own modules register themselves on ``app`` (cheap imports only).
-from . import cli_interchange, cli_render, cli_run  # noqa: E402,F401
+from . import cli_check, cli_interchange, cli_render, cli_run  # noqa: E402,F401

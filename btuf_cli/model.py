@@ -74,7 +74,8 @@ GUIDED_SCAFFOLD = {
     "I1": ("action", "idle"),
     "I0": ("action", "reset"),
 }
-
+#: An entry of a tree's ``check.ignore`` list: a rule of ``btuf check``, or a rule at one node.
+IGNORE_RE = re.compile(r"^[a-z][a-z0-9-]*(?:@[A-Za-z][A-Za-z0-9_-]*)?\Z")
 
 @dataclass(frozen=True)
 class Node:
@@ -139,6 +140,7 @@ class Tree:
     root: str
     nodes: Mapping[str, Node]
     counters: Mapping[str, int] = field(default_factory=dict)
+    ignore: tuple[str, ...] = ()  # findings of `btuf check` not to report: "RULE" or "RULE@NODE"
 
     @property
     def guided(self) -> bool:
