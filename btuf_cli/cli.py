@@ -137,6 +137,9 @@ def _edit(ctx: typer.Context, path: Path, change, render: Optional[Path]) -> Non
         before = store.read_text(path)
         tree = store.loads(before, str(path))
         new_tree, created = change(tree)
+        if new_tree is tree:  # nothing to change (a setting that already has its value)
+            tell(f"{path}: unchanged")
+            return
         after, doc = store.serialize(new_tree)
         history.record_edit(path, _invocation(ctx), created, before, after)
         store.write_atomic(path, after)
@@ -361,7 +364,8 @@ def log(
             detail = f"{item.get('ticks', '?')} ticks" + (f"; {where}" if where else "")
             if item.get("episodes"):
                 detail = f"{item.get('successes', '?')} of {item['episodes']} episodes; " + detail
-            print(f"{number}\t{item.get('time', '')}\trun\t{item.get('result', '')} ({detail})")
+            goal = {True: ", goal held", False: ", goal not held"}.get(item.get("goal_met"), "")
+            print(f"{number}\t{item.get('time', '')}\trun\t{item.get('result', '')}{goal} ({detail})")
         else:
             print(f"{number}\t{item.get('time', '')}\t{item.get('op')}\t{item.get('command', '')}")
 
@@ -369,9 +373,10 @@ def log(
 @command("stats")
 def stats(
     tree: Path = TreeArg,
-    as_json: bool = typer.Option(False, "--json", help="JSON with tbtn, ac, rc, depth, kinds."),
+    as_json: bool = typer.Option(False, "--json", help="JSON with tbtn, ac, rc, goal_held, depth, kinds."),
 ):
-    """The thesis's objective metrics: TBTN (nodes), AC (edits), RC (runs), depth, counts per kind."""
+    """The thesis's objective metrics: TBTN (nodes), AC (edits), RC (runs; the goal held after
+    goal_held of them), depth, counts per kind."""
     from .metrics import metrics
 
     numbers = metrics(store.load(tree), history.entries(tree))
@@ -379,7 +384,8 @@ def stats(
         print_json(numbers, sort_keys=True)
     else:
         kinds = ", ".join(f"{k} {v}" for k, v in numbers["kinds"].items())
-        print(f"TBTN {numbers['tbtn']}\nAC {numbers['ac']}\nRC {numbers['rc']}\ndepth {numbers['depth']}\nkinds {kinds}")
+        print(f"TBTN {numbers['tbtn']}\nAC {numbers['ac']}\nRC {numbers['rc']}\ngoal-held {numbers['goal_held']}\n"
+              f"depth {numbers['depth']}\nkinds {kinds}")
 
 
 # --- plugins ----------------------------------------------------------------
@@ -480,4 +486,4 @@ def _click_group(argv: List[str]):
 
 
 # Commands that live in their own modules register themselves on ``app`` (cheap imports only).
-from . import cli_render, cli_run  # noqa: E402,F401
+from . import cli_render, cli_run, cli_set  # noqa: E402,F401

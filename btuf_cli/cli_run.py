@@ -45,12 +45,21 @@ def run_cmd(
     snapshot: Optional[Path] = typer.Option(
         None, "--snapshot", help="Save start.png, end.png and failure.png pictures of the world in DIR."
     ),
+    require_goal: Optional[bool] = typer.Option(
+        None, "--require-goal/--no-require-goal",
+        help="Exit 1 when the tree succeeds but its goal does not hold (default: the tree's require_goal setting).",
+    ),
+    check_promises: bool = typer.Option(
+        True, "--check-promises/--no-check-promises",
+        help="Check what each skill declares it achieves, the moment it succeeds (on by default).",
+    ),
 ):
-    """Run the tree in a simulator until its root succeeds or fails; exit 0 on success, 1 on failure."""
+    """Run the tree in a simulator until its root succeeds or fails; exit 0 on success, 1 on failure
+    (or, with --require-goal, when the goal does not hold after the run)."""
     import gc
 
     gc.enable()  # off for one-shot commands (__main__.py); physics runs are long and make cycles
-    from . import store
+    from . import goals, store
     from .episodes import Spec, episode, make_world, resolve_scene, run_parallel
     from .plugins import load_registry, warn_broken
 
@@ -74,6 +83,11 @@ def run_cmd(
 
     text = store.read_text(tree)
     document = store.loads(text, str(tree))
+    required = bool(document.require_goal) if require_goal is None else require_goal
+    if required and not goals.has_goal(document):
+        why = "--require-goal" if require_goal else "its require_goal setting"
+        raise BtufError(f"{tree}: {why} needs a goal condition to check, and the tree has none "
+                        f"(add one with `btuf add-condition {tree} CONDITION`)")
     registry = load_registry(_state["no_plugins"])
     warn_broken(registry)
     if simulator not in registry.entries["simulators"]:
@@ -99,6 +113,7 @@ def run_cmd(
         snapshot_per_episode=count > 1,
         no_plugins=_state["no_plugins"],
         pace=gui,
+        check_promises=check_promises,
     )
     console = None
     if sys.stderr.isatty():
@@ -128,17 +143,20 @@ def run_cmd(
         print("btuf: interrupted", file=sys.stderr)
         raise typer.Exit(130)
 
-    summary = _summary(results, count, repeat, wall)
+    summary = _summary(results, count, repeat, wall, goals.has_goal(document))
     summary.update({"tree": str(tree), "simulator": simulator, "scene": scene_name, "seed": seed})
+    if required:
+        summary["goal_required"] = True
     if interrupted:
         summary["interrupted"] = True
     _record(tree, summary, count, repeat)
     if as_json:
         print(json.dumps(summary, ensure_ascii=False))
-    _print_summary(summary, results, count, repeat, console)
+    _print_summary(summary, results, count, repeat, console, document)
     if interrupted:
         raise typer.Exit(130)
-    raise typer.Exit(0 if summary["result"] == "SUCCESS" else 1)
+    done = summary["result"] == "SUCCESS" and (not required or summary["goal_met"] is True)
+    raise typer.Exit(0 if done else 1)
 
 
 # --- helpers ----------------------------------------------------------------------
@@ -237,29 +255,38 @@ def _clean(data: dict) -> dict:
     return out
 
 
-def _summary(results: list[dict], count: int, repeat: int, wall: float) -> dict:
+def _summary(results: list[dict], count: int, repeat: int, wall: float, has_goal: bool) -> dict:
+    from .episodes import blamed, goal_met
+
     if count == 1:
         summary = _clean(results[0])
         summary["wall_time"] = round(summary["wall_time"], 6)
         if repeat > 1:
             summary["repeat"] = repeat
             summary["successes"] = sum(r["result"] == "SUCCESS" for r in summary["runs"])
+            summary["goals"] = sum(r["goal_met"] is True for r in summary["runs"])
         return summary
     runs = [_clean(r) for r in results]
     failed = next((r for r in runs if r["result"] != "SUCCESS"), None)
+    first = blamed(runs)
     successes = sum(r["result"] == "SUCCESS" for r in runs)
+    held = sum(r["goal_met"] is True for r in runs)
     return {
         "result": "FAILURE" if failed or len(runs) < count else "SUCCESS",
         "ticks": sum(r["ticks"] for r in runs),
         "sim_time": round(sum(r["sim_time"] for r in runs), 6),
         "wall_time": round(wall, 6),
-        "failed_node": failed["failed_node"] if failed else None,
-        "reason": (f"seed {failed['seed']}: {failed['reason']}" if failed else None),
-        "suggestions": failed["suggestions"] if failed else [],
-        "hints": failed["hints"] if failed else [],
+        "failed_node": first["failed_node"] if first else None,
+        "reason": (f"seed {first['seed']}: {first['reason']}" if first else None),
+        "suggestions": first["suggestions"] if first else [],
+        "hints": first["hints"] if first else [],
         "episodes": len(runs),
         "successes": successes,
         "success_rate": round(successes / len(runs), 6),
+        "goal_met": goal_met(runs),
+        "goals": held,
+        "goal_rate": round(held / len(runs), 6) if has_goal else None,
+        "broken_promises": [{"seed": r["seed"], **p} for r in runs for p in r.get("broken_promises", [])],
         "runs": runs,
     }
 
@@ -281,10 +308,11 @@ def _record(tree: Path, summary: dict, count: int, repeat: int) -> None:
 
     entry = {k: summary.get(k) for k in ("result", "ticks", "sim_time", "wall_time", "failed_node", "reason",
                                          "simulator", "scene", "seed")}
+    entry["goal_met"] = summary.get("goal_met")
     if count > 1:
-        entry.update(episodes=summary["episodes"], successes=summary["successes"])
+        entry.update(episodes=summary["episodes"], successes=summary["successes"], goals=summary["goals"])
     if repeat > 1:
-        entry.update(repeat=repeat, successes=summary.get("successes"))
+        entry.update(repeat=repeat, successes=summary.get("successes"), goals=summary.get("goals"))
     if summary.get("interrupted"):
         entry["interrupted"] = True
     try:
@@ -294,33 +322,61 @@ def _record(tree: Path, summary: dict, count: int, repeat: int) -> None:
         print(f"btuf: warning: the run was not recorded in the tree's history: {exc}", file=sys.stderr)
 
 
-def _print_summary(summary: dict, results: list[dict], count: int, repeat: int, console) -> None:
+def _headline(summary: dict, repeat: int, document) -> tuple[str, str]:
+    """The result as people read it: SUCCESS says whether the goal holds. (text, colour)"""
+    ok = summary["result"] == "SUCCESS"
+    text, colour = summary["result"], "green" if ok else "red"
+    if ok and summary.get("goal_met") is False:
+        node = document.nodes.get(summary.get("failed_node") or "")
+        goal = f"the goal {node.display_name}" if node is not None else "the goal"
+        text, colour = f"SUCCESS, but {goal} does not hold", "red" if summary.get("goal_required") else "yellow"
+    elif ok and summary.get("goal_met") is None and summary.get("goal"):
+        text, colour = "SUCCESS, but whether the goal holds is unknown", "red" if summary.get("goal_required") else "yellow"
+    return text, colour
+
+
+def _print_summary(summary: dict, results: list[dict], count: int, repeat: int, console, document) -> None:
     from rich.markup import escape
 
     ok = summary["result"] == "SUCCESS"
-    colour = "green" if ok else "red"
     lines = []
     if count > 1:
+        colour = "green" if ok else "red"
+        goal = goal_rate = ""
+        if summary.get("goal_rate") is not None:
+            held = "green" if summary["goals"] == summary["episodes"] else ("red" if summary.get("goal_required") else "yellow")
+            goal = f", [{held}]the goal held in {summary['goals']}[/]"
+            goal_rate = f", goal rate {summary['goal_rate']:.0%}"
         lines.append(
-            f"[{colour}]{summary['successes']} of {summary['episodes']} episodes succeeded[/] "
-            f"(success rate {summary['success_rate']:.0%}; {summary['ticks']} ticks, "
+            f"[{colour}]{summary['successes']} of {summary['episodes']} episodes succeeded[/]{goal} "
+            f"(success rate {summary['success_rate']:.0%}{goal_rate}; {summary['ticks']} ticks, "
             f"{summary['sim_time']:.2f} s simulated, {summary['wall_time']:.2f} s wall)"
         )
     else:
+        text, colour = _headline(summary, repeat, document)
         runs = f"{summary['successes']} of {repeat} runs succeeded; " if repeat > 1 else ""
         lines.append(
-            f"[{colour}]{summary['result']}[/] ({runs}{summary['ticks']} ticks, "
+            f"[{colour}]{escape(text)}[/] ({runs}{summary['ticks']} ticks, "
             f"{summary['sim_time']:.2f} s simulated, {summary['wall_time']:.2f} s wall)"
         )
     if summary.get("interrupted"):
         lines.insert(0, "[yellow]interrupted (Ctrl-C)[/]: the tree was stopped and the simulator closed")
-    if not ok and summary.get("reason"):
+    if summary.get("reason"):
         node = summary.get("failed_node")
-        lines.append(f"  failed: {escape(node + ': ') if node else ''}{escape(summary['reason'])}")
+        what = "failed" if not ok else "goal"
+        lines.append(f"  {what}: {escape(node + ': ') if node else ''}{escape(summary['reason'])}")
+    if ok and summary.get("goal") == {} and summary.get("goal_met") is None:
+        lines.append("  [dim]the tree has no goal condition, so whether the job was done is not checked[/]")
     for data in results:
+        where = f"seed {data['seed']}: " if count > 1 else ""
         for run in data.get("runs", [data]):
             for error in run.get("errors", []):
-                lines.append(f"  [red]error[/] in {escape(str(error['node']))}: {escape(error['message'])}")
+                lines.append(f"  [red]error[/] in {escape(str(error['node']))}: {escape(where + error['message'])}")
+            for broken in run.get("broken_promises", []):
+                lines.append(f"  [yellow]broken promise[/] in {escape(broken['node'])} at tick {broken['tick']}: "
+                             f"{escape(where + broken['message'])}")
+    if summary.get("goal_required") and ok and summary.get("goal_met") is not True:
+        lines.append("  the goal is required (--require-goal or the tree's require_goal setting): exit 1")
     if summary.get("suggestions"):
         lines.append("  to adapt the tree, try:")
         for command, why in zip(summary["suggestions"], summary.get("hints", [])):

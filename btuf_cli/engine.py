@@ -172,6 +172,7 @@ def run(
     on_tick=None,
     on_failure=None,
     on_action_failure=None,
+    on_success=None,
     pace: bool = False,
     should_stop=None,
 ) -> RunResult:
@@ -182,6 +183,8 @@ def run(
     ``on_failure(failure, behaviour)`` when the run's judged behaviour first fails
     (the world is still as it was then: evaluate facts, take a snapshot);
     ``on_action_failure(node_id)`` the first time an action fails;
+    ``on_success(behaviour, tick)`` whenever a behaviour turns SUCCESS, at once, before the
+    tree goes on (promise checks: the world is as the behaviour left it);
     ``should_stop()``, asked every 64 ticks, ends the run as interrupted (worker processes).
     """
     tracker = tracker if tracker is not None else Tracker()
@@ -213,9 +216,12 @@ def run(
                             running.add(b)
                         elif old is RUNNING:
                             running.discard(b)
-                        if s is FAILURE and not action_failed and b in actions:
-                            action_failed = True
-                            on_action_failure(compiled.node_of.get(b))
+                        if s is FAILURE:
+                            if not action_failed and b in actions:
+                                action_failed = True
+                                on_action_failure(compiled.node_of.get(b))
+                        elif s is SUCCESS and on_success is not None:
+                            on_success(b, tick)
             except BtufError:
                 raise
             except Exception as exc:  # noqa: BLE001 - a broken control node, not a leaf

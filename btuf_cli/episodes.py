@@ -32,6 +32,8 @@ class Spec:
     snapshot_per_episode: bool = False
     no_plugins: bool | None = None
     pace: bool = False
+    check_goal: bool = True  # the final goal check after a run that succeeded (goals.py)
+    check_promises: bool = True  # what each succeeding skill declares it achieves (promises.py)
 
 
 def make_world(registry, simulator: str, gui: bool):
@@ -98,7 +100,7 @@ def episode(spec: Spec, seed: int, registry, sim, plan, live=None, index: int | 
     import py_trees
 
     from . import compile as compiler
-    from . import engine, suggest, store
+    from . import engine, goals, promises, suggest, store
 
     tree = store.loads(spec.tree_text, spec.tree_where)
     folder = None
@@ -134,6 +136,7 @@ def episode(spec: Spec, seed: int, registry, sim, plan, live=None, index: int | 
         tracker = engine.Tracker()
         if live is not None:
             live.attach(compiled, tracker)
+        promised = promises.Promises(compiled, registry, spec.simulator, sim) if spec.check_promises else None
         try:
             result = engine.run(
                 compiled,
@@ -144,6 +147,7 @@ def episode(spec: Spec, seed: int, registry, sim, plan, live=None, index: int | 
                 on_tick=on_tick,
                 on_failure=on_failure,
                 on_action_failure=failure_picture if folder is not None else None,
+                on_success=promised if promised is not None and promised.promised else None,
                 pace=spec.pace,
                 should_stop=should_stop,
             )
@@ -153,6 +157,7 @@ def episode(spec: Spec, seed: int, registry, sim, plan, live=None, index: int | 
             except Exception:  # noqa: BLE001
                 pass
             raise
+        goal = goals.check(compiled, tracker, result.ticks) if spec.check_goal and result.ok else None
         if spec.trace:
             extra = {}
             if index is not None:
@@ -160,8 +165,16 @@ def episode(spec: Spec, seed: int, registry, sim, plan, live=None, index: int | 
             if spec.repeat > 1:
                 extra["run"] = number
             trace.extend(tracker.lines(compiled, extra or None))
+            if goal is not None:
+                trace.extend(goals.trace_lines(goal, compiled, result.ticks, sim.time, extra or None))
         data = result.as_dict()
-        advice = suggest.suggest(tree, spec.tree_where, registry, spec.simulator, result.failure)
+        data.update(goal.as_dict() if goal is not None else {"goal": None, "goal_met": None, "goal_undone": None})
+        failure = result.failure
+        if goal is not None and goal.failure is not None:  # a success whose goal does not hold
+            failure = goal.failure
+            data["failed_node"], data["reason"] = failure.node, failure.reason
+        data["broken_promises"] = promised.broken if promised is not None else []
+        advice = suggest.suggest(tree, spec.tree_where, registry, spec.simulator, failure)
         data["suggestions"] = [command for command, _ in advice]
         data["hints"] = [why for _, why in advice]
         data["facts"] = dict(result.failure.facts) if result.failure else {}
@@ -185,21 +198,42 @@ def episode(spec: Spec, seed: int, registry, sim, plan, live=None, index: int | 
     return summary
 
 
+def goal_met(runs: list[dict]) -> bool | None:
+    """Several runs' goal: False when one success left its goal unmet, True when every
+    run's goal held, else None (a run failed, or a goal could not be checked)."""
+    met = [r.get("goal_met") for r in runs]
+    if any(m is False for m in met):
+        return False
+    return True if met and all(m is True for m in met) else None
+
+
+def blamed(runs: list[dict]) -> dict | None:
+    """The run a report of several blames: the first that failed, else the first
+    success whose goal does not hold."""
+    return (next((r for r in runs if r["result"] != "SUCCESS"), None)
+            or next((r for r in runs if r.get("goal_met") is False), None))
+
+
 def combine(runs: list[dict]) -> dict:
     """One result for several runs: SUCCESS when every run succeeded; the first failure's details."""
     failed = next((r for r in runs if r["result"] != "SUCCESS"), None)
-    first = failed or runs[-1]
+    first = blamed(runs)
+    last = runs[-1]
     return {
         "result": "FAILURE" if failed else "SUCCESS",
         "ticks": sum(r["ticks"] for r in runs),
         "sim_time": round(sum(r["sim_time"] for r in runs), 6),
         "wall_time": round(sum(r["wall_time"] for r in runs), 6),
-        "failed_node": first["failed_node"] if failed else None,
-        "reason": first["reason"] if failed else None,
+        "failed_node": first["failed_node"] if first else None,
+        "reason": first["reason"] if first else None,
         "stopped": next((r["stopped"] for r in runs if r.get("stopped")), None),
         "errors": [e for r in runs for e in r["errors"]],
-        "suggestions": first["suggestions"] if failed else [],
-        "hints": first["hints"] if failed else [],
+        "broken_promises": [p for r in runs for p in r.get("broken_promises", [])],
+        "goal": (first or last).get("goal"),
+        "goal_met": goal_met(runs),
+        "goal_undone": (first or last).get("goal_undone"),
+        "suggestions": first["suggestions"] if first else [],
+        "hints": first["hints"] if first else [],
         "facts": first.get("facts", {}) if failed else {},
         "tracebacks": [t for r in runs for t in r.get("tracebacks", [])],
     }

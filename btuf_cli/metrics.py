@@ -9,12 +9,14 @@ from .model import KINDS, Tree
 
 def metrics(tree: Tree, entries: list[dict]) -> dict:
     """TBTN total nodes; AC actions taken (edits, undos, and loading a saved tree with
-    ``new --from``, as the thesis counted loads); RC runs in the log."""
+    ``new --from``, as the thesis counted loads); RC runs in the log, and of them
+    ``goal_held`` those after which the goal held (in every run or episode of the command)."""
     kinds = Counter(node.kind for node in tree.nodes.values())
     return {
         "tbtn": len(tree.nodes),
         "ac": sum(1 for e in entries if e.get("op") in ("edit", "undo") or (e.get("op") == "new" and "from" in e)),
         "rc": sum(1 for e in entries if e.get("op") == "run"),
+        "goal_held": sum(1 for e in entries if e.get("op") == "run" and e.get("goal_met") is True),
         "depth": tree.depth(),
         "kinds": {kind: kinds.get(kind, 0) for kind in KINDS},
     }

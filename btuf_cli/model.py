@@ -121,6 +121,9 @@ class Tree:
     root: str
     nodes: Mapping[str, Node]
     counters: Mapping[str, int] = field(default_factory=dict)
+    #: Whether `btuf run` exits 1 when the tree succeeds but its goal does not hold
+    #: (None: not set, the file has no such key).
+    require_goal: bool | None = None
 
     @property
     def guided(self) -> bool:

@@ -20,7 +20,7 @@ from .model import FORMAT_VERSION, Node, Tree, validate
 # only reads a cached large tree, or only writes, should not pay for the others.
 
 HEADER = "# A btuf behaviour tree. Edit it with btuf commands; `btuf show` prints it.\n"
-TOP_KEYS = ("format", "name", "structure", "root", "counters", "nodes")
+TOP_KEYS = ("format", "name", "structure", "root", "require_goal", "counters", "nodes")
 NODE_FIELDS = {
     # field: the type(s) its value must have
     "kind": str,
@@ -56,6 +56,7 @@ def serialize(tree: Tree) -> tuple[str, dict]:
         "name": tree.name,
         "structure": tree.structure,
         "root": tree.root,
+        **({"require_goal": tree.require_goal} if tree.require_goal is not None else {}),
         "counters": {k: tree.counters[k] for k in sorted(tree.counters)},
         "nodes": {node.id: _node_table(node) for node, _ in tree.walk()},
     }
@@ -101,13 +102,16 @@ def _from_doc(doc: dict, where: str) -> Tree:
     for key in ("name", "structure", "root"):
         if not isinstance(doc.get(key), str):
             raise BtufError(f"{where}: {key!r} must be a string")
+    require_goal = doc.get("require_goal")
+    if require_goal is not None and not isinstance(require_goal, bool):
+        raise BtufError(f"{where}: 'require_goal' must be true or false")
     counters = doc.get("counters", {})
     if not isinstance(counters, dict) or not all(isinstance(v, int) for v in counters.values()):
         raise BtufError(f"{where}: 'counters' must be a table of integers")
     if not isinstance(doc["nodes"], dict):
         raise BtufError(f"{where}: 'nodes' must be a table")
     nodes = {node_id: _parse_node(node_id, table, where) for node_id, table in doc["nodes"].items()}
-    tree = Tree(doc["name"], doc["structure"], doc["root"], nodes, counters)
+    tree = Tree(doc["name"], doc["structure"], doc["root"], nodes, counters, require_goal)
     return validate(tree, where)
 
 

@@ -10,43 +10,20 @@ from __future__ import annotations
 
 import shlex
 
+from . import facts
 from .model import Tree
-
-
-def _fact(requirement: str) -> tuple[str, bool]:
-    """``"!ArmBlockedByTable"`` → ("ArmBlockedByTable", True)."""
-    return (requirement[1:], True) if requirement.startswith("!") else (requirement, False)
-
-
-def check_condition(registry, simulator: str, sim, name: str):
-    """Build condition ``name`` against the live world and tick it once: True, False, or None (unknown)."""
-    from .compile import resolve_factory
-
-    try:
-        entry = registry.find("conditions", name, None, simulator)
-        factory = resolve_factory(entry.record.factory if entry.record else entry.factory, name)
-        behaviour = factory(sim)
-        behaviour.tick_once()
-        status = behaviour.status.value
-        behaviour.stop(behaviour.status)  # let it release what it holds
-    except Exception:  # noqa: BLE001 - a check for advice must never break a run
-        return None
-    if status == "SUCCESS":
-        return True
-    if status == "FAILURE":
-        return False
-    return None
 
 
 def evaluate_facts(compiled, registry, simulator: str, sim, failure) -> None:
     """Fill ``failure.facts`` with the facts the failed action requires, as they are now."""
     if failure.kind not in ("action", "error") or failure.node not in compiled.plan.leaves:
         return
+    world = facts.World(registry, simulator, sim)
     entry = compiled.plan.leaves[failure.node].entry
     for requirement in entry.requires:
-        fact, _ = _fact(requirement)
+        fact, _ = facts.split(requirement)
         if fact not in failure.facts:
-            failure.facts[fact] = check_condition(registry, simulator, sim, fact)
+            failure.facts[fact] = world.check(fact)[0]
 
 
 def _achievers(registry, simulator: str, fact: str, exclude: str | None = None) -> list[str]:
@@ -57,10 +34,6 @@ def _achievers(registry, simulator: str, fact: str, exclude: str | None = None) 
         if any(fact in e.achieves and e.works_with(simulator) for e in entries):
             names.append(name)
     return names
-
-
-def _has_condition(registry, simulator: str, fact: str) -> bool:
-    return any(e.works_with(simulator) for e in registry.entries["conditions"].get(fact, []))
 
 
 def _where(tree: Tree, node_id: str) -> tuple[str, int] | None:
@@ -96,7 +69,8 @@ def _chain_before(tree: Tree, target: str, fact: str, skill: str, parent_id: str
 
 
 def suggest(tree: Tree, target: str, registry, simulator: str, failure) -> list[tuple[str, str]]:
-    """``[(command, why), …]`` for a failed run; empty when there is nothing concrete to say."""
+    """``[(command, why), …]`` for a failed run (or a success whose goal does not hold);
+    empty when there is nothing concrete to say."""
     if failure is None:
         return []
     quote = shlex.quote
@@ -107,16 +81,16 @@ def suggest(tree: Tree, target: str, registry, simulator: str, failure) -> list[
         entries = registry.entries["skills"].get(node.name, [])
         entry = next((e for e in entries if e.works_with(simulator)), entries[0] if entries else None)
         where = _where(tree, node.id)
-        posts = [f for f in (entry.achieves if entry else []) if not f.startswith("!") and _has_condition(registry, simulator, f)]
+        posts = [f for f in (entry.achieves if entry else []) if not f.startswith("!") and facts.has_condition(registry, simulator, f)]
         for requirement in entry.requires if entry else []:
-            fact, negated = _fact(requirement)
+            fact, negated = facts.split(requirement)
             holds = failure.facts.get(fact)
             if holds is not None and holds != negated:
                 continue  # the requirement was met
             state = "unknown" if holds is None else ("held" if holds else "did not hold")
             need = f"{node.name} needs {'not ' if negated else ''}{fact}, which {state} when it failed"
             for skill in _achievers(registry, simulator, requirement, exclude=node.name):
-                if where is not None and not negated and _has_condition(registry, simulator, fact):
+                if where is not None and not negated and facts.has_condition(registry, simulator, fact):
                     # The thesis's way (3.2.4): a condition-action pair before the action,
                     # so the skill runs only when the precondition does not hold.
                     out.append((_chain_before(tree, target, fact, skill, *where),
@@ -147,6 +121,20 @@ def suggest(tree: Tree, target: str, registry, simulator: str, failure) -> list[
                 if where is not None:
                     out.append((_add_action(tree, target, skill, *where),
                                 f"{node.display_name} does not hold; {skill} achieves it: run it before the check"))
+        if not achievers:
+            out.append(("btuf skills", f"no installed skill declares that it achieves {node.name}; pick one by hand"))
+    elif failure.kind == "unmet" and node is not None and failure.goal in tree.nodes:
+        # The run succeeded, but its goal does not hold: the actions did not achieve it.
+        goal = tree.nodes[failure.goal]
+        present = {tree.nodes[i].name for i in tree.subtree_ids(goal.id) if tree.nodes[i].kind == "action"}
+        achievers = _achievers(registry, simulator, node.name)
+        for skill in (k for k in achievers if k not in present):
+            words = ["btuf", "add-action", target, skill]
+            if not (tree.guided and goal.role == "goal" and goal.id == "F0"):
+                words += ["--in", goal.id]
+            out.append((" ".join(quote(w) for w in words),
+                        f"{node.display_name} does not hold after the run, and no action of {goal.id} achieves it; "
+                        f"{skill} does (with the actions it requires before it)"))
         if not achievers:
             out.append(("btuf skills", f"no installed skill declares that it achieves {node.name}; pick one by hand"))
     elif failure.kind == "goal":

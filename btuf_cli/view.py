@@ -52,7 +52,10 @@ def as_json(tree: Tree) -> dict:
         data["children"] = [build(c) for c in node.children]
         return data
 
-    return {"name": tree.name, "structure": tree.structure, "root": build(tree.root)}
+    data = {"name": tree.name, "structure": tree.structure, "root": build(tree.root)}
+    if tree.require_goal is not None:
+        data["require_goal"] = tree.require_goal
+    return data
 
 
 def print_tree(tree: Tree) -> None:
@@ -70,7 +73,10 @@ def print_tree(tree: Tree) -> None:
         return f"{body} [dim]\\[{escape(node.id)}]{escape(_note(node))}[/]"
 
     root = tree.nodes[tree.root]
-    top = RichTree(f"[bold]{escape(tree.name)}[/] [dim]({tree.structure})[/]")
+    from .settings import shown
+
+    about = "; ".join([tree.structure, *shown(tree)])
+    top = RichTree(f"[bold]{escape(tree.name)}[/] [dim]({escape(about)})[/]")
     stack = [(top.add(text(root)), root)]
     while stack:
         branch, node = stack.pop()

@@ -87,9 +87,13 @@ def test_trace_lines(good, tmp_path):
     lines = [json.loads(line) for line in trace.read_text().splitlines()]
     assert lines[0] == {"tick": 1, "time": 0.0, "node": "c1", "old": "INVALID", "new": "FAILURE",
                         "message": "done does not hold"}
-    for line in lines:
+    *changes, check = lines
+    for line in changes:
         assert set(line) == {"tick", "time", "node", "old", "new", "message"}
-    assert lines[-1]["node"] == "R0" and lines[-1]["new"] == "SUCCESS" and lines[-1]["tick"] == 4
+    assert changes[-1]["node"] == "R0" and changes[-1]["new"] == "SUCCESS" and changes[-1]["tick"] == 4
+    # The final goal check comes last, at the last tick: c1 ticked once more against the world.
+    assert check == {"tick": 4, "time": 0.1, "node": "c1", "old": "FAILURE", "new": "SUCCESS", "message": "done holds",
+                     "check": "goal"}
 
 
 def test_repeat_runs_in_the_same_world(tmp_path):
