@@ -152,7 +152,8 @@ def run_cmd(
     _record(tree, summary, count, repeat)
     if as_json:
         print(json.dumps(summary, ensure_ascii=False))
-    _print_summary(summary, results, count, repeat, console, document)
+    required_by = "--require-goal" if require_goal else "the tree's require-goal setting"
+    _print_summary(summary, results, count, repeat, console, document, required_by)
     if interrupted:
         raise typer.Exit(130)
     done = summary["result"] == "SUCCESS" and (not required or summary["goal_met"] is True)
@@ -335,7 +336,8 @@ def _headline(summary: dict, repeat: int, document) -> tuple[str, str]:
     return text, colour
 
 
-def _print_summary(summary: dict, results: list[dict], count: int, repeat: int, console, document) -> None:
+def _print_summary(summary: dict, results: list[dict], count: int, repeat: int, console, document,
+                   required_by: str = "--require-goal") -> None:
     from rich.markup import escape
 
     ok = summary["result"] == "SUCCESS"
@@ -376,7 +378,7 @@ def _print_summary(summary: dict, results: list[dict], count: int, repeat: int, 
                 lines.append(f"  [yellow]broken promise[/] in {escape(broken['node'])} at tick {broken['tick']}: "
                              f"{escape(where + broken['message'])}")
     if summary.get("goal_required") and ok and summary.get("goal_met") is not True:
-        lines.append("  the goal is required (--require-goal or the tree's require_goal setting): exit 1")
+        lines.append(f"  the goal is required ({required_by}): exit 1")
     if summary.get("suggestions"):
         lines.append("  to adapt the tree, try:")
         for command, why in zip(summary["suggestions"], summary.get("hints", [])):

@@ -83,6 +83,7 @@ class Change(NamedTuple):
     new: str
     message: str
     episode: tuple = ()  # ("run", n) or ("episode", n) in `btuf run --repeat/--episodes` traces, else ()
+    check: str | None = None  # "goal": the final goal check after the run, not a tick of the tree
 
 
 # --- formats -----------------------------------------------------------------
@@ -138,7 +139,10 @@ def read_trace(path: Path) -> list[Change]:
             raise BtufError(f"{where}: 'time' must be a number of seconds")
         message = item.get("message") or ""
         episode = next(((k, item[k]) for k in ("episode", "run") if k in item), ())
-        changes.append(Change(tick, float(time), node, old, new, str(message), episode))
+        check = item.get("check")
+        if check is not None and not isinstance(check, str):
+            raise BtufError(f"{where}: 'check' must be a string")
+        changes.append(Change(tick, float(time), node, old, new, str(message), episode, check))
     if not changes:
         raise BtufError(f"{path}: no status changes in this trace (expected JSON lines with tick, node, new)")
     return changes
@@ -295,7 +299,13 @@ def _node_line(node: Node, quiet: bool, state: Change | None, traced: bool, grou
         fill, ink = STATUS_COLOUR[status]
         if status == "INVALID":
             style.append("dashed")
-        if state is not None:
+        if state is not None and state.check == "goal":
+            width = 1.8
+            attrs.append("peripheries=2")  # the goal checked once more after the run
+            tip = f"goal check after the run (tick {state.tick}): {'holds' if status == 'SUCCESS' else 'does not hold'}"
+            if state.message:
+                tip += f": {state.message}"
+        elif state is not None:
             width = 1.8
             tip = f"{status} at tick {state.tick} (t={state.time:g} s)"
             if state.message:
@@ -482,10 +492,16 @@ def dot_lines(
 def trace_caption(changes: list[Change], tick: int | None) -> str:
     last = max(c.tick for c in changes)
     if tick is None:
-        return f"after tick {last} (end of run)"
-    shown = [c for c in changes if c.tick <= tick]
-    time = max((c.time for c in shown), default=0.0)
-    return f"tick {tick} of {last} (t={time:g} s)"
+        caption = f"after tick {last} (end of run)"
+    else:
+        shown = [c for c in changes if c.tick <= tick]
+        time = max((c.time for c in shown), default=0.0)
+        caption = f"tick {tick} of {last} (t={time:g} s)"
+    checked = {c.node: c.new for c in changes if c.check == "goal" and (tick is None or c.tick <= tick)}
+    if checked:
+        caption += "; goal check: " + ", ".join(
+            f"{node} {'holds' if new == 'SUCCESS' else 'does not hold'}" for node, new in checked.items())
+    return caption
 
 
 # --- output ------------------------------------------------------------------

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import shutil
 import sys
+import textwrap
 from pathlib import Path
 
 
@@ -22,3 +23,14 @@ def btuf_executable() -> str:
     """The installed console script beside this interpreter."""
     candidate = Path(sys.executable).with_name("btuf")
     return str(candidate) if candidate.exists() else shutil.which("btuf")
+
+
+def make_dist(site: Path, name: str, module_source: str, ep_name: str | None = None) -> None:
+    """A minimal installed distribution in folder ``site`` (put it on PYTHONPATH): a
+    module plus a dist-info with an entry point in btuf's group."""
+    ep_name = ep_name or name
+    (site / f"{name}.py").write_text(textwrap.dedent(module_source))
+    info = site / f"{name}-0.3.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {name}\nVersion: 0.3\n")
+    (info / "entry_points.txt").write_text(f"[btuf]\n{ep_name} = {name}\n")

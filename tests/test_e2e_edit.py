@@ -10,6 +10,8 @@ import textwrap
 import time
 from concurrent.futures import ThreadPoolExecutor
 
+import pytest
+
 from btuf_cli import edits, store
 from btuf_testing import btuf_executable
 
@@ -131,19 +133,23 @@ def test_python_m_and_no_traceback_on_usage_errors(tmp_path):
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "Missing argument" in proc.stderr
 
 
-def test_editing_imports_no_heavy_modules(tmp_path):
+@pytest.mark.parametrize("argv, printed", [(["add-action", "t.toml", "Wait"], "a1"),
+                                           (["set", "t.toml", "require-goal", "true"], "")])
+def test_editing_imports_no_heavy_modules(tmp_path, argv, printed):
     import sys
 
     code = (
-        "import sys, runpy; sys.argv=['btuf','add-action','t.toml','Wait'];"
+        f"import sys, runpy; sys.argv={['btuf', *argv]!r};"
         "from btuf_cli.cli import main\n"
         "try: main()\n"
         "except SystemExit: pass\n"
         "print(' '.join(m for m in ('py_trees','pybullet','numpy','graphviz','pydantic','rich') if m in sys.modules), file=sys.stderr)"
     )
     subprocess.run([btuf_executable(), "new", "t.toml"], cwd=tmp_path, check=True)
+    before = (tmp_path / "t.toml").read_bytes()
     proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True)
-    assert proc.stdout.strip() == "a1"
+    assert (tmp_path / "t.toml").read_bytes() != before, proc.stderr  # the edit was made
+    assert proc.stdout.strip() == printed
     assert proc.stderr.strip().splitlines()[-1:] in ([], [""]), proc.stderr
 
 

@@ -14,7 +14,7 @@ import pytest
 from btuf_cli.api import Condition, Param, Simulator, Skill, hookimpl
 from btuf_cli.errors import BtufError
 from btuf_cli.plugins import load_registry, registry_cached
-from btuf_testing import btuf_executable
+from btuf_testing import btuf_executable, make_dist
 
 
 def plugin(name, **hooks):
@@ -105,16 +105,6 @@ def test_simulator_without_idler_is_incomplete():
 
 
 # --- real entry points: fake installed distributions on PYTHONPATH ----------
-
-
-def make_dist(site, name, module_source, ep_name=None):
-    """A minimal installed distribution: a module plus a dist-info with an entry point."""
-    ep_name = ep_name or name
-    (site / f"{name}.py").write_text(textwrap.dedent(module_source))
-    info = site / f"{name}-0.3.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {name}\nVersion: 0.3\n")
-    (info / "entry_points.txt").write_text(f"[btuf]\n{ep_name} = {name}\n")
 
 
 GOOD = """

@@ -26,6 +26,18 @@ def test_round_trip_is_byte_identical():
     assert "format = 1" in text
 
 
+def test_require_goal_setting_round_trips_and_old_files_keep_their_bytes():
+    from dataclasses import replace
+
+    text = store.dumps(sample())
+    assert "require_goal" not in text and store.loads(text).require_goal is None
+    on = store.dumps(replace(sample(), require_goal=True))
+    assert on == text.replace('root = "R0"\n', 'root = "R0"\nrequire_goal = true\n')
+    assert store.loads(on).require_goal is True and store.dumps(store.loads(on)) == on
+    off = text.replace('root = "R0"\n', 'root = "R0"\nrequire_goal = false\n')  # written by hand
+    assert store.loads(off).require_goal is False and store.dumps(store.loads(off)) == off
+
+
 def test_file_lists_nodes_in_tick_order_and_has_no_timestamps():
     text = store.dumps(sample())
     order = [line for line in text.splitlines() if line.startswith("[nodes.") and ".params" not in line]
@@ -41,6 +53,8 @@ def test_file_lists_nodes_in_tick_order_and_has_no_timestamps():
         ("format = 99\nnodes = {}\n", "newer btuf"),
         ('format = 1\nname = "t"\nstructure = "guided"\nroot = "R0"\nnodes = {}\n', "root 'R0' is not a node"),
         ('format = 1\nname = "t"\nstructure = "guided"\nroot = "R0"\nextra = 1\nnodes = {}\n', "unknown key 'extra'"),
+        ('format = 1\nname = "t"\nstructure = "guided"\nroot = "R0"\nrequire_goal = "yes"\nnodes = {}\n',
+         "'require_goal' must be true or false"),
         (
             'format = 1\nname = "t"\nstructure = "free"\nroot = "R0"\n[nodes.R0]\nkind = "sequence"\nname = "s"\nchildren = ["x"]\n',
             "not a node",
