@@ -63,9 +63,37 @@ def test_phase2_tree_built_in_at_most_10_edits_succeeds(built):
     assert stats(built, "pick_inspect_place.toml")["ac"] <= 10
     run = report(built, "pick_inspect_place")
     assert run["result"] == "SUCCESS" and run["failed_node"] is None
+    assert run["goal"] == {"c1": True} and run["goal_met"] is True and run["broken_promises"] == []
     assert run["world"]["object"]["on_table"]
+    check = trace(built, "pick_inspect_place")[-1]  # the final goal check ends the trace
+    assert (check["node"], check["new"], check["check"], check["tick"]) == ("c1", "SUCCESS", "goal", run["ticks"])
     for picture in ("pick_inspect_place.png", "pick_inspect_place.trace.png", "snapshots/pick_inspect_place/end.png"):
         assert (built / picture).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_phase2_tree_with_only_free_arm_succeeds_but_says_its_goal_does_not_hold(tmp_path):
+    """The actions are trusted to achieve the goal (F0 succeeds with them); btuf checks it."""
+    for args in (("new", "t.toml"), ("add-condition", "t.toml", "ObjectPlacedOnTable"),
+                 ("add-action", "t.toml", "FreeArmFromUnderneathTable")):
+        assert btuf(tmp_path, *args).returncode == 0
+    proc = btuf(tmp_path, "run", "t.toml", "--scene", "pick_place", "--require-goal", "--json")
+    data = json.loads(proc.stdout)
+    assert data["result"] == "SUCCESS" and data["goal"] == {"c1": False} and data["goal_met"] is False
+    assert proc.returncode == 1, proc.stderr  # --require-goal: the job was not done
+    assert "SUCCESS, but the goal ObjectPlacedOnTable? does not hold" in proc.stderr
+    assert data["failed_node"] == "c1"
+    assert data["suggestions"] == ["btuf add-action t.toml PlaceObjectFurtherAwayOnTable",
+                                   "btuf add-action t.toml PlaceObjectOnTable"]
+    assert data["broken_promises"] == []  # FreeArm did what it declares (!ArmBlockedByTable)
+
+
+def test_phase2_tree_over_20_randomized_episodes_every_goal_holds(built):
+    proc = btuf(built, "run", "pick_inspect_place.toml", "--scene", "pick_place", "--episodes", "20", "--seed", "100",
+                "--jobs", "2", "--json", "--require-goal")
+    data = json.loads(proc.stdout)
+    assert proc.returncode == 0 and data["episodes"] == 20, proc.stderr
+    assert data["goal_rate"] == data["success_rate"] == 1.0, [(r["seed"], r["reason"]) for r in data["runs"]]
+    assert data["broken_promises"] == []
 
 
 def test_phase2_tree_fails_safely_with_the_obstacle(built):
@@ -95,6 +123,10 @@ def test_phase3_tree_over_20_randomized_episodes(built, scene):
     data = json.loads(proc.stdout)
     assert data["episodes"] == 20 and len(data["runs"]) == 20
     assert data["success_rate"] >= 0.95, [(r["seed"], r["reason"]) for r in data["runs"] if r["result"] != "SUCCESS"]
+    # Every success did the job: the goal and the chained ObstacleRemoved? hold after it.
+    assert data["goals"] == data["successes"], [(r["seed"], r["reason"]) for r in data["runs"]]
+    assert all(r["goal"] == {"c1": True, "c2": True} for r in data["runs"] if r["result"] == "SUCCESS")
+    assert data["broken_promises"] == []
 
 
 def test_subtask1_missing_action_fixed_by_one_insert(built):
