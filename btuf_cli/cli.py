@@ -375,8 +375,7 @@ def stats(
     tree: Path = TreeArg,
     as_json: bool = typer.Option(False, "--json", help="JSON with tbtn, ac, rc, goal_held, depth, kinds."),
 ):
-    """The thesis's objective metrics: TBTN (nodes), AC (edits), RC (runs; the goal held after
-    goal_held of them), depth, counts per kind."""
+    """The thesis's objective metrics: TBTN (nodes), AC (edits), RC (runs), goal-held, depth, counts per kind."""
     from .metrics import metrics
 
     numbers = metrics(store.load(tree), history.entries(tree))

@@ -47,7 +47,8 @@ def run_cmd(
     ),
     require_goal: Optional[bool] = typer.Option(
         None, "--require-goal/--no-require-goal",
-        help="Exit 1 when the tree succeeds but its goal does not hold (default: the tree's require_goal setting).",
+        help="Exit 1 when the tree succeeds but its goal does not hold "
+             "(default: the tree's require-goal setting, see `btuf set`).",
     ),
     check_promises: bool = typer.Option(
         True, "--check-promises/--no-check-promises",
@@ -85,7 +86,7 @@ def run_cmd(
     document = store.loads(text, str(tree))
     required = bool(document.require_goal) if require_goal is None else require_goal
     if required and not goals.has_goal(document):
-        why = "--require-goal" if require_goal else "its require_goal setting"
+        why = "--require-goal" if require_goal else "its require-goal setting"
         raise BtufError(f"{tree}: {why} needs a goal condition to check, and the tree has none "
                         f"(add one with `btuf add-condition {tree} CONDITION`)")
     registry = load_registry(_state["no_plugins"])
@@ -323,17 +324,17 @@ def _record(tree: Path, summary: dict, count: int, repeat: int) -> None:
         print(f"btuf: warning: the run was not recorded in the tree's history: {exc}", file=sys.stderr)
 
 
-def _headline(summary: dict, repeat: int, document) -> tuple[str, str]:
+def _headline(summary: dict, document) -> tuple[str, str]:
     """The result as people read it: SUCCESS says whether the goal holds. (text, colour)"""
     ok = summary["result"] == "SUCCESS"
-    text, colour = summary["result"], "green" if ok else "red"
+    doubt = "red" if summary.get("goal_required") else "yellow"  # a success that may not have done the job
     if ok and summary.get("goal_met") is False:
         node = document.nodes.get(summary.get("failed_node") or "")
         goal = f"the goal {node.display_name}" if node is not None else "the goal"
-        text, colour = f"SUCCESS, but {goal} does not hold", "red" if summary.get("goal_required") else "yellow"
-    elif ok and summary.get("goal_met") is None and summary.get("goal"):
-        text, colour = "SUCCESS, but whether the goal holds is unknown", "red" if summary.get("goal_required") else "yellow"
-    return text, colour
+        return f"SUCCESS, but {goal} does not hold", doubt
+    if ok and summary.get("goal_met") is None and summary.get("goal"):
+        return "SUCCESS, but whether the goal holds is unknown", doubt
+    return summary["result"], "green" if ok else "red"
 
 
 def _print_summary(summary: dict, results: list[dict], count: int, repeat: int, console, document,
@@ -346,7 +347,7 @@ def _print_summary(summary: dict, results: list[dict], count: int, repeat: int, 
         colour = "green" if ok else "red"
         goal = goal_rate = ""
         if summary.get("goal_rate") is not None:
-            held = "green" if summary["goals"] == summary["episodes"] else ("red" if summary.get("goal_required") else "yellow")
+            held = "green" if summary["goals"] == summary["episodes"] else "red" if summary.get("goal_required") else "yellow"
             goal = f", [{held}]the goal held in {summary['goals']}[/]"
             goal_rate = f", goal rate {summary['goal_rate']:.0%}"
         lines.append(
@@ -355,7 +356,7 @@ def _print_summary(summary: dict, results: list[dict], count: int, repeat: int, 
             f"{summary['sim_time']:.2f} s simulated, {summary['wall_time']:.2f} s wall)"
         )
     else:
-        text, colour = _headline(summary, repeat, document)
+        text, colour = _headline(summary, document)
         runs = f"{summary['successes']} of {repeat} runs succeeded; " if repeat > 1 else ""
         lines.append(
             f"[{colour}]{escape(text)}[/] ({runs}{summary['ticks']} ticks, "
@@ -367,8 +368,11 @@ def _print_summary(summary: dict, results: list[dict], count: int, repeat: int, 
         node = summary.get("failed_node")
         what = "failed" if not ok else "goal"
         lines.append(f"  {what}: {escape(node + ': ') if node else ''}{escape(summary['reason'])}")
-    if ok and summary.get("goal") == {} and summary.get("goal_met") is None:
-        lines.append("  [dim]the tree has no goal condition, so whether the job was done is not checked[/]")
+    if ok and summary.get("goal") == {}:
+        from .goals import has_goal
+
+        why = "no goal of the tree took part in the success" if has_goal(document) else "the tree has no goal condition"
+        lines.append(f"  [dim]{why}, so whether the job was done is not checked[/]")
     for data in results:
         where = f"seed {data['seed']}: " if count > 1 else ""
         for run in data.get("runs", [data]):
