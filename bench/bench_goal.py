@@ -117,6 +117,9 @@ class LockStep:
 
     def run(self, jobs) -> list:
         """Run two ``job(view)`` callables in lock step; their results, in order."""
+        from py_trees.blackboard import Blackboard
+
+        saved = tuple(getattr(Blackboard, name) for name in BOARD)
         results: list = [None, None]
         errors: list = []
 
@@ -134,6 +137,8 @@ class LockStep:
             thread.start()
         for thread in threads:
             thread.join()
+        for name, value in zip(BOARD, saved):
+            setattr(Blackboard, name, value)
         if errors:
             raise errors[0]
         return results

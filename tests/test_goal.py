@@ -44,12 +44,12 @@ def guided(conditions=(), actions=()):
     return tree
 
 
-def run(registry, tree, **options) -> dict:
+def run(registry, tree, live=None, **options) -> dict:
     """One episode of ``tree`` in the null world, as `btuf run` runs it."""
     from btuf_cli.builtin_behaviours import NullWorld
 
     spec = Spec(store.dumps(tree), "t.toml", "null", None, trace=True, **options)
-    return episode(spec, 0, registry, NullWorld(), compiler.plan(tree, registry, "null"))
+    return episode(spec, 0, registry, NullWorld(), compiler.plan(tree, registry, "null"), live)
 
 
 # --- the final goal check ---------------------------------------------------------
@@ -305,3 +305,39 @@ def test_render_trace_shows_the_goal_check(tmp_path):
     assert "goal check: c1 does not hold" in dot
     a1 = next(line for line in dot.splitlines() if line.strip().startswith('"a1" ['))
     assert "peripheries" not in a1
+
+
+def test_the_benchmark_runs_its_pairs_in_lock_step(registry):
+    """bench/bench_goal.py: two episodes tick in turn, each with its own blackboard, and end
+    exactly as they do on their own."""
+    import importlib.util
+
+    from py_trees.blackboard import Blackboard
+
+    spec = importlib.util.spec_from_file_location("bench_goal", Path(__file__).parent.parent / "bench" / "bench_goal.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    tree = guided(["Done"], [("Wait", {"ticks": 3}), "Do"])
+    alone = run(registry, tree)
+    lock, order, boards = bench.LockStep(), [], []
+
+    def job(side):
+        def go(view):
+            handover = view.tick
+
+            def tick(number, final=False):
+                Blackboard.set(f"/side{side}", number)
+                boards.append(sorted(Blackboard.storage))
+                order.append(side)
+                handover(number, final)
+
+            view.tick = tick
+            return run(registry, tree, live=view, check_goal=side == 0, check_promises=side == 0)
+
+        return go
+
+    on, off = lock.run([job(0), job(1)])
+    assert order == [0, 1] * (alone["ticks"] + 1)  # every tick and the final picture, in turn
+    assert all(board in (["/side0"], ["/side1"]) for board in boards)  # each side its own blackboard
+    assert on["trace"] == alone["trace"] and on["goal_met"] is True and off["goal"] is None
+    assert off["ticks"] == alone["ticks"] and min(lock.seconds) > 0
