@@ -87,7 +87,7 @@ def check(compiled, tracker, ticks: int):
         if any(holds for _, holds, _ in results):
             continue
         if tree.nodes[fallback_id].role == "chained":
-            undone = _undone_by(compiled, tracker, [c for c, _, _ in results], succeeded_at.get(fallback, -1), last_at)
+            undone = _undone_by(compiled, [c for c, _, _ in results], succeeded_at.get(fallback, -1), last_at)
             if undone is not None:
                 found.undone.update(undone)
                 continue
@@ -104,14 +104,13 @@ def check(compiled, tracker, ticks: int):
             c, m = known[0]
             node = tree.nodes[c]
             note = f" ({m})" if m else ""
-            found.failure = Failure(
-                c,
-                f"{node.display_name} does not hold after the run{note}; {fallback_id} succeeded because its "
-                "actions did, but they did not achieve it",
-                "unmet",
-                ticks,
-                goal=fallback_id,
-            )
+            winner = _winner(compiled, fallback_id, succeeded_at)
+            if winner is not None and tree.nodes[winner].kind == "condition":
+                why = f"{winner} held when {fallback_id} succeeded, and something after undid it"
+            else:
+                why = f"{fallback_id} succeeded because its actions did, but they did not achieve it"
+            found.failure = Failure(c, f"{node.display_name} does not hold after the run{note}; {why}", "unmet",
+                                    ticks, goal=fallback_id)
     if found.failure is not None and found.failure.kind == "unmet":
         found.met = False
     else:
@@ -119,7 +118,18 @@ def check(compiled, tracker, ticks: int):
     return found
 
 
-def _undone_by(compiled, tracker, conditions, succeeded_at: int, last_at: dict) -> dict | None:
+def _winner(compiled, fallback_id: str, succeeded_at: dict) -> str | None:
+    """The child whose success made the fallback succeed: the last to succeed before it did."""
+    end = succeeded_at.get(compiled.behaviour_of[fallback_id], -1)
+    best, winner = -1, None
+    for child_id in compiled.tree.nodes[fallback_id].children:
+        index = succeeded_at.get(compiled.behaviour_of[child_id], -1)
+        if best < index <= end:
+            best, winner = index, child_id
+    return winner
+
+
+def _undone_by(compiled, conditions, succeeded_at: int, last_at: dict) -> dict | None:
     """{condition id: action id} when every one of ``conditions`` was declared violated by an
     action that ran after the branch succeeded; else None."""
     undone = {}

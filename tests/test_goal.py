@@ -99,6 +99,23 @@ def test_a_chained_sub_goal_undone_by_a_declared_violation_still_counts(registry
     assert data["suggestions"] == ["btuf add-action t.toml Pretend --in bc1"]
 
 
+def test_a_goal_undone_after_it_held_is_unmet_even_when_declared(registry):
+    from dataclasses import replace
+
+    from btuf_cli.model import Node
+
+    # Do makes Done hold; the reactive F0 then succeeds on c1 and pre-empts Wait; Forget,
+    # put between F0 and the idle Idler, undoes it. The guided goal is never excused.
+    tree = guided(["Done"], ["Do", ("Wait", {"ticks": 3})])
+    s0 = tree.nodes["S0"]
+    tree = tree.with_nodes({"S0": replace(s0, children=("F0", "a9", "I1")), "a9": Node("a9", "action", "Forget")})
+    data = run(registry, tree)
+    assert data["result"] == "SUCCESS" and data["goal"] == {"c1": False} and data["goal_met"] is False
+    assert data["goal_undone"] == {}
+    assert data["reason"] == "Done? does not hold after the run (Done does not hold); c1 held when F0 succeeded, " \
+                             "and something after undid it"
+
+
 def test_goal_fallbacks_are_the_guided_goal_and_every_chained_branch():
     tree = guided(["FactHolds"], ["Wait"])
     tree, _ = edits.chain(tree, "Done", [("Do", {})])
