@@ -17,7 +17,7 @@ from __future__ import annotations
 import sys
 from dataclasses import dataclass, field
 
-from . import suggest
+from . import facts, suggest
 from .errors import BtufError
 from .factflow import (EMPTY, FAILS, HOLDS, WORLD, Analysis, Value, Leaf, ONE, START, truth, declared_facts,
                        literal, start_facts)
@@ -220,7 +220,7 @@ class _Context:
         return f"{node_id} {node.display_name if node.is_leaf else (node.label or node.name)}"
 
     def has_condition(self, fact: str) -> bool:
-        return suggest._has_condition(self.registry, self.simulator, fact)
+        return facts.has_condition(self.registry, self.simulator, fact)
 
     def achievers(self, fact: str, want: bool, exclude: str | None = None) -> list[str]:
         return suggest._achievers(self.registry, self.simulator, fact if want else f"!{fact}", exclude)

@@ -149,6 +149,9 @@ def _edit(ctx: typer.Context, path: Path, change, render: Optional[Path]) -> Non
         before = tx.read()
         tree = store.loads(before, str(path))
         new_tree, created = change(tree)
+        if new_tree is tree:  # nothing to change (a setting that already has its value)
+            tell(f"{path}: unchanged")
+            return
         after, doc = store.serialize(new_tree)
         entry = history.edit_entry(_invocation(ctx), created, before, after)
         tx.commit(after, entry, before, deliver=lambda: _deliver(created))
@@ -413,7 +416,8 @@ def log(
             detail = f"{item.get('ticks', '?')} ticks" + (f"; {where}" if where else "")
             if item.get("episodes"):
                 detail = f"{item.get('successes', '?')} of {item['episodes']} episodes; " + detail
-            fields = (item.get("time", ""), "run", f"{item.get('result', '')} ({detail})")
+            goal = {True: ", goal held", False: ", goal not held"}.get(item.get("goal_met"), "")
+            fields = (item.get("time", ""), "run", f"{item.get('result', '')}{goal} ({detail})")
         else:
             fields = (item.get("time", ""), item.get("op"), item.get("command", ""))
         print(f"{number}\t" + "\t".join(printable(str(f)) for f in fields))
@@ -422,9 +426,9 @@ def log(
 @command("stats")
 def stats(
     tree: Path = TreeArg,
-    as_json: bool = typer.Option(False, "--json", help="JSON with tbtn, ac, rc, depth, kinds."),
+    as_json: bool = typer.Option(False, "--json", help="JSON with tbtn, ac, rc, goal_held, depth, kinds."),
 ):
-    """The thesis's objective metrics: TBTN (nodes), AC (edits), RC (runs), depth, counts per kind."""
+    """The thesis's objective metrics: TBTN (nodes), AC (edits), RC (runs), goal-held, depth, counts per kind."""
     from .metrics import metrics
 
     numbers = metrics(store.load(tree), history.entries(store.target(tree)))
@@ -432,7 +436,8 @@ def stats(
         print_json(numbers, sort_keys=True)
     else:
         kinds = ", ".join(f"{k} {v}" for k, v in numbers["kinds"].items())
-        print(f"TBTN {numbers['tbtn']}\nAC {numbers['ac']}\nRC {numbers['rc']}\ndepth {numbers['depth']}\nkinds {kinds}")
+        print(f"TBTN {numbers['tbtn']}\nAC {numbers['ac']}\nRC {numbers['rc']}\ngoal-held {numbers['goal_held']}\n"
+              f"depth {numbers['depth']}\nkinds {kinds}")
 
 
 # --- plugins ----------------------------------------------------------------
@@ -540,4 +545,4 @@ def _click_group(argv: List[str]):
 
 
 # Commands that live in their own modules register themselves on ``app`` (cheap imports only).
-from . import cli_check, cli_interchange, cli_render, cli_run  # noqa: E402,F401
+from . import cli_check, cli_interchange, cli_render, cli_run, cli_set  # noqa: E402,F401

@@ -141,6 +141,9 @@ class Tree:
     nodes: Mapping[str, Node]
     counters: Mapping[str, int] = field(default_factory=dict)
     ignore: tuple[str, ...] = ()  # findings of `btuf check` not to report: "RULE" or "RULE@NODE"
+    #: Whether `btuf run` exits 1 when the tree succeeds but its goal does not hold
+    #: (None: not set, the file has no such key).
+    require_goal: bool | None = None
 
     @property
     def guided(self) -> bool:

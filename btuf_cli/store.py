@@ -20,7 +20,7 @@ from .model import FORMAT_VERSION, IGNORE_RE, Node, Tree, validate
 # only reads a cached large tree, or only writes, should not pay for the others.
 
 HEADER = "# A btuf behaviour tree. Edit it with btuf commands; `btuf show` prints it.\n"
-TOP_KEYS = ("format", "name", "structure", "root", "check", "counters", "nodes")
+TOP_KEYS = ("format", "name", "structure", "root", "require_goal", "check", "counters", "nodes")
 NODE_FIELDS = {
     # field: the type(s) its value must have
     "kind": str,
@@ -56,6 +56,7 @@ def serialize(tree: Tree) -> tuple[str, dict]:
         "name": tree.name,
         "structure": tree.structure,
         "root": tree.root,
+        **({"require_goal": tree.require_goal} if tree.require_goal is not None else {}),
     }
     if tree.ignore:  # only when set, so files without it keep every byte
         doc["check"] = {"ignore": list(tree.ignore)}
@@ -103,13 +104,17 @@ def _from_doc(doc: dict, where: str) -> Tree:
     for key in ("name", "structure", "root"):
         if not isinstance(doc.get(key), str):
             raise BtufError(f"{where}: {key!r} must be a string")
+    require_goal = doc.get("require_goal")
+    if require_goal is not None and not isinstance(require_goal, bool):
+        raise BtufError(f"{where}: 'require_goal' must be true or false")
     counters = doc.get("counters", {})
     if not isinstance(counters, dict) or not all(isinstance(v, int) for v in counters.values()):
         raise BtufError(f"{where}: 'counters' must be a table of integers")
     if not isinstance(doc["nodes"], dict):
         raise BtufError(f"{where}: 'nodes' must be a table")
     nodes = {node_id: _parse_node(node_id, table, where) for node_id, table in doc["nodes"].items()}
-    tree = Tree(doc["name"], doc["structure"], doc["root"], nodes, counters, _parse_check(doc.get("check"), where))
+    tree = Tree(doc["name"], doc["structure"], doc["root"], nodes, counters,
+                ignore=_parse_check(doc.get("check"), where), require_goal=require_goal)
     return validate(tree, where)
 
 

@@ -63,7 +63,10 @@ def as_json(tree: Tree) -> dict:
         built[node.id] = data
     for node_id, data in built.items():
         data["children"] = [built[c] for c in tree.nodes[node_id].children]
-    return {"name": tree.name, "structure": tree.structure, "root": built[tree.root]}
+    data = {"name": tree.name, "structure": tree.structure, "root": built[tree.root]}
+    if tree.require_goal is not None:
+        data["require_goal"] = tree.require_goal
+    return data
 
 
 def dumps_deep(data, indent: int = 2) -> str:
@@ -120,7 +123,10 @@ def print_tree(tree: Tree) -> None:
         return f"{body} [dim]\\[{escape(node.id)}]{escape(_note(node))}[/]"
 
     root = tree.nodes[tree.root]
-    top = RichTree(f"[bold]{escape(tree.name)}[/] [dim]({tree.structure})[/]")
+    from .settings import shown
+
+    about = "; ".join([tree.structure, *shown(tree)])
+    top = RichTree(f"[bold]{escape(tree.name)}[/] [dim]({escape(about)})[/]")
     stack = [(top.add(text(root)), root)]
     while stack:
         branch, node = stack.pop()
