@@ -9,11 +9,20 @@ from .errors import BtufError
 
 
 class NullWorld:
-    """A simulator with no physics: a clock and a set of named facts."""
+    """A simulator with no physics: a clock and a set of named facts.
+
+    Option (``btuf run --simulator null --sim-option tick_period=0.1``): ``tick_period``,
+    simulated seconds per tick (default 1/30)."""
 
     tick_period = 1.0 / 30.0
 
-    def __init__(self, gui: bool = False):
+    def __init__(self, gui: bool = False, **options):
+        period = options.pop("tick_period", self.tick_period)
+        if options:
+            raise BtufError(f"null simulator: unknown option(s) {', '.join(sorted(options))} (it takes tick_period)")
+        if isinstance(period, bool) or not isinstance(period, (int, float)) or period <= 0:
+            raise BtufError(f"null simulator: tick_period must be a positive number of seconds, not {period!r}")
+        self.tick_period = float(period)
         self.time = 0.0
         self.steps = 0
         self.facts: dict[str, bool] = {}

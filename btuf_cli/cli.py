@@ -28,7 +28,7 @@ app = typer.Typer(
     context_settings={"help_option_names": ["-h", "--help"]},
 )
 
-_state = {"no_plugins": None, "debug": False}
+_state = {"no_plugins": None, "debug": False, "registry": None}
 
 
 def _version(value: bool):
@@ -48,6 +48,7 @@ def _main(
     """btuf: build and adapt robot behaviour trees step by step."""
     if no_plugins:
         _state["no_plugins"] = True
+    _state["registry"] = None
     _state["debug"] = debug or bool(os.environ.get("BTUF_DEBUG"))
 
 
@@ -60,6 +61,8 @@ def command(name: str, **kwargs):
             try:
                 return fn(*args, **kw)
             except BtufError as exc:
+                if exc.details and _state["debug"]:
+                    print(exc.details, file=sys.stderr, end="")
                 error(str(exc))
                 raise typer.Exit(exc.code) from None
 
@@ -159,16 +162,22 @@ def _maybe_render(tree, render: Optional[Path]) -> None:
         print(f"btuf: warning: the edit was saved, but the picture was not drawn: {exc}", file=sys.stderr)
 
 
-def _checked_leaf(kind: str, text: str, params: dict) -> tuple[str, dict]:
-    """Validate a leaf's name and parameters against the installed plugins."""
-    from .model import split_name
-    from .plugins import registry_cached, warn_broken
+def _edit_registry():
+    """The registry's cached copy for this command, read (and broken plugins warned about) once."""
+    if _state.get("registry") is None:
+        from .plugins import registry_cached, warn_broken
 
-    plugin, name = split_name(text, kind)
-    registry = registry_cached(_state["no_plugins"])
-    warn_broken(registry)
-    entry = registry.find("skills" if kind == "action" else "conditions", name, plugin)
-    return text.rstrip("?"), registry.check_params(entry, params)
+        _state["registry"] = registry_cached(_state["no_plugins"])
+        warn_broken(_state["registry"])
+    return _state["registry"]
+
+
+def _checked_leaf(kind: str, text: str, params: dict) -> tuple[str, dict]:
+    """Validate a leaf's name and parameters against the installed plugins; the name comes
+    back as ``plugin:Name`` where the leaf is to record its plugin (Registry.pin)."""
+    registry = _edit_registry()
+    entry, plugin = registry.pin("skills" if kind == "action" else "conditions", text)
+    return (f"{plugin}:" if plugin else "") + entry.name, registry.check_params(entry, params)
 
 
 def _parse_params(pairs):
@@ -387,7 +396,8 @@ def stats(
 
 @command("plugins")
 def plugins_cmd(as_json: bool = typer.Option(False, "--json", help="JSON instead of a table.")):
-    """List installed plugins, their versions and what each provides (broken ones with their error)."""
+    """List installed plugins, their versions, what each provides and the names they share;
+    exit 1 when a plugin is broken."""
     from . import view
     from .plugins import load_registry
 
@@ -396,6 +406,8 @@ def plugins_cmd(as_json: bool = typer.Option(False, "--json", help="JSON instead
         print_json(view.plugins_json(registry), indent=2)
     else:
         view.print_plugins(registry)
+    if registry.broken():
+        raise typer.Exit(1)
 
 
 @command("skills")

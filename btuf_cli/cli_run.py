@@ -12,7 +12,7 @@ import os
 import sys
 import time
 from pathlib import Path
-from typing import Optional
+from typing import List, Optional
 
 import typer
 
@@ -45,6 +45,9 @@ def run_cmd(
     snapshot: Optional[Path] = typer.Option(
         None, "--snapshot", help="Save start.png, end.png and failure.png pictures of the world in DIR."
     ),
+    sim_option: Optional[List[str]] = typer.Option(
+        None, "--sim-option", help="key=value for the simulator's factory (repeatable; typed like --param)."
+    ),
 ):
     """Run the tree in a simulator until its root succeeds or fails; exit 0 on success, 1 on failure."""
     import gc
@@ -67,6 +70,9 @@ def run_cmd(
     if episodes is not None and repeat > 1:
         raise BtufError("--repeat and --episodes cannot be combined (an episode is one fresh world)")
 
+    from .params import parse
+
+    sim_options = parse(sim_option, "--sim-option")
     if gui and jobs > 1 and (episodes or 1) > 1:
         raise BtufError("--gui cannot be combined with --jobs (one window per process)")
     if gui and sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
@@ -77,7 +83,7 @@ def run_cmd(
     registry = load_registry(_state["no_plugins"])
     warn_broken(registry)
     if simulator not in registry.entries["simulators"]:
-        make_world(registry, simulator, gui)  # raises the explained error
+        make_world(registry, simulator, gui, sim_options)  # raises the explained error
     scene_name, scene_path = resolve_scene(registry, simulator, scene)
 
     from . import compile as compiler
@@ -99,6 +105,7 @@ def run_cmd(
         snapshot_per_episode=count > 1,
         no_plugins=_state["no_plugins"],
         pace=gui,
+        sim_options=sim_options,
     )
     console = None
     if sys.stderr.isatty():
@@ -115,8 +122,8 @@ def run_cmd(
                                              document.name, results)
     except KeyboardInterrupt:
         interrupted = True
-    except SimulatorError:
-        if _state["debug"]:
+    except SimulatorError as exc:
+        if _state["debug"] and not exc.details:  # details: printed with the error line
             import traceback
 
             traceback.print_exc()
@@ -147,7 +154,7 @@ def run_cmd(
 def _simulate(spec, seeds, jobs, count, registry, simulator, gui, plan, console, title, results):
     """Run every episode (in worker processes with --jobs), appending to ``results``
     (so a trace of finished episodes survives an error); returns (results, interrupted)."""
-    from .episodes import episode, make_world, run_parallel
+    from .episodes import close_world, episode, make_world, run_parallel
 
     interrupted = False
     if count > 1 and jobs > 1:
@@ -155,7 +162,7 @@ def _simulate(spec, seeds, jobs, count, registry, simulator, gui, plan, console,
         with progress:
             results, interrupted = run_parallel(spec, seeds, min(jobs, count), on_done=progress.done_one)
     else:
-        sim = make_world(registry, simulator, gui)
+        sim = make_world(registry, simulator, gui, spec.sim_options)
         try:
             view = _view(console, count, title)
             with view:
@@ -168,10 +175,7 @@ def _simulate(spec, seeds, jobs, count, registry, simulator, gui, plan, console,
                         interrupted = True
                         break
         finally:
-            try:
-                sim.close()
-            except Exception as exc:  # noqa: BLE001
-                print(f"btuf: warning: the simulator failed to close: {type(exc).__name__}: {exc}", file=sys.stderr)
+            close_world(sim)
     return results, interrupted
 
 

@@ -21,8 +21,9 @@ Semantics (see the README, "Running a tree"):
   *simulated* seconds, and ``one-shot``, which fires once per run;
 * the reset Idler (role ``reset``) is wrapped in SuccessIsFailure, so a tree whose
   behaviour failed reports FAILURE although the reset succeeded;
-* every leaf is guarded: an exception in ``initialise``/``update``/``terminate``
-  makes the leaf FAILURE with the exception as its feedback message.
+* every leaf is guarded: an exception in ``initialise``/``update``/``terminate``, an
+  ``update`` that returns no status, or a condition's RUNNING makes the leaf FAILURE with the
+  problem as its feedback message, listed in the run's ``errors``.
 
 py_trees is imported here, at module level: this module is only imported by ``run``.
 """
@@ -42,7 +43,6 @@ from .errors import INTERNAL, BtufError, SimulatorError
 from .model import Node, Tree
 
 SUCCESS, FAILURE, RUNNING, INVALID = Status.SUCCESS, Status.FAILURE, Status.RUNNING, Status.INVALID
-_STATUSES = frozenset(Status)
 _LEAF_KIND = {"action": "skills", "condition": "conditions"}
 
 
@@ -132,18 +132,31 @@ def _describe_exception(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
 
 
-def _guard(behaviour: Behaviour, errors: list) -> None:
-    """Make exceptions in a leaf's callbacks a FAILURE of that leaf.
+def _guard(behaviour: Behaviour, errors: list, condition: bool = False) -> None:
+    """Make a leaf's plugin bugs a FAILURE of that leaf, listed in ``errors``: an exception
+    in its callbacks, an ``update`` that returns something that is not a status, and a
+    condition (``condition=True``) that answers RUNNING (conditions decide in one tick).
 
     For leaves that keep py_trees' own ``tick`` (nearly all), the instance gets an
     equivalent generator with the guard built in, so guarding costs nothing per tick.
     A SimulatorError is not the skill's fault: it propagates and ends the run (exit 3).
     """
 
-    def failed(exc: Exception) -> Status:
-        behaviour.feedback_message = _describe_exception(exc)
-        errors.append((behaviour, behaviour.feedback_message, traceback.format_exc()))
+    def record(message: str, where: str) -> Status:
+        behaviour.feedback_message = message
+        if not any(b is behaviour and m == message for b, m, _ in errors):  # once, not every tick
+            errors.append((behaviour, message, where))
         return FAILURE
+
+    def failed(exc: Exception) -> Status:
+        return record(_describe_exception(exc), traceback.format_exc())
+
+    def wrong(status) -> Status:
+        if status is RUNNING:
+            message = "returned RUNNING, but a condition must return SUCCESS or FAILURE in one tick (a plugin bug)"
+        else:
+            message = f"returned {status!r}, not a py_trees status (a plugin bug)"
+        return record(message, _returned_from(behaviour, status))
 
     if type(behaviour).terminate is not Behaviour.terminate:
         terminate = behaviour.terminate
@@ -166,9 +179,8 @@ def _guard(behaviour: Behaviour, errors: list) -> None:
                 if b.status != RUNNING:
                     b.initialise()
                 new_status = b.update()
-                if new_status not in _STATUSES:
-                    b.feedback_message = f"returned {new_status!r}, not a py_trees status"
-                    new_status = FAILURE
+                if type(new_status) is not Status or (condition and new_status is RUNNING):
+                    new_status = wrong(new_status)
             except SimulatorError:
                 raise
             except Exception as exc:  # noqa: BLE001
@@ -200,13 +212,30 @@ def _guard(behaviour: Behaviour, errors: list) -> None:
         if state["error"] is not None:
             return FAILURE
         try:
-            return update()
+            new_status = update()
         except SimulatorError:
             raise
         except Exception as exc:  # noqa: BLE001
             return failed(exc)
+        if type(new_status) is not Status or (condition and new_status is RUNNING):
+            return wrong(new_status)
+        return new_status
 
     behaviour.initialise, behaviour.update = guarded_initialise, guarded_update
+
+
+def _returned_from(behaviour: Behaviour, status) -> str:
+    """Where a wrong status came from, for ``--debug`` (there is no traceback to show)."""
+    import inspect
+
+    cls = type(behaviour)
+    where = ""
+    try:
+        lines, first = inspect.getsourcelines(cls.update)
+        where = f'  File "{inspect.getsourcefile(cls.update)}", line {first}, in {cls.__qualname__}.update\n'
+    except (OSError, TypeError):
+        pass
+    return f"{where}{cls.__module__}.{cls.__qualname__}.update() returned {status!r}\n"
 
 
 # --- planning: everything that can be checked without a simulator -----------
@@ -269,7 +298,8 @@ def resolve_factory(factory, what: str):
         for part in attr.split("."):
             obj = getattr(obj, part)
     except Exception as exc:  # noqa: BLE001
-        raise BtufError(f"{what}: cannot load {factory!r}: {_describe_exception(exc)}", INTERNAL) from None
+        raise BtufError(f"{what}: cannot load {factory!r}: {_describe_exception(exc)}", INTERNAL,
+                        traceback.format_exc()) from None
     return obj
 
 
@@ -336,10 +366,11 @@ def build(the_plan: Plan, sim) -> Compiled:
         try:
             behaviour = factories[key](sim, **lp.params)
         except BtufError as exc:
-            raise BtufError(f"node {node.id} ({node.name}): {exc}", exc.code) from None
+            raise BtufError(f"node {node.id} ({node.name}): {exc}", exc.code, exc.details) from None
         except Exception as exc:  # noqa: BLE001
             raise BtufError(
-                f"node {node.id}: {node.kind} {node.name!r} could not be built: {_describe_exception(exc)}", INTERNAL
+                f"node {node.id}: {node.kind} {node.name!r} could not be built: {_describe_exception(exc)}", INTERNAL,
+                traceback.format_exc(),
             ) from None
         if not isinstance(behaviour, Behaviour):
             raise BtufError(
@@ -347,7 +378,7 @@ def build(the_plan: Plan, sim) -> Compiled:
                 "not a py_trees Behaviour (a plugin bug)",
                 INTERNAL,
             )
-        _guard(behaviour, errors)
+        _guard(behaviour, errors, node.kind == "condition")
         (actions if node.kind == "action" else conditions).add(behaviour)
         return behaviour
 
@@ -413,7 +444,8 @@ def build(the_plan: Plan, sim) -> Compiled:
             raise
         except Exception as exc:  # noqa: BLE001
             where = compiled.node_id(behaviour) or behaviour.name
-            raise BtufError(f"node {where}: setup failed: {_describe_exception(exc)}", INTERNAL) from None
+            raise BtufError(f"node {where}: setup failed: {_describe_exception(exc)}", INTERNAL,
+                            traceback.format_exc()) from None
     return compiled
 
 

@@ -279,11 +279,12 @@ def run(
     wall = time.perf_counter() - wall_start
     ticked = {compiled.node_of[b] for b in last if b in compiled.node_of}
     errors = [(compiled.node_id(b), message, tb) for b, message, tb in compiled.errors]
-    if failure is not None and failure.kind == "action":
-        raised = next((m for n, m, _ in errors if n == failure.node), None)
-        if raised is not None:
+    if failure is not None and failure.kind in ("action", "condition"):
+        broken = next((m for n, m, _ in errors if n == failure.node), None)
+        if broken is not None:  # a plugin bug: say so rather than "failed"
             node = compiled.tree.nodes[failure.node]
-            failure.kind, failure.reason = "error", f"{node.name} raised {raised}"
+            verb = "" if broken.startswith("returned ") else "raised "
+            failure.kind, failure.reason = "error", f"{node.display_name} {verb}{broken}"
     return RunResult(result, tick, float(sim.time) - start_sim, wall, failure, stopped, errors, ticked)
 
 

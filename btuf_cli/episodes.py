@@ -9,6 +9,7 @@ blackboard is process-global: it is cleared at the start of every episode.
 from __future__ import annotations
 
 import sys
+import traceback
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -32,10 +33,12 @@ class Spec:
     snapshot_per_episode: bool = False
     no_plugins: bool | None = None
     pace: bool = False
+    sim_options: dict | None = None  # --sim-option: keyword arguments of the simulator's factory
 
 
-def make_world(registry, simulator: str, gui: bool):
-    """Start the simulator: BtufError (exit 2) when it is not installed, SimulatorError (exit 3) when it fails."""
+def make_world(registry, simulator: str, gui: bool, options: dict | None = None):
+    """Start the simulator as ``factory(gui=gui, **options)``: BtufError (exit 2) when it is
+    not installed or refuses an option, SimulatorError (exit 3) when it fails."""
     from .compile import resolve_factory
 
     if simulator not in registry.entries["simulators"]:
@@ -48,11 +51,20 @@ def make_world(registry, simulator: str, gui: bool):
     entry = registry.find("simulators", simulator)
     factory = resolve_factory(entry.record.factory if entry.record else entry.factory, f"simulator {simulator!r}")
     try:
-        return factory(gui=gui)
+        return factory(gui=gui, **(options or {}))
     except BtufError:
         raise
     except Exception as exc:  # noqa: BLE001
-        raise SimulatorError(f"simulator {simulator!r} failed to start: {type(exc).__name__}: {exc}") from None
+        raise SimulatorError(f"simulator {simulator!r} failed to start: {type(exc).__name__}: {exc}",
+                             traceback.format_exc()) from None
+
+
+def close_world(sim) -> None:
+    """Close the simulator; one that fails to close costs a warning, never the results."""
+    try:
+        sim.close()
+    except Exception as exc:  # noqa: BLE001
+        print(f"btuf: warning: the simulator failed to close: {type(exc).__name__}: {exc}", file=sys.stderr)
 
 
 def resolve_scene(registry, simulator: str, scene: str | None) -> tuple[str | None, str | None]:
@@ -111,7 +123,8 @@ def episode(spec: Spec, seed: int, registry, sim, plan, live=None, index: int | 
     except BtufError:
         raise
     except Exception as exc:  # noqa: BLE001
-        raise SimulatorError(f"the simulator failed in reset(): {type(exc).__name__}: {exc}") from None
+        raise SimulatorError(f"the simulator failed in reset(): {type(exc).__name__}: {exc}",
+                             traceback.format_exc()) from None
     compiled = compiler.build(plan, sim)
     _snapshot(sim, folder, "start.png", warned)
     took_failure = []
@@ -231,14 +244,15 @@ def _worker_episode(seed: int, index: int) -> dict:
             tree = store.loads(spec.tree_text, spec.tree_where)
             _WORKER["registry"] = registry
             _WORKER["plan"] = compiler.plan(tree, registry, spec.simulator)
-            _WORKER["sim"] = make_world(registry, spec.simulator, False)
+            _WORKER["sim"] = sim = make_world(registry, spec.simulator, False, spec.sim_options)
+            from multiprocessing.util import Finalize
+
+            Finalize(None, close_world, (sim,), exitpriority=10)  # when the worker exits
         return episode(spec, seed, _WORKER["registry"], _WORKER["sim"], _WORKER["plan"], index=index,
                        should_stop=stop.is_set)
     except BtufError as exc:
-        return {"seed": seed, "error": str(exc), "code": exc.code}
+        return {"seed": seed, "error": str(exc), "code": exc.code, "traceback": exc.details}
     except Exception as exc:  # noqa: BLE001
-        import traceback
-
         return {"seed": seed, "error": f"internal error: {type(exc).__name__}: {exc}", "code": INTERNAL,
                 "traceback": traceback.format_exc()}
 
@@ -273,7 +287,8 @@ def run_parallel(spec: Spec, seeds: list[int], jobs: int, on_done=None) -> tuple
         for future in as_completed(futures):
             data = future.result()
             if "error" in data:
-                raise BtufError(f"episode with seed {data['seed']}: {data['error']}", data.get("code", INTERNAL))
+                raise BtufError(f"episode with seed {data['seed']}: {data['error']}", data.get("code", INTERNAL),
+                                data.get("traceback"))
             results[futures[future]] = data
             if on_done is not None:
                 on_done(data)

@@ -8,12 +8,14 @@ INTERNAL = 3
 
 
 class BtufError(Exception):
-    """An error a user can act on. ``code`` is the exit status: 2 bad input, 3 internal/simulator."""
+    """An error a user can act on. ``code`` is the exit status: 2 bad input, 3 internal/simulator.
+    ``details``: the traceback of the plugin code behind it, which ``--debug`` prints."""
 
-    def __init__(self, message: str, code: int = BAD_INPUT):
+    def __init__(self, message: str, code: int = BAD_INPUT, details: str | None = None):
         super().__init__(message)
         self.message = message
         self.code = code
+        self.details = details
 
     def __str__(self) -> str:
         return self.message
@@ -22,5 +24,5 @@ class BtufError(Exception):
 class SimulatorError(BtufError):
     """The simulator died or misbehaved: exit 3."""
 
-    def __init__(self, message: str):
-        super().__init__(message, INTERNAL)
+    def __init__(self, message: str, details: str | None = None):
+        super().__init__(message, INTERNAL, details)

@@ -54,6 +54,10 @@ PREFIX = {
     "decorator": "d",
 }
 
+#: The plugins that btuf ships: its built-in one (the ``null`` world) and the default
+#: simulator's (btuf-pybullet). Their leaves are shown by their bare names.
+SHIPPED_PLUGINS = ("builtin", "pybullet")
+
 NAME_RE = re.compile(r"^(?:([A-Za-z_][A-Za-z0-9_.-]*):)?([A-Za-z_][A-Za-z0-9_]*)\??$")
 ID_RE = re.compile(r"^[A-Za-z][A-Za-z0-9_-]*$")
 
@@ -107,6 +111,13 @@ class Node:
     def display_name(self) -> str:
         """The name as the thesis writes it: conditions carry a trailing ``?``."""
         return f"{self.name}?" if self.kind == "condition" else self.name
+
+    @property
+    def shown_name(self) -> str:
+        """The name as views and pictures show it: ``plugin:Name`` for a leaf recorded as
+        coming from a plugin other than those btuf ships, the bare name otherwise."""
+        shown = self.plugin is not None and self.plugin not in SHIPPED_PLUGINS
+        return f"{self.plugin}:{self.display_name}" if shown else self.display_name
 
 
 #: The defaults of Node's fields but id and params (which Node.restore sets itself).

@@ -1,4 +1,4 @@
-"""``--param key=value`` parsing: values are stored typed (int, float, bool, string)."""
+"""``--param key=value`` (and ``--sim-option``) parsing: values are stored typed (int, float, bool, string)."""
 
 from __future__ import annotations
 
@@ -25,16 +25,16 @@ def parse_value(text: str):
     return text
 
 
-def parse(pairs: list[str] | None) -> dict:
+def parse(pairs: list[str] | None, option: str = "--param") -> dict:
     """``["speed=0.5", "name=box"]`` → ``{"speed": 0.5, "name": "box"}``."""
     result: dict = {}
     for pair in pairs or []:
         key, sep, value = pair.partition("=")
         key = key.strip()
         if not sep or not _KEY.match(key):
-            raise BtufError(f"--param {pair!r}: expected key=value with key made of letters, digits and _")
+            raise BtufError(f"{option} {pair!r}: expected key=value with key made of letters, digits and _")
         if key in result:
-            raise BtufError(f"--param {key!r} given twice")
+            raise BtufError(f"{option} {key!r} given twice")
         result[key] = parse_value(value.strip())
     return result
 

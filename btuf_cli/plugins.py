@@ -100,7 +100,14 @@ class Registry:
 
     def find(self, kind: str, name: str, plugin: str | None = None, simulator: str | None = None) -> Entry:
         """The one entry a tree's name means; BtufError (exit 2) with close names otherwise."""
-        what = {"skills": "skill", "conditions": "condition", "simulators": "simulator", "scenes": "scene"}[kind]
+        return self.choices(kind, name, plugin, simulator)[0]
+
+    def choices(self, kind: str, name: str, plugin: str | None = None, simulator: str | None = None) -> list[Entry]:
+        """What ``name`` (of ``plugin``, for ``simulator``) may mean: one entry, or several
+        for pairwise different simulators (every simulator's ``Idler``), so that the run's
+        simulator picks. Where registrations clash, a simulator's own plugin wins (see
+        :meth:`own`); a clash among the rest is an error naming the qualified choices."""
+        what = _WHAT[kind]
         found = self.entries[kind].get(name, [])
         if not found:
             raise BtufError(self._unknown(kind, what, name))
@@ -117,10 +124,55 @@ class Registry:
                 raise BtufError(f"{what} {name!r} does not work with simulator {simulator!r} (only {sims})")
             found = usable
         if len(found) > 1 and _overlap(found):
-            owners = " and ".join(sorted(e.plugin for e in found))
-            choices = " or ".join(f"{e.plugin}:{name}" for e in sorted(found, key=lambda e: e.plugin))
-            raise BtufError(f"{what} {name!r} is registered by both {owners}; write {choices}")
-        return found[0]
+            own = [e for e in found if self.own(e, simulator)]
+            if not own or _overlap(own):
+                owners = " and ".join(sorted(e.plugin for e in found))
+                choices = " or ".join(f"{e.plugin}:{name}" for e in sorted(found, key=lambda e: e.plugin))
+                raise BtufError(f"{what} {name!r} is registered by both {owners}; write {choices}")
+            found = own
+        return found
+
+    def own(self, entry: Entry, simulator: str | None = None) -> bool:
+        """Whether ``entry`` comes from the plugin that provides its simulator (``simulator``,
+        or any it works with): btuf's built-in plugin for ``null``, btuf-pybullet for
+        ``pybullet``. A bare name prefers these over add-ons that register the same name."""
+        sims = [simulator] if simulator else (entry.simulators or self.names("simulators"))
+        return any(e.plugin == entry.plugin for s in sims for e in self.entries["simulators"].get(s, []))
+
+    def pin(self, kind: str, text: str) -> tuple[Entry, str | None]:
+        """The entry an edit's ``Name`` or ``plugin:Name`` means, and the plugin to record in
+        the leaf: the one chosen, so that a plugin installed later with the same name changes
+        nothing; none where the name stands for several simulators' registrations."""
+        from .model import split_name
+
+        plugin, name = split_name(text, "condition" if kind == "conditions" else "action")
+        found = self.choices(kind, name, plugin)
+        return found[0], plugin or (found[0].plugin if len(found) == 1 else None)
+
+    def typed(self, kind: str, entry: Entry) -> str:
+        """The name to type in an edit for ``entry``: bare where a bare name means it, else
+        ``plugin:Name``."""
+        try:
+            bare = entry in self.choices(kind, entry.name)
+        except BtufError:
+            bare = False
+        return entry.name if bare else f"{entry.plugin}:{entry.name}"
+
+    def conflicts(self) -> list[dict]:
+        """Names that several plugins register for a common simulator (skills, conditions),
+        or twice at all (simulators), with the plugin a bare name means (None: none)."""
+        found = []
+        for kind in ("skills", "conditions", "simulators"):
+            for name, entries in sorted(self.entries[kind].items()):
+                if len({e.plugin for e in entries}) < 2 or not _overlap(entries):
+                    continue
+                try:
+                    means = self.choices(kind, name)
+                except BtufError:
+                    means = []
+                found.append({"kind": kind, "name": name, "plugins": sorted({e.plugin for e in entries}),
+                              "bare": means[0].plugin if len(means) == 1 else None})
+        return found
 
     def _unknown(self, kind: str, what: str, name: str) -> str:
         import difflib
@@ -148,6 +200,9 @@ class Registry:
                 raise BtufError(f"{owner} has no parameter {key!r} (its parameters: {names})")
             checked[key] = coerce(value, declared[key]["type"], key, owner)
         return checked
+
+
+_WHAT = {"skills": "skill", "conditions": "condition", "simulators": "simulator", "scenes": "scene"}
 
 
 def _overlap(entries: list[Entry]) -> bool:
@@ -253,6 +308,8 @@ def load_registry(no_plugins: bool | None = None, extra: tuple = ()) -> Registry
 
             def register(record, kind=kind, found=found, info=info):
                 found.append(_entry_from_record(kind, info.name, record))
+                if tracing:  # pluggy's trace shows only the hooks' return value (None)
+                    sys.stderr.write(f"      registered {_traced(found[-1])}\n")
 
             try:
                 manager.subset_hook_caller(hook_name, remove_plugins=others)(register=register)
@@ -263,6 +320,13 @@ def load_registry(no_plugins: bool | None = None, extra: tuple = ()) -> Registry
                 registry.entries[kind].setdefault(entry.name, []).append(entry)
                 info.provides.setdefault(kind, []).append(entry.name)
     return registry
+
+
+def _traced(entry: Entry) -> str:
+    """One registration as BTUF_TRACE_HOOKS shows it."""
+    detail = entry.path if entry.kind == "scenes" else (entry.factory or "a callable")
+    where = f"; for {', '.join(entry.simulators)}" if entry.simulators else ""
+    return f"{_WHAT[entry.kind]} {entry.name} ({detail}{where})"
 
 
 def warn_broken(registry: Registry) -> None:

@@ -242,7 +242,7 @@ def _title(node: Node) -> tuple[str, str]:
         if node.memory is not None and node.memory != (node.kind == "sequence"):
             detail = "memory" if node.memory else "reactive"
         return head, detail
-    name = (f"{node.plugin}:" if node.plugin else "") + node.display_name
+    name = node.shown_name
     if node.label:
         name += f" ({node.label})"
     return name, _options(node.params)

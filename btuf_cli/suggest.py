@@ -50,17 +50,29 @@ def evaluate_facts(compiled, registry, simulator: str, sim, failure) -> None:
 
 
 def _achievers(registry, simulator: str, fact: str, exclude: str | None = None) -> list[str]:
+    """The skills that achieve ``fact`` in ``simulator``, each as an edit would name it
+    (``plugin:Name`` where the bare name would be ambiguous or mean another plugin's)."""
     names = []
     for name, entries in sorted(registry.entries["skills"].items()):
         if name == exclude:
             continue
-        if any(fact in e.achieves and e.works_with(simulator) for e in entries):
-            names.append(name)
+        for entry in entries:
+            if fact in entry.achieves and entry.works_with(simulator):
+                names.append(registry.typed("skills", entry))
     return names
 
 
+def _condition(registry, simulator: str, fact: str) -> str | None:
+    """The condition that checks ``fact`` in ``simulator``, as an edit would name it; None if there is none."""
+    try:
+        entry = registry.find("conditions", fact, None, simulator)
+    except Exception:  # noqa: BLE001 - no condition (or no clear one): nothing to chain on
+        return None
+    return registry.typed("conditions", entry)
+
+
 def _has_condition(registry, simulator: str, fact: str) -> bool:
-    return any(e.works_with(simulator) for e in registry.entries["conditions"].get(fact, []))
+    return _condition(registry, simulator, fact) is not None
 
 
 def _where(tree: Tree, node_id: str) -> tuple[str, int] | None:
@@ -104,10 +116,14 @@ def suggest(tree: Tree, target: str, registry, simulator: str, failure) -> list[
     node = tree.nodes.get(failure.node) if failure.node else None
 
     if failure.kind in ("action", "error") and node is not None and node.kind == "action":
-        entries = registry.entries["skills"].get(node.name, [])
-        entry = next((e for e in entries if e.works_with(simulator)), entries[0] if entries else None)
+        try:
+            entry = registry.find("skills", node.name, node.plugin, simulator)
+        except Exception:  # noqa: BLE001 - advice must never break a run
+            entry = None
+        this = registry.typed("skills", entry) if entry else node.name
         where = _where(tree, node.id)
-        posts = [f for f in (entry.achieves if entry else []) if not f.startswith("!") and _has_condition(registry, simulator, f)]
+        posts = [c for c in (_condition(registry, simulator, f) for f in (entry.achieves if entry else [])
+                             if not f.startswith("!")) if c]
         for requirement in entry.requires if entry else []:
             fact, negated = _fact(requirement)
             holds = failure.facts.get(fact)
@@ -115,11 +131,12 @@ def suggest(tree: Tree, target: str, registry, simulator: str, failure) -> list[
                 continue  # the requirement was met
             state = "unknown" if holds is None else ("held" if holds else "did not hold")
             need = f"{node.name} needs {'not ' if negated else ''}{fact}, which {state} when it failed"
+            check = None if negated else _condition(registry, simulator, fact)
             for skill in _achievers(registry, simulator, requirement, exclude=node.name):
-                if where is not None and not negated and _has_condition(registry, simulator, fact):
+                if where is not None and check is not None:
                     # The thesis's way (3.2.4): a condition-action pair before the action,
                     # so the skill runs only when the precondition does not hold.
-                    out.append((_chain_before(tree, target, fact, skill, *where),
+                    out.append((_chain_before(tree, target, check, skill, *where),
                                 f"{need}; backward chaining: check {fact}? first and run {skill} only when it does not hold"))
                 if where is not None:
                     parent_id, index = where
@@ -127,11 +144,12 @@ def suggest(tree: Tree, target: str, registry, simulator: str, failure) -> list[
                                 f"{need}; {skill} achieves {requirement}: run it first"))
                 if posts:
                     command = (f"btuf chain {quote(target)} --replace {quote(node.id)} --condition {quote(posts[0])} "
-                               f"--action {quote(skill)} --action {quote(node.name)}")
+                               f"--action {quote(skill)} --action {quote(this)}")
                     out.append((command, f"{need}; backward chaining: when {posts[0]}? does not hold, "
                                          f"run {skill} and then {node.name}"))
-        if not out and failure.kind == "error":
-            out.append((f"btuf --debug run {quote(target)}", f"{node.name} raised an exception; see its traceback"))
+    if failure.kind == "error" and node is not None and not out:
+        out.append((f"btuf --debug run {quote(target)}", f"{node.display_name} raised an exception or returned "
+                    "no valid status; --debug prints where"))
     elif failure.kind in ("goal", "condition") and node is not None and node.kind == "condition":
         achievers = _achievers(registry, simulator, node.name)
         goal = tree.nodes.get(failure.goal) if failure.goal else None

@@ -17,7 +17,7 @@ def label(node: Node) -> str:
         if node.kind == "parallel":
             text += f" (success: {node.policy})"
     else:
-        text = (f"{node.plugin}:" if node.plugin else "") + node.display_name
+        text = node.shown_name
         if node.label:
             text += f" ({node.label})"
         if node.params:
@@ -84,10 +84,14 @@ def print_tree(tree: Tree) -> None:
 
 
 def plugins_json(registry) -> list[dict]:
+    """One object per plugin; ``incomplete`` lists its simulators that lack an Idler, and
+    ``conflicts`` the names it shares with other plugins (``bare``: whose a bare name means)."""
     incomplete = set(registry.incomplete_simulators())
+    conflicts = registry.conflicts()
     result = []
     for info in registry.plugins:
-        item = {
+        sims = [s for s in info.provides.get("simulators", []) if s in incomplete]
+        result.append({
             "name": info.name,
             "module": info.module,
             "distribution": info.distribution,
@@ -95,11 +99,13 @@ def plugins_json(registry) -> list[dict]:
             "builtin": info.builtin,
             "error": info.error,
             "provides": info.provides,
-        }
-        sims = [s for s in info.provides.get("simulators", []) if s in incomplete]
-        if sims:
-            item["incomplete"] = [f"simulator {s!r} has no Idler skill" for s in sims]
-        result.append(item)
+            "incomplete": [f"simulator {s!r} has no Idler skill" for s in sims],
+            "conflicts": [
+                {"kind": c["kind"], "name": c["name"], "with": [p for p in c["plugins"] if p != info.name],
+                 "bare": c["bare"]}
+                for c in conflicts if info.name in c["plugins"]
+            ],
+        })
     return result
 
 
@@ -116,14 +122,29 @@ def print_plugins(registry) -> None:
         else:
             provides = "; ".join(f"{kind}: {', '.join(names)}" for kind, names in item["provides"].items()) or "nothing"
             provides = escape(provides)
-            for note in item.get("incomplete", []):
+            for note in item["incomplete"]:
                 provides += f" [yellow](incomplete: {escape(note)})[/]"
         name = item["name"] + (" (built-in)" if item["builtin"] else "")
         table.add_row(escape(name), escape(version), provides)
-    Console(highlight=False).print(table)
+    console = Console(highlight=False)
+    console.print(table)
+    conflicts = registry.conflicts()
+    if conflicts:
+        console.print("[bold]conflicts[/] (one name, several plugins; a tree's leaf keeps the plugin it was added with)")
+    for c in conflicts:
+        name, owners = c["name"], ", ".join(c["plugins"])
+        if c["kind"] == "simulators":
+            line = f"simulator {name} ({owners}): cannot be run until one of them is uninstalled"
+        else:
+            means = f"a bare {name} means {c['bare']}:{name}" if c["bare"] else f"a bare {name} is ambiguous"
+            qualified = " or ".join(f"{p}:{name}" for p in c["plugins"])
+            line = f"{c['kind'][:-1]} {name} ({owners}): {means}; write {qualified} to choose"
+        console.print(f"  {escape(line)}", soft_wrap=True)
 
 
 def skills_json(registry, simulator: str | None = None) -> dict:
+    """Actions and conditions; ``bare``: whether an edit's bare name means this one (if not,
+    type ``plugin:Name``)."""
     result = {}
     for kind in ("skills", "conditions"):
         items = []
@@ -135,14 +156,15 @@ def skills_json(registry, simulator: str | None = None) -> dict:
                 data.pop("kind", None)
                 data.setdefault("params", [])
                 data.setdefault("simulators", [])
+                data["bare"] = registry.typed(kind, entry) == name
                 items.append(data)
         result["actions" if kind == "skills" else "conditions"] = items
     return result
 
 
 def print_skills(registry, simulator: str | None = None) -> None:
-    """One entry per skill: its name as typed, then description and parameters indented
-    (readable at any terminal width, unlike a table of long names)."""
+    """One entry per skill: its name as typed, then description, parameters and facts
+    indented (readable at any terminal width, unlike a table of long names)."""
     from rich.console import Console
     from rich.markup import escape
 
@@ -151,10 +173,13 @@ def print_skills(registry, simulator: str | None = None) -> None:
     for title, items in (("Actions", data["actions"]), ("Conditions", data["conditions"])):
         console.print(f"[bold]{title}[/]")
         for item in items:
-            name = item["name"] + ("?" if title == "Conditions" else "")
+            name = ("" if item["bare"] else f"{item['plugin']}:") + item["name"] + ("?" if title == "Conditions" else "")
             where = ", ".join(item["simulators"]) or "any simulator"
             console.print(f"  [bold]{escape(name)}[/]  [dim](plugin {escape(item['plugin'])}; for {escape(where)})[/]")
             console.print(f"      {escape(item.get('description', ''))}")
             for p in item["params"]:
                 help_text = f"  {p['help']}" if p.get("help") else ""
                 console.print(f"      [cyan]{escape(p['name'])}[/]: {escape(p['type'])} = {escape(repr(p['default']))}{escape(help_text)}")
+            facts = "; ".join(f"{key} {', '.join(item[key])}" for key in ("requires", "achieves", "violates") if item.get(key))
+            if facts:
+                console.print(f"      [dim]{escape(facts)}[/]", soft_wrap=True)

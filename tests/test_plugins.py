@@ -185,11 +185,11 @@ def test_broken_plugin_is_shown_and_every_command_keeps_working(site, source, ne
     make_dist(site, "broken_plugin", source)
     make_dist(site, "good_plugin", GOOD)
     plugins = run(site, "plugins", "--json")
-    assert plugins.returncode == 0
+    assert plugins.returncode == 1  # so that CI notices a broken plugin
     broken = [p for p in json.loads(plugins.stdout) if p["name"] == "broken_plugin"][0]
     assert needle in broken["error"]
     table = run(site, "plugins")
-    assert table.returncode == 0 and "broken" in table.stdout
+    assert table.returncode == 1 and "broken" in table.stdout
     skills = run(site, "skills")
     assert skills.returncode == 0 and "Wave" in skills.stdout
     assert skills.stderr.count("broken_plugin") == 1  # warns once, naming it
@@ -246,7 +246,7 @@ def test_fixed_plugin_is_noticed_at_once(site):
 def test_markup_in_plugin_errors_is_shown_verbatim(site):
     make_dist(site, "odd_plugin", "raise ImportError('needs list[int] and [/bold]')\n")
     proc = run(site, "plugins")
-    assert proc.returncode == 0 and "list[int]" in proc.stdout.replace("\n", " ")
+    assert proc.returncode == 1 and "list[int]" in proc.stdout.replace("\n", " ")
 
 
 def test_loading_every_installed_plugin_imports_nothing_heavy():

@@ -103,7 +103,8 @@ class World:
 
     def __init__(self, gui: bool = False, **options):
         if options:
-            raise BtufError(f"pybullet simulator: unknown option(s) {', '.join(sorted(options))}")
+            raise BtufError(f"pybullet simulator: unknown option(s) {', '.join(sorted(options))} "
+                            "(it takes none: the scene file sets up the world)")
         self.gui = gui
         self.client = p.connect(p.GUI if gui else p.DIRECT)
         if self.client < 0:
