@@ -2,78 +2,20 @@
 into a fresh virtual environment next to btuf, use it, uninstall it.
 
 Nothing is mocked: discovery goes through the real entry-point group ``btuf`` of the
-new environment, and every command runs that environment's own ``btuf`` script.
-
-To avoid downloading btuf's dependencies, the new environment borrows the running
-environment's installed packages through a ``.pth`` file pointing at a folder of
-symlinks, leaving out btuf itself and every distribution that declares ``btuf`` entry
-points (so plugins installed for development here do not leak into the test).
-``--system-site-packages`` would not do: it exposes the base interpreter's packages,
-not those of the virtual environment pytest runs in.
+new environment, and every command runs that environment's own ``btuf`` script
+(``venvkit`` builds the environment).
 """
 
 from __future__ import annotations
 
 import json
-import os
-import shutil
-import subprocess
-import sys
-import venv
 from pathlib import Path
 
 import pytest
 
+from venvkit import PLUGINS, btuf_source, build_wheel, check as _check, fresh_env
+
 pytestmark = pytest.mark.slow
-
-REPO = Path(__file__).resolve().parents[1]
-EXAMPLE = REPO / "plugins" / "btuf-example"
-DEPENDENCIES = ("typer", "rich", "pluggy", "tomli_w", "py_trees")
-IGNORE = shutil.ignore_patterns("build", "dist", "*.egg-info", "__pycache__", ".*")
-
-
-def _check(proc: subprocess.CompletedProcess, what: str) -> subprocess.CompletedProcess:
-    assert proc.returncode == 0, f"{what} failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr}"
-    return proc
-
-
-def _build_wheel(source: Path, out: Path) -> Path:
-    """A wheel of ``source``: without build isolation when the installed setuptools can,
-    otherwise isolated (pip fetches the backend from its configured index)."""
-    for isolation in (["--no-isolation"], []):
-        proc = subprocess.run(
-            [sys.executable, "-m", "build", "--wheel", *isolation, "--outdir", str(out), str(source)],
-            capture_output=True,
-            text=True,
-            timeout=300,
-        )
-        wheels = sorted(out.glob("*.whl"))
-        if proc.returncode == 0 and wheels:
-            return wheels[-1]
-    pytest.fail(f"cannot build a wheel of {source.name}:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}")
-
-
-def _borrowed_packages(target: Path) -> Path:
-    """A folder of symlinks to the packages btuf needs, minus btuf and any btuf plugin."""
-    target.mkdir()
-    folders = []
-    for name in DEPENDENCIES:
-        module = __import__(name)
-        folder = Path(module.__file__).resolve().parent.parent
-        if folder not in folders:
-            folders.append(folder)
-    for folder in folders:
-        for item in sorted(folder.iterdir()):
-            lowered = item.name.lower()
-            if lowered.startswith(("btuf", "__editable__", "__pycache__")) or lowered.endswith(".pth"):
-                continue
-            if lowered.endswith((".dist-info", ".egg-info")):
-                eps = item / "entry_points.txt"
-                if eps.is_file() and "[btuf]" in eps.read_text(encoding="utf-8", errors="replace"):
-                    continue
-            if not (target / item.name).exists():
-                os.symlink(item, target / item.name)
-    return target
 
 
 @pytest.fixture(scope="module")
@@ -81,46 +23,9 @@ def env(tmp_path_factory):
     """A fresh virtual environment with btuf installed (not editable) and no plugins."""
     pytest.importorskip("build")
     base = tmp_path_factory.mktemp("example-plugin")
-    src = base / "src"
-    shutil.copytree(EXAMPLE, src / "btuf-example", ignore=IGNORE)
-    (src / "btuf-cli").mkdir()
-    for name in ("pyproject.toml", "README.md"):
-        shutil.copy2(REPO / name, src / "btuf-cli" / name)
-    shutil.copytree(REPO / "btuf_cli", src / "btuf-cli" / "btuf_cli", ignore=IGNORE)
-    btuf_wheel = _build_wheel(src / "btuf-cli", base / "wheels-btuf")
-    example_wheel = _build_wheel(src / "btuf-example", base / "wheels-example")
-
-    home = base / "venv"
-    venv.EnvBuilder(with_pip=True).create(home)
-    python = home / "bin" / "python"
-    site = Path(
-        subprocess.run(
-            [str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
-            capture_output=True, text=True, check=True,
-        ).stdout.strip()
-    )
-    deps = _borrowed_packages(base / "borrowed")
-    (site / "_btuf_test_borrowed.pth").write_text(f"{deps}\n", encoding="utf-8")
-
-    environ = {k: v for k, v in os.environ.items() if not k.startswith("BTUF_") and k not in ("PYTHONPATH", "VIRTUAL_ENV", "PYTHONHOME")}
-    environ.update(
-        PATH=f"{home / 'bin'}{os.pathsep}{environ.get('PATH', '')}",
-        VIRTUAL_ENV=str(home),
-        BTUF_CACHE_DIR=str(base / "cache"),
-        PIP_DISABLE_PIP_VERSION_CHECK="1",
-        COLUMNS="200",
-    )
-    work = base / "work"
-    work.mkdir()
-
-    def run(*args, extra_env=None, timeout=120):
-        return subprocess.run(
-            [str(a) for a in args], cwd=work, env={**environ, **(extra_env or {})},
-            capture_output=True, text=True, timeout=timeout,
-        )
-
-    _check(run(python, "-m", "pip", "install", "--no-deps", "--no-index", btuf_wheel), "installing btuf")
-    return {"python": python, "btuf": home / "bin" / "btuf", "run": run, "work": work, "wheel": example_wheel, "site": site}
+    btuf_wheel = build_wheel(btuf_source(base / "src"), base / "wheels-btuf")
+    example_wheel = build_wheel(PLUGINS / "btuf-example", base / "wheels-example")
+    return {**fresh_env(base, [btuf_wheel]), "wheel": example_wheel}
 
 
 def _names(items) -> set[str]:

@@ -3,6 +3,8 @@
 Every key lives under ``/btuf_pybullet/``: a skill's outcome under its own name
 ("SUCCESS"/"FAILURE"), plus safety and history variables that conditions read.
 Only these keys are cleared on reset, so other users of the blackboard keep theirs.
+
+Internal to btuf-pybullet: other plugins' skills use btuf_pybullet.api, which re-exports what is public.
 """
 
 from __future__ import annotations
@@ -23,14 +25,17 @@ OBSTACLE_REMOVED = "obstacle_removed"  # bool: RemoveObstacleWithGripper succeed
 
 
 def key(name: str) -> str:
+    """The blackboard key of ``name``."""
     return NAMESPACE + name
 
 
 def publish(name: str, value) -> None:
+    """Set ``/btuf_pybullet/<name>`` on the py_trees blackboard (cleared by every reset)."""
     Blackboard.set(key(name), value)
 
 
 def read(name: str, default=None):
+    """The value of ``/btuf_pybullet/<name>``, or ``default`` when it is not set."""
     try:
         return Blackboard.get(key(name))
     except KeyError:

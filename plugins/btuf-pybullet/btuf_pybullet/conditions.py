@@ -2,6 +2,8 @@
 
 Each is a thin Behaviour around a predicate in state.py; on FAILURE the
 feedback message says why, so btuf can report it.
+
+Internal to btuf-pybullet: other plugins' skills use btuf_pybullet.api, which re-exports what is public.
 """
 
 from __future__ import annotations
@@ -12,8 +14,13 @@ from py_trees.common import Status
 from . import board, state
 
 
-class _Condition(py_trees.behaviour.Behaviour):
-    """A check of world state. ``test`` returns None when the condition holds, else a reason."""
+class WorldCondition(py_trees.behaviour.Behaviour):
+    """A check of world state in one tick: subclasses define ``test()``, which returns None
+    when the condition holds and otherwise the reason why not (the feedback message).
+
+    Public (``btuf_pybullet.api``, API 1): ``WorldCondition(world, name=None)``,
+    ``world``, ``test()``.
+    """
 
     def __init__(self, world, name=None):
         super().__init__(name=name or type(self).__name__)
@@ -31,28 +38,28 @@ class _Condition(py_trees.behaviour.Behaviour):
         return Status.FAILURE
 
 
-class ObstacleRemoved(_Condition):
+class ObstacleRemoved(WorldCondition):
     """No obstacle, or it stands at least 11 cm from the object and the robot is away from it."""
 
     def test(self):
         return state.obstacle_removed(self.world)
 
 
-class ObjectReachedWithArm(_Condition):
+class ObjectReachedWithArm(WorldCondition):
     """The open gripper points down around the object's centre."""
 
     def test(self):
         return state.object_reached(self.world)
 
 
-class ObjectGraspedWithGripper(_Condition):
+class ObjectGraspedWithGripper(WorldCondition):
     """Both fingers press on the object with more than 1 N."""
 
     def test(self):
         return state.object_grasped(self.world)
 
 
-class ObjectInspectedWhileLiftedFromTable(_Condition):
+class ObjectInspectedWhileLiftedFromTable(WorldCondition):
     """History: an inspection turned at least three faces to the camera since the last grasp."""
 
     def test(self):
@@ -62,14 +69,14 @@ class ObjectInspectedWhileLiftedFromTable(_Condition):
         return f"the object has not been inspected ({len(faces)} faces seen while lifted)"
 
 
-class ObjectPlacedOnTable(_Condition):
+class ObjectPlacedOnTable(WorldCondition):
     """History and state: a place skill succeeded, and the object rests on the table where it was put."""
 
     def test(self):
         return state.object_placed(self.world)
 
 
-class ArmBlockedByTable(_Condition):
+class ArmBlockedByTable(WorldCondition):
     """The arm (a link from the elbow on) is below the table top, under or next to it."""
 
     def test(self):

@@ -1,6 +1,8 @@
 """Small pure-Python vector and quaternion helpers (x, y, z, w like PyBullet).
 
 Kept free of numpy so that the math skills do per tick stays cheap and readable.
+
+Internal to btuf-pybullet: other plugins' skills use btuf_pybullet.api, which re-exports what is public.
 """
 
 from __future__ import annotations
@@ -9,22 +11,27 @@ import math
 
 
 def sub(a, b):
+    """a - b (3-vectors)."""
     return [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 
 
 def add(a, b):
+    """a + b (3-vectors)."""
     return [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
 
 
 def scale(a, s):
+    """a * s (3-vectors)."""
     return [a[0] * s, a[1] * s, a[2] * s]
 
 
 def dot(a, b):
+    """The dot product."""
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
 def norm(a):
+    """The length of a."""
     return math.sqrt(dot(a, a))
 
 
@@ -34,6 +41,7 @@ def hdist(a, b):
 
 
 def qmul(a, b):
+    """The quaternion product a * b (rotate by b, then by a)."""
     ax, ay, az, aw = a
     bx, by, bz, bw = b
     return [
@@ -45,10 +53,12 @@ def qmul(a, b):
 
 
 def qconj(q):
+    """The inverse of a unit quaternion."""
     return [-q[0], -q[1], -q[2], q[3]]
 
 
 def qaxis(axis, angle):
+    """The rotation by ``angle`` rad about the unit vector ``axis``."""
     s = math.sin(angle / 2.0)
     return [axis[0] * s, axis[1] * s, axis[2] * s, math.cos(angle / 2.0)]
 

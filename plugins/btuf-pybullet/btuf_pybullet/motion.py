@@ -3,6 +3,8 @@
 A skill's plan is a list of segments built from the arm's *current* state, so a
 re-ticked skill continues from where it is instead of restarting from rest.
 Segments never step the simulation; the engine does, between ticks.
+
+Internal to btuf-pybullet: other plugins' skills use btuf_pybullet.api, which re-exports what is public.
 """
 
 from __future__ import annotations
@@ -17,7 +19,9 @@ SETTLE_TIME = 1.5    # s allowed after the trajectory to come to rest
 
 
 class Segment:
-    """One piece of a plan; ``start`` runs on its first tick."""
+    """One piece of a plan: ``start(world)`` runs on its first tick, then ``update(world)``
+    every tick returns RUNNING (None) while it works, True when done, or a failure reason
+    (a str). Subclass it for a motion of your own; never step the world."""
 
     def start(self, world):
         pass

@@ -1,4 +1,7 @@
-"""A tiny PNG writer (RGB, 8 bit) so snapshots need no imaging library."""
+"""A tiny PNG writer (RGB, 8 bit) so snapshots need no imaging library.
+
+Internal to btuf-pybullet: other plugins' skills use btuf_pybullet.api, which re-exports what is public.
+"""
 
 from __future__ import annotations
 

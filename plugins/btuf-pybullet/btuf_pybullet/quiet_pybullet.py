@@ -1,6 +1,9 @@
 """pybullet without its build-time banner: the C library prints "pybullet build time: …"
 on stderr when it is first imported, which scripts reading btuf's stderr do not want.
-Import errors still raise as usual."""
+Import errors still raise as usual.
+
+Internal to btuf-pybullet: other plugins' skills use btuf_pybullet.api, which re-exports what is public.
+"""
 
 import os
 import sys

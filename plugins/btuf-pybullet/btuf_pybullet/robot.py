@@ -3,6 +3,8 @@
 Motions are position-controlled joint targets; nothing here resets a joint of
 the physics body during a run. IK runs on a second DIRECT client with its own
 Panda, so ``resetJointState`` for IK seeding never touches the simulated arm.
+
+Internal to btuf-pybullet: other plugins' skills use btuf_pybullet.api, which re-exports what is public.
 """
 
 from __future__ import annotations
@@ -38,7 +40,16 @@ def _ik_rest(q7: float) -> list[float]:
 
 
 class Panda:
-    """One Panda in the physics client plus its IK twin."""
+    """One Panda in the physics client plus its IK twin.
+
+    Public (``btuf_pybullet.api``, API 1): ``body`` (its PyBullet id), :meth:`q` and
+    :meth:`qd` (the 7 arm joints), :meth:`fingers` and :meth:`finger_speed`, :meth:`ee`
+    (the grasp point between the finger pads and the hand's orientation), :meth:`fk`,
+    :meth:`ik`, :meth:`command`, :meth:`hold`, :meth:`grip`, :meth:`pointing_down`,
+    :meth:`link_aabb`, and ``target`` (the last joint targets). Links: 0-6 the arm,
+    8 the hand, 9 and 10 the fingers, 11 the grasp point. Motions are joint position
+    targets; a skill never resets a joint.
+    """
 
     def __init__(self, client: int, ik_client: int, urdf: str, base, grip_force: float):
         self.client = client
@@ -70,27 +81,35 @@ class Panda:
 
     # -- state ------------------------------------------------------------
     def q(self) -> list[float]:
+        """The 7 arm joints' positions (rad)."""
         return [s[0] for s in p.getJointStates(self.body, ARM, physicsClientId=self.client)]
 
     def qd(self) -> list[float]:
+        """The 7 arm joints' velocities (rad/s)."""
         return [s[1] for s in p.getJointStates(self.body, ARM, physicsClientId=self.client)]
 
     def fingers(self) -> tuple[float, float]:
+        """Each finger's opening (0 closed .. FINGER_OPEN = 0.04 m)."""
         s = p.getJointStates(self.body, FINGERS, physicsClientId=self.client)
         return s[0][0], s[1][0]
 
     def finger_speed(self) -> float:
+        """The faster finger's speed (m/s): near 0 once a grip has closed on something."""
         s = p.getJointStates(self.body, FINGERS, physicsClientId=self.client)
         return max(abs(s[0][1]), abs(s[1][1]))
 
     def ee(self) -> tuple[list[float], list[float]]:
+        """The end effector's pose: the grasp point between the finger pads (about 1.1 cm
+        above the finger tips) and the hand's orientation (z points out of the fingers)."""
         s = p.getLinkState(self.body, EE, computeForwardKinematics=True, physicsClientId=self.client)
         return list(s[4]), list(s[5])
 
     def link_aabb(self, link: int):
+        """The axis-aligned box ([x, y, z] low, high) of one link."""
         return p.getAABB(self.body, link, physicsClientId=self.client)
 
     def pointing_down(self, tolerance: float = 0.15) -> bool:
+        """Whether the fingers point down, within ``tolerance`` rad."""
         _, orn = self.ee()
         z = geom.rotate(orn, (0.0, 0.0, 1.0))
         return z[2] < -math.cos(tolerance)

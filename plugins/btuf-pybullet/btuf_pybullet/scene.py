@@ -3,6 +3,8 @@
 A scene file is user input, so every problem becomes one ``BtufError`` line that
 names the file and the key, never a traceback. The schema below is the single
 source of truth for keys, types, ranges and defaults; README.md documents it.
+
+Internal to btuf-pybullet: other plugins' skills use btuf_pybullet.api, which re-exports what is public.
 """
 
 from __future__ import annotations

@@ -4,6 +4,8 @@ A skill's life: ``initialise`` checks its safety precondition and builds a plan
 from the arm's current state; ``update`` runs one tick of that plan, failing on
 a tripped proximity guard, a forbidden contact or a timeout; ``terminate`` holds
 the arm still when the skill is pre-empted. Outcomes go to the blackboard.
+
+Internal to btuf-pybullet: other plugins' skills use btuf_pybullet.api, which re-exports what is public.
 """
 
 from __future__ import annotations
@@ -22,7 +24,18 @@ LOW_LINKS = frozenset(range(2, 12))  # links 0 and 1 sit right on the pedestal
 
 
 class MotionSkill(py_trees.behaviour.Behaviour):
-    """Base class of the nine skills. Subclasses define ``plan()`` and may define ``precondition()``."""
+    """Base class of the nine skills, and of other plugins' skills for this world.
+
+    Public (``btuf_pybullet.api``, API 1): construct it as ``MotionSkill(world, speed=1.0,
+    timeout=None, name=None)`` (``world``, ``speed``, ``timeout`` become attributes;
+    ``default_timeout``, ``obstacle_guard`` and ``obstacle_links`` are class attributes
+    to override), and override ``plan()`` (required), ``precondition()``,
+    ``done_already()``, ``watch()``, ``guard()`` and ``succeeded()``. The base class then
+    refuses unsafe starts, arms the proximity guard, fails on a forbidden contact or
+    the timeout, holds the arm when pre-empted, and publishes the outcome on the
+    blackboard as ``/btuf_pybullet/<ClassName>``. Do not override ``initialise``,
+    ``update`` or ``terminate``.
+    """
 
     default_timeout = 10.0
     obstacle_guard = GUARD_OBSTACLE

@@ -2,6 +2,8 @@
 
 Factories are the classes: ``Skill(world, **params)``. Each plan starts from where
 the arm is now; see skill_base.py for refusals, guards, timeouts and outcomes.
+
+Internal to btuf-pybullet: other plugins' skills use btuf_pybullet.api, which re-exports what is public.
 """
 
 from __future__ import annotations
@@ -24,6 +26,8 @@ def grasp_yaw(yaw: float) -> float:
 
 
 def wrist_rest(psi: float) -> float:
+    """The wrist joint (q7) that a top-down hand of yaw ``psi`` ends near: the rest posture
+    to give ``reach_ik`` so that IK converges to a comfortable arm."""
     return 0.785 - psi
 
 

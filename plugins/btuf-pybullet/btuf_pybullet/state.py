@@ -2,6 +2,8 @@
 
 Each predicate returns ``None`` when the fact holds and a short human reason when
 it does not, so a condition or a refusing skill can say *why*.
+
+Internal to btuf-pybullet: other plugins' skills use btuf_pybullet.api, which re-exports what is public.
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ def arm_blocked_by_table(world):
 
 
 def arm_free(world) -> bool:
+    """Whether no part of the arm is under the table top (see arm_blocked_by_table)."""
     return arm_blocked_by_table(world) is None
 
 
@@ -54,10 +57,12 @@ def object_grasped(world, body=None):
 
 
 def object_bottom(world) -> float:
+    """z of the cube's bottom face (m)."""
     return world.object_pose()[0][2] - world.object_size / 2
 
 
 def object_lifted(world):
+    """None when the cube is grasped and its bottom is at least LIFTED above the table."""
     if object_grasped(world) is not None:
         return "the object is not grasped"
     height = object_bottom(world) - world.table_top
@@ -120,6 +125,7 @@ def obstacle_removed(world):
 
 
 def at_joints(world, q, tolerance) -> bool:
+    """Whether every arm joint is within ``tolerance`` rad of ``q``."""
     return max(abs(a - b) for a, b in zip(world.robot.q(), q)) < tolerance
 
 

@@ -4,6 +4,8 @@ The engine calls ``reset(scene, seed)`` once, then ``root.tick_once(); step()``
 in a loop. Skills only set targets; ``step`` advances ``steps_per_tick`` physics
 steps and, after every physics step, records robot contacts and checks the
 active skill's proximity guard, so a motion stops before it hits something.
+
+Internal to btuf-pybullet: other plugins' skills use btuf_pybullet.api, which re-exports what is public.
 """
 
 from __future__ import annotations
@@ -99,7 +101,27 @@ class Guard:
 
 
 class World:
-    """A PyBullet world with the thesis's Panda, table, object and optional obstacle."""
+    """A PyBullet world with the thesis's Panda, table, object and optional obstacle.
+
+    Public (``btuf_pybullet.api``, API 1), read-only for skills and conditions:
+
+    - ``time`` simulated seconds since the reset; ``tick_period`` seconds per tick;
+      ``steps`` physics steps since the reset;
+    - ``robot`` the :class:`~btuf_pybullet.robot.Panda`; ``client`` the PyBullet client
+      id, for queries of your own (never step or reset bodies: the engine steps);
+    - the bodies (PyBullet ids): ``object`` (the cube), ``obstacle`` (None when the scene
+      drew none), ``table``, ``plane``, ``pedestal``;
+    - sizes: ``object_size`` (the cube's edge, m), ``obstacle_size`` ([depth towards the
+      robot, width, height], or None), ``table_top`` and ``table_bottom`` (z of the table
+      top's faces), ``table_footprint`` (x0, x1, y0, y1);
+    - ``object_start`` where the cube stood after the reset; ``scene`` the scene file as
+      read, one attribute per section and key of the scene schema (``scene.robot.home``);
+    - :meth:`object_pose`, :meth:`body_speed`, :meth:`normal_force`, :meth:`closest`,
+      :meth:`contact_force`, :meth:`state`.
+
+    Everything else (the guard, ``active_skill``, ``contacts``, ``set_guard``) is internal:
+    :class:`~btuf_pybullet.skill_base.MotionSkill` drives it.
+    """
 
     def __init__(self, gui: bool = False, **options):
         if options:
@@ -164,6 +186,7 @@ class World:
         self.object_size = scene.object.size
         self.object = self._load_object(scene, rng)
         self.obstacle = self._load_obstacle(scene, rng)
+        self.obstacle_size = list(scene.obstacle.size) if self.obstacle is not None else None
         self.static_bodies = frozenset((self.plane, self.pedestal, self.table))  # never move
         self.names = {self.plane: "floor", self.pedestal: "pedestal", self.table: "table", self.object: "object"}
         if self.obstacle is not None:
@@ -313,10 +336,12 @@ class World:
 
     # -- reading ----------------------------------------------------------
     def object_pose(self, body=None):
+        """([x, y, z], [qx, qy, qz, qw]) of the cube, or of ``body``."""
         pos, orn = p.getBasePositionAndOrientation(self.object if body is None else body, physicsClientId=self.client)
         return list(pos), list(orn)
 
     def body_speed(self, body) -> float:
+        """Linear speed of ``body`` in m/s."""
         lin, _ = p.getBaseVelocity(body, physicsClientId=self.client)
         return geom.norm(lin)
 
