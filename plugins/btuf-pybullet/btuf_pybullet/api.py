@@ -28,7 +28,7 @@ from __future__ import annotations
 
 from .board import publish, read
 from .conditions import WorldCondition
-from .geom import add, hdist, norm, qaxis, qconj, qmul, rotate, scale, sub, top_down, wrap, yaw_of
+from .geom import add, dot, hdist, norm, qaxis, qconj, qmul, rotate, scale, sub, top_down, wrap, yaw_of
 from .motion import RUNNING, Check, Do, Grip, JointMove, LinearMove, Plan, Segment, Wait
 from .robot import FINGER_OPEN, Panda
 from .skill_base import GUARD_FLOOR, GUARD_OBSTACLE, GUARD_TABLE, NON_FINGER_LINKS, MotionSkill
@@ -94,6 +94,7 @@ __all__ = [
     "add",
     "sub",
     "scale",
+    "dot",
     "norm",
     "hdist",
     "rotate",
