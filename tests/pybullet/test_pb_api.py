@@ -4,11 +4,12 @@ what its docstrings promise exists on a real world."""
 import inspect
 import math
 import re
+from pathlib import Path
 
 import pytest
 
 from btuf_pybullet import api
-from treekit import OBSTACLE, PICK_PLACE
+from treekit import OBSTACLE, PICK_PLACE, PLUGIN, ROOT
 
 
 def test_every_public_name_exists_and_says_what_it_is():
@@ -66,3 +67,12 @@ def test_the_documented_hand_yaw_convention(world, psi):
     between = api.sub(a, b)
     along = api.scale(between, 1.0 / api.norm(between))
     assert abs(abs(api.dot(along, [math.sin(psi), -math.cos(psi), 0.0])) - 1.0) < 1e-3
+
+
+def test_the_tutorial_shows_the_example_plugin_as_it_is():
+    """The plugin README's chapter "A new skill for the PyBullet world" quotes every file."""
+    readme = (Path(PLUGIN) / "README.md").read_text(encoding="utf-8")
+    chapter = readme.split("## A new skill for the PyBullet world", 1)[1]
+    example = Path(ROOT) / "plugins" / "btuf-example-pybullet"
+    for name in ("pyproject.toml", "btuf_example_pybullet/__init__.py", "btuf_example_pybullet/behaviours.py"):
+        assert (example / name).read_text(encoding="utf-8") in chapter, name

@@ -21,7 +21,7 @@ def btuf_register_skills(register):
             Param("timeout", float, 15.0, "give up after this many simulated seconds"),
         ),
         simulators=("pybullet",),
-        requires=("!ArmBlockedByTable", "!ObjectGraspedWithGripper"),
+        requires=("!ArmBlockedByTable", "!ObjectGraspedWithGripper", "ObstacleRemoved"),
         achieves=("ObjectPushedSideways",),
         violates=("ObjectPlacedOnTable", "ObjectReachedWithArm"),
     ))
