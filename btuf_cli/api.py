@@ -28,7 +28,12 @@ editing a tree never imports py_trees, numpy or a simulator.
 A factory is called as ``factory(sim, **params)`` when a run starts, with the
 simulator instance and the node's parameters (typed, defaults filled in), and
 returns a ``py_trees.behaviour.Behaviour``. Actions return RUNNING while they
-work; conditions return SUCCESS or FAILURE, never RUNNING.
+work; conditions return SUCCESS or FAILURE, never RUNNING (a condition's RUNNING, like
+an exception or a return value that is no status, fails the leaf and is listed in the
+run's ``errors``).
+
+Each leaf an edit adds records the plugin that registered it (the entry point's name),
+so a plugin installed later with the same name changes nothing for existing trees.
 """
 
 from __future__ import annotations
@@ -106,7 +111,8 @@ class Condition:
 @dataclass(frozen=True)
 class Simulator:
     """A simulator: ``factory(gui=False, **options)`` returns an object with the
-    simulator interface (see :class:`SimulatorInterface`)."""
+    simulator interface (see :class:`SimulatorInterface`); the options come from
+    ``btuf run --sim-option key=value`` (raise BtufError for one it does not take)."""
 
     name: str
     description: str
@@ -134,7 +140,8 @@ class SimulatorInterface:
     ``snapshot(path)``  write a PNG picture of the scene (optional).
     ``state()``      a small JSON-able dict of the world as a run left it (optional;
                      ``btuf run --json`` reports it as ``world``).
-    ``close()``      release everything; called once, also after errors.
+    ``close()``      release everything; called once, also after errors and in every
+                     ``--jobs`` worker process.
     Skills and conditions receive the instance and read or command the world through it.
     """
 

@@ -45,7 +45,8 @@ def build_wheel(source: Path, out: Path) -> Path:
         )
         wheels = sorted(out.glob("*.whl"))
         if proc.returncode == 0 and wheels:
-            assert "Deprecat" not in proc.stdout + proc.stderr, proc.stdout[-3000:] + proc.stderr[-3000:]
+            log = proc.stdout + proc.stderr
+            assert "deprecat" not in log.lower(), log[-3000:]
             return wheels[-1]
     pytest.fail(f"cannot build a wheel of {source.name}:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}")
 
