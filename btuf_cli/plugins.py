@@ -5,6 +5,11 @@ Order, as in pytest: built-in plugins first, then entry points (unless
 own, so a plugin that fails to import or raises is recorded and shown by
 ``btuf plugins`` while everything else keeps working.
 
+Names: a leaf that records its plugin (every leaf an edit adds) means that plugin's
+entry. A bare name means the one registration there is, or one per simulator (every
+simulator's ``Idler``, left to the run's simulator); where plugins clash on a name for a
+simulator, the plugin that provides the simulator wins (``Registry.choices``).
+
 Edit commands only need names, descriptions and parameters: they read a cached
 copy of the registry (``registry_cached``) that is rebuilt when an installed
 distribution changes, so an edit never pays for importing plugins or scanning
