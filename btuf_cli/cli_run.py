@@ -12,7 +12,7 @@ import os
 import sys
 import time
 from pathlib import Path
-from typing import Optional
+from typing import List, Optional
 
 import typer
 
@@ -55,6 +55,9 @@ def run_cmd(
         True, "--check-promises/--no-check-promises",
         help="Check what each skill declares it achieves, the moment it succeeds (on by default).",
     ),
+    sim_option: Optional[List[str]] = typer.Option(
+        None, "--sim-option", help="key=value for the simulator's factory (repeatable; typed like --param)."
+    ),
 ):
     """Run the tree in a simulator until its root succeeds or fails; exit 0 on success, 1 on failure
     (or, with --require-goal, when the goal does not hold after the run)."""
@@ -82,6 +85,9 @@ def run_cmd(
         from .interchange.btlog import checked_path
 
         checked_path(btlog)
+    from .params import parse
+
+    sim_options = parse(sim_option, "--sim-option")
     if gui and jobs > 1 and (episodes or 1) > 1:
         raise BtufError("--gui cannot be combined with --jobs (one window per process)")
     if gui and sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
@@ -103,7 +109,7 @@ def run_cmd(
     registry = load_registry(_state["no_plugins"])
     warn_broken(registry)
     if simulator not in registry.entries["simulators"]:
-        make_world(registry, simulator, gui)  # raises the explained error
+        make_world(registry, simulator, gui, sim_options)  # raises the explained error
     scene_name, scene_path = resolve_scene(registry, simulator, scene)
 
     from . import compile as compiler
@@ -127,6 +133,7 @@ def run_cmd(
         no_plugins=_state["no_plugins"],
         pace=gui,
         check_promises=check_promises,
+        sim_options=sim_options,
     )
     console = None
     if sys.stderr.isatty():
@@ -145,7 +152,7 @@ def run_cmd(
         interrupted = True
     except SimulatorError as exc:
         results = getattr(exc, "results", None) or results
-        if _state["debug"]:
+        if _state["debug"] and not exc.details:  # details: printed with the error line
             import traceback
 
             traceback.print_exc()
@@ -194,7 +201,7 @@ def _warn_check(document, registry, simulator: str, scene: str | None, target: s
 def _simulate(spec, seeds, jobs, count, registry, simulator, gui, plan, console, title, results):
     """Run every episode (in worker processes with --jobs), appending to ``results``
     (so a trace of finished episodes survives an error); returns (results, interrupted)."""
-    from .episodes import episode, make_world, run_parallel
+    from .episodes import close_world, episode, make_world, run_parallel
 
     interrupted = False
     if count > 1 and jobs > 1:
@@ -202,7 +209,7 @@ def _simulate(spec, seeds, jobs, count, registry, simulator, gui, plan, console,
         with progress:
             results, interrupted = run_parallel(spec, seeds, min(jobs, count), on_done=progress.done_one)
     else:
-        sim = make_world(registry, simulator, gui)
+        sim = make_world(registry, simulator, gui, spec.sim_options)
         try:
             view = _view(console, count, title)
             with view:
@@ -215,10 +222,7 @@ def _simulate(spec, seeds, jobs, count, registry, simulator, gui, plan, console,
                         interrupted = True
                         break
         finally:
-            try:
-                sim.close()
-            except Exception as exc:  # noqa: BLE001
-                print(f"btuf: warning: the simulator failed to close: {type(exc).__name__}: {exc}", file=sys.stderr)
+            close_world(sim)
     return results, interrupted
 
 
