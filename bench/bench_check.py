@@ -28,7 +28,7 @@ sys.path.insert(0, str(HERE.parent))
 
 def pipeline_tree(nodes: int):
     """A guided tree of about ``nodes`` nodes: rounds of the pipeline, chained where it can be."""
-    from btuf_cli import edits
+    from btuf_cli.document import edits
 
     tree = edits.new_guided("pipeline")
     tree, _ = edits.add_leaf(tree, "action", "FreeArmFromUnderneathTable")
@@ -42,7 +42,7 @@ def pipeline_tree(nodes: int):
 
 
 def run(nodes: int = 1000, rounds: int = 15) -> list[dict]:
-    from btuf_cli import store
+    from btuf_cli.document import store
 
     btuf = shutil.which("btuf", path=str(Path(sys.executable).parent)) or shutil.which("btuf")
     tree = pipeline_tree(nodes)

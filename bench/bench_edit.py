@@ -21,7 +21,7 @@ TRIVIAL = "import typer\napp = typer.Typer()\n@app.command()\ndef hello(name: st
 
 
 def _tree_text(leaves: int) -> str:
-    from btuf_cli import edits, store
+    from btuf_cli.document import edits, store
 
     tree = edits.new_guided("bench")
     tree, _ = edits.add_leaf(tree, "condition", "FactHolds")

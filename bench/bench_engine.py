@@ -63,7 +63,7 @@ def action_ticks(n: int) -> int:
 
 
 def document(n: int):
-    from btuf_cli.model import Node, Tree, validate
+    from btuf_cli.document.model import Node, Tree, validate
 
     half = max(1, n // 2)
     conditions = [Node(f"c{i}", "condition", "FactHolds", params={"fact": f"f{i}"}) for i in range(half)]
@@ -85,7 +85,7 @@ def by_hand(n: int, world):
     """The same tree, written directly against py_trees."""
     import py_trees
 
-    from btuf_cli.builtin_behaviours import FactHolds, Idler, Wait
+    from btuf_cli.plugins.builtin_behaviours import FactHolds, Idler, Wait
 
     half = max(1, n // 2)
     conditions = [FactHolds(world, f"f{i}") for i in range(half)]
@@ -104,7 +104,7 @@ def ticks_for(n: int) -> int:
 def time_by_hand(n: int, ticks: int) -> float:
     import py_trees
 
-    from btuf_cli.builtin_behaviours import NullWorld
+    from btuf_cli.plugins.builtin_behaviours import NullWorld
 
     world = NullWorld()
     world.reset(None, 0)
@@ -121,9 +121,9 @@ def time_by_hand(n: int, ticks: int) -> float:
 
 
 def time_btuf(n: int, ticks: int, registry, plan) -> tuple[float, int]:
-    from btuf_cli import compile as compiler
-    from btuf_cli import engine
-    from btuf_cli.builtin_behaviours import NullWorld
+    from btuf_cli.running import compile as compiler
+    from btuf_cli.running import engine
+    from btuf_cli.plugins.builtin_behaviours import NullWorld
 
     world = NullWorld()
     world.reset(None, 0)
@@ -138,9 +138,9 @@ def time_btuf(n: int, ticks: int, registry, plan) -> tuple[float, int]:
 
 def time_tracking_only(n: int, ticks: int) -> float:
     """The engine's loop and status tracking on the hand-built tree (py_trees' own leaf ticks)."""
-    from btuf_cli import engine
-    from btuf_cli.builtin_behaviours import NullWorld
-    from btuf_cli.compile import Compiled
+    from btuf_cli.running import engine
+    from btuf_cli.plugins.builtin_behaviours import NullWorld
+    from btuf_cli.running.compile import Compiled
 
     world = NullWorld()
     world.reset(None, 0)
@@ -167,7 +167,7 @@ INPUTS = ("setJointMotorControl2", "setJointMotorControlArray", "setJointMotorCo
 
 
 def pick_inspect_place():
-    from btuf_cli import edits
+    from btuf_cli.document import edits
 
     tree = edits.new_guided("pick-inspect-place")
     tree, _ = edits.add_leaf(tree, "condition", "ObjectPlacedOnTable")
@@ -243,9 +243,9 @@ def end_to_end() -> list[dict]:
         return []
     import py_trees
 
-    from btuf_cli import compile as compiler
-    from btuf_cli import engine
-    from btuf_cli.plugins import load_registry
+    from btuf_cli.running import compile as compiler
+    from btuf_cli.running import engine
+    from btuf_cli.plugins.registry import load_registry
 
     registry = load_registry(no_plugins=False)
     scene = registry.entries["scenes"]["pick_place"][0].path
@@ -339,8 +339,8 @@ def end_to_end() -> list[dict]:
 
 
 def run() -> list[dict]:
-    from btuf_cli import compile as compiler
-    from btuf_cli.plugins import load_registry
+    from btuf_cli.running import compile as compiler
+    from btuf_cli.plugins.registry import load_registry
 
     registry = load_registry(no_plugins=True)
     results = []

@@ -44,7 +44,7 @@ PICK_INSPECT_PLACE = ["FreeArmFromUnderneathTable", "ReachObjectWithArm", "Grasp
 
 def trees():
     """(name, tree, scene, seeds): the phase-2 and phase-3 trees, built with btuf's edits."""
-    from btuf_cli import edits
+    from btuf_cli.document import edits
 
     phase2 = edits.new_guided("pick-inspect-place")
     phase2, _ = edits.add_leaf(phase2, "condition", "ObjectPlacedOnTable")
@@ -164,10 +164,11 @@ def run() -> list[dict]:
     except ImportError:
         print("bench_goal: btuf-pybullet is not installed; goal-check benchmark skipped", file=sys.stderr)
         return []
-    from btuf_cli import compile as compiler
-    from btuf_cli import goals, promises, store
-    from btuf_cli.episodes import Spec, episode, make_world
-    from btuf_cli.plugins import load_registry
+    from btuf_cli.running import compile as compiler
+    from btuf_cli.running import goals, promises
+    from btuf_cli.document import store
+    from btuf_cli.running.episodes import Spec, episode, make_world
+    from btuf_cli.plugins.registry import load_registry
 
     registry = load_registry(no_plugins=False)
     sims = [make_world(registry, "pybullet", False) for _ in range(2)]

@@ -21,7 +21,7 @@ ROUNDS = int(os.environ.get("BTUF_BENCH_ROUNDS", "21"))
 
 def _tree_text(nodes: int) -> str:
     """A guided tree of ``nodes`` nodes: a goal condition, chained branches and actions with parameters."""
-    from btuf_cli import edits, store
+    from btuf_cli.document import edits, store
 
     tree = edits.new_guided("bench")
     tree, _ = edits.add_leaf(tree, "condition", "FactHolds")

@@ -50,7 +50,7 @@ CONDITIONS = (
 
 def build_tree(n: int, seed: int = 0, name: str = "big"):
     """A deterministic guided tree with at least ``n`` nodes."""
-    from btuf_cli import edits
+    from btuf_cli.document import edits
 
     rng = random.Random(seed)
     tree = edits.new_guided(name)
@@ -94,7 +94,8 @@ def build_tree(n: int, seed: int = 0, name: str = "big"):
 
 
 def run(nodes: int = 1000, rounds: int = 15) -> list[dict]:
-    from btuf_cli import render, store
+    from btuf_cli.pictures import render
+    from btuf_cli.document import store
 
     dot = shutil.which("dot")
     if dot is None:

@@ -9,11 +9,11 @@ def main() -> None:
     # A one-shot command makes few reference cycles; collecting them while Typer and btuf
     # import costs 5-10 ms a start. `btuf run`, which runs long, turns collection back on.
     gc.disable()
-    from . import ahead
+    from btuf_cli.pictures import ahead
 
     try:
         ahead.begin(sys.argv[1:])  # `btuf render TREE -o FILE`: dot starts on it now
-        from .cli import run  # imported here, so Ctrl-C while loading is clean too
+        from btuf_cli.cli import run  # imported here, so Ctrl-C while loading is clean too
     except KeyboardInterrupt:
         ahead.cancel()
         print("btuf: interrupted", file=sys.stderr)
@@ -29,7 +29,7 @@ def _exit(code: int) -> None:
     """Exit, skipping the interpreter's teardown (freeing every module: 10-20 ms) when
     only btuf's own code ran. Plugins may leave threads, child processes, atexit work or
     unflushed files behind, so once their code was loaded the exit is the normal one."""
-    plugins = sys.modules.get("btuf_cli.plugins")
+    plugins = sys.modules.get("btuf_cli.plugins.registry")
     threading = sys.modules.get("threading")
     if (plugins is not None and plugins.plugin_code_ran) or (threading and threading.active_count() > 1):
         sys.exit(code)

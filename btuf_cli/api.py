@@ -43,7 +43,7 @@ from typing import Any, Callable, Union
 
 import pluggy
 
-from .errors import BtufError, SimulatorError  # re-exported for plugins
+from btuf_cli.errors import BtufError, SimulatorError  # re-exported for plugins
 
 hookimpl = pluggy.HookimplMarker("btuf")
 
@@ -185,7 +185,7 @@ class SimulatorInterface:
 
 def hookspecs_module():
     """The module holding the hook specifications (kept separate so plugins import little)."""
-    from . import hookspecs
+    from btuf_cli.plugins import hookspecs
 
     return hookspecs
 

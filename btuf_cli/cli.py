@@ -16,8 +16,9 @@ from typing import List, Optional
 
 import typer
 
-from . import __version__, cache, edits, history, store
-from .errors import BAD_INPUT, BtufError
+from btuf_cli import __version__
+from btuf_cli.document import cache, edits, history, store
+from btuf_cli.errors import BAD_INPUT, BtufError
 
 app = typer.Typer(
     name="btuf",
@@ -73,7 +74,7 @@ def command(name: str, **kwargs):
 
 def error(message: str) -> None:
     """One line on stderr; what the user gave is shown with control characters escaped."""
-    from .view import printable
+    from btuf_cli.view import printable
 
     print(f"btuf: error: {printable(message)}", file=sys.stderr)
 
@@ -102,7 +103,7 @@ TreeArg = typer.Argument(..., help="The tree file (TOML).", metavar="TREE")
 
 def _complete(kind: str):
     def complete(incomplete: str):
-        from .plugins import registry_cached
+        from btuf_cli.plugins.registry import registry_cached
 
         try:
             names = registry_cached(_state["no_plugins"]).names(kind)
@@ -145,7 +146,7 @@ def _invocation(ctx: typer.Context) -> str:
 def _edit(ctx: typer.Context, path: Path, change, render: Optional[Path]) -> None:
     """Load, change, record and atomically replace a tree under its lock; print new ids
     (the write protocol is transaction.py's)."""
-    from .transaction import changing
+    from btuf_cli.document.transaction import changing
 
     _check_render_target(render, path)
     with changing(path) as tx:
@@ -184,7 +185,7 @@ def _maybe_render(tree, render: Optional[Path]) -> None:
     target = render or os.environ.get("BTUF_RENDER")
     if not target:
         return
-    from .render import render_to_file
+    from btuf_cli.pictures.render import render_to_file
 
     try:
         render_to_file(tree, Path(target))
@@ -195,7 +196,7 @@ def _maybe_render(tree, render: Optional[Path]) -> None:
 def _edit_registry():
     """The registry's cached copy for this command, read (and broken plugins warned about) once."""
     if _state.get("registry") is None:
-        from .plugins import registry_cached, warn_broken
+        from btuf_cli.plugins.registry import registry_cached, warn_broken
 
         _state["registry"] = registry_cached(_state["no_plugins"])
         warn_broken(_state["registry"])
@@ -211,7 +212,7 @@ def _checked_leaf(kind: str, text: str, params: dict) -> tuple[str, dict]:
 
 
 def _parse_params(pairs):
-    from .params import parse
+    from btuf_cli.document.params import parse
 
     return parse(pairs)
 
@@ -222,7 +223,7 @@ def _parse_params(pairs):
 def create(ctx: typer.Context, tree: Path, text: str, force: bool, copied_from: Optional[str] = None) -> None:
     """Write a new tree and start its history (``new``, ``import``): one ``new`` entry,
     noting where a copy came from; with ``force`` an existing tree is replaced."""
-    from .transaction import changing
+    from btuf_cli.document.transaction import changing
 
     with changing(tree) as tx:
         if tx.exists() and not force:
@@ -249,7 +250,7 @@ def new(
 ):
     """Create a tree: the guided base structure (R0, S0, F0, S1, I1, I0), a free one, or a copy."""
     name = name or tree.stem
-    from .model import check_text
+    from btuf_cli.document.model import check_text
 
     check_text(name, "--name")
     if from_tree is not None:
@@ -371,7 +372,7 @@ def undo(
     render: Optional[Path] = RenderOpt,
 ):
     """Revert the last edit (repeatable, back to the tree's creation); the file is restored byte for byte."""
-    from .transaction import changing
+    from btuf_cli.document.transaction import changing
 
     _check_render_target(render, tree)
     with changing(tree) as tx:
@@ -396,7 +397,7 @@ def show(
     as_json: bool = typer.Option(False, "--json", help="Nested JSON objects instead of a picture."),
 ):
     """Print the tree (→ sequence, ? fallback, ⇒ parallel, conditions with ?), each node with its id."""
-    from . import view
+    from btuf_cli import view
 
     loaded = store.load(tree)
     if as_json:
@@ -413,7 +414,7 @@ def log(
 ):
     """List the edits, undos and runs recorded for the tree."""
     store.read_text(tree)  # a clear error for a missing tree
-    from .view import printable
+    from btuf_cli.view import printable
 
     for number, item in enumerate(history.entries(store.target(tree)), 1):
         item = {k: v for k, v in item.items() if k not in ("before", "before_diff")}
@@ -438,7 +439,7 @@ def stats(
     as_json: bool = typer.Option(False, "--json", help="JSON with tbtn, ac, rc, goal_held, depth, kinds."),
 ):
     """The thesis's objective metrics: TBTN (nodes), AC (edits), RC (runs), goal-held, depth, counts per kind."""
-    from .metrics import metrics
+    from btuf_cli.document.metrics import metrics
 
     numbers = metrics(store.load(tree), history.entries(store.target(tree)))
     if as_json:
@@ -459,12 +460,12 @@ def plugins_cmd(
 ):
     """List installed plugins, their versions, what each provides and the names they share;
     exit 1 when a plugin is broken (--check: whether their declarations hold together)."""
-    from . import view
-    from .plugins import load_registry
+    from btuf_cli import view
+    from btuf_cli.plugins.registry import load_registry
 
     registry = load_registry(_state["no_plugins"])
     if check:
-        from .cli_check import check_plugins
+        from btuf_cli.cli_check import check_plugins
 
         raise typer.Exit(check_plugins(registry, as_json))
     if as_json:
@@ -481,8 +482,8 @@ def skills_cmd(
     simulator: Optional[str] = typer.Option(None, "--simulator", help="Only those that work with this simulator."),
 ):
     """List actions and conditions with descriptions, parameters and simulators."""
-    from . import view
-    from .plugins import load_registry, warn_broken
+    from btuf_cli import view
+    from btuf_cli.plugins.registry import load_registry, warn_broken
 
     registry = load_registry(_state["no_plugins"])
     warn_broken(registry)
@@ -557,4 +558,4 @@ def _click_group(argv: List[str]):
 
 
 # Commands that live in their own modules register themselves on ``app`` (cheap imports only).
-from . import cli_check, cli_interchange, cli_render, cli_run, cli_set  # noqa: E402,F401
+from btuf_cli import cli_check, cli_interchange, cli_render, cli_run, cli_set  # noqa: E402,F401

@@ -16,8 +16,8 @@ from typing import List, Optional
 
 import typer
 
-from .cli import TreeArg, _edit, _state, command, print_json
-from .errors import BtufError
+from btuf_cli.cli import TreeArg, _edit, _state, command, print_json
+from btuf_cli.errors import BtufError
 
 _COLOUR = {"error": "31", "warning": "33", "note": "36"}
 
@@ -38,9 +38,10 @@ def check_cmd(
     save: bool = typer.Option(False, "--save", help="Also record the --ignore entries in the tree's check.ignore."),
 ):
     """Check the tree against the skills' declared facts: preconditions, sub-goals, goals, dead parts, pitfalls."""
-    from . import check, store
-    from .episodes import resolve_scene
-    from .plugins import registry_cached, warn_broken
+    from btuf_cli.analysis import check
+    from btuf_cli.document import store
+    from btuf_cli.running.episodes import resolve_scene
+    from btuf_cli.plugins.registry import registry_cached, warn_broken
 
     ignored = check.parse_ignore(ignore)
     if save:
@@ -74,7 +75,7 @@ def check_cmd(
 
 def check_plugins(registry, as_json: bool) -> int:
     """`btuf plugins --check`: the plugins' own declarations; the exit code (1 on an error)."""
-    from .check import check_plugins as findings_of
+    from btuf_cli.analysis.check import check_plugins as findings_of
 
     findings = findings_of(registry)
     errors = sum(f.severity == "error" for f in findings)

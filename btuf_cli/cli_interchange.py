@@ -13,8 +13,8 @@ from typing import Optional
 
 import typer
 
-from .cli import TreeArg, _check_render_target, _maybe_render, _state, command, create, tell
-from .errors import BtufError
+from btuf_cli.cli import TreeArg, _check_render_target, _maybe_render, _state, command, create, tell
+from btuf_cli.errors import BtufError
 
 
 def _notes(notes, word: str = "note") -> None:
@@ -29,14 +29,14 @@ def _writable(path: Path) -> None:
 
 def exported(document, registry):
     """The BT.CPP export of a loaded tree (notes printed); BtufError when BT.CPP could not load it."""
-    from .interchange import btcpp_xml
+    from btuf_cli.interchange import btcpp_xml
 
     return btcpp_xml.export(document, registry)
 
 
 def write_run_log(path: Path, document, registry, results: list) -> None:
     """``btuf run --btlog``: the runs' traces as one Groot2 log."""
-    from .interchange import btlog
+    from btuf_cli.interchange import btlog
 
     lines = [line for data in results for line in data.get("trace", ())]
     unknown = btlog.write_log(path, exported(document, registry), btlog.changes(lines))
@@ -56,11 +56,11 @@ def export_cmd(
         False, "--check", help="Load the XML with BehaviorTree.CPP itself (needs behaviortreepy); exit 1 if it refuses."),
 ):
     """Write the tree as BehaviorTree.CPP 4 XML (Groot2 opens it), or a run's trace as a Groot2 log."""
-    from . import store
-    from .plugins import registry_cached
+    from btuf_cli.document import store
+    from btuf_cli.plugins.registry import registry_cached
 
     if trace is not None:
-        from .interchange import btlog
+        from btuf_cli.interchange import btlog
 
         if output == "-":
             raise BtufError("--trace writes a binary Groot2 log: give -o FILE.btlog")
@@ -79,7 +79,7 @@ def export_cmd(
     if trace is not None:
         _write_trace_log(loaded, tree, trace, Path(output), result)
         return
-    from .interchange import btcpp_xml
+    from btuf_cli.interchange import btcpp_xml
 
     text = btcpp_xml.to_text(result)
     if output == "-":
@@ -88,15 +88,15 @@ def export_cmd(
         store.write_atomic(Path(output), text)
         tell(f"{output}: BehaviorTree.CPP 4 XML of {tree}")
     if check:
-        from .interchange import btcpp_check
+        from btuf_cli.interchange import btcpp_check
 
         btcpp_check.check(text)
         tell("BehaviorTree.CPP loads it")
 
 
 def _write_trace_log(loaded, tree: Path, trace: Path, output: Path, result) -> None:
-    from . import render
-    from .interchange import btlog
+    from btuf_cli.pictures import render
+    from btuf_cli.interchange import btlog
 
     changes = render.read_trace(trace)
     unknown = render.check_trace(loaded, changes, str(trace))
@@ -120,9 +120,9 @@ def import_cmd(
     render: Optional[Path] = typer.Option(None, "--render", help="Also draw the tree to this picture."),
 ):
     """Create a tree from a BehaviorTree.CPP XML file (includes followed, SubTrees inlined); starts its history."""
-    from . import store
-    from .interchange import btcpp_import
-    from .plugins import registry_cached
+    from btuf_cli.document import store
+    from btuf_cli.interchange import btcpp_import
+    from btuf_cli.plugins.registry import registry_cached
 
     if output.exists() and not force:
         raise BtufError(f"{output} already exists (use --force to overwrite it)")

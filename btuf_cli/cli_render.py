@@ -14,8 +14,8 @@ from typing import Optional
 
 import typer
 
-from .cli import TreeArg, command
-from .errors import BtufError
+from btuf_cli.cli import TreeArg, command
+from btuf_cli.errors import BtufError
 
 
 @command("render")
@@ -41,8 +41,9 @@ def render(
     """Draw the tree in the thesis's notation (→ ? ⇒, shaded actions, oval conditions?), ids under labels.
 
     --trace colours every node by its last status in a run."""
-    from . import ahead, store
-    from . import render as r
+    from btuf_cli.pictures import ahead
+    from btuf_cli.document import store
+    from btuf_cli.pictures import render as r
 
     rankdir = r.checked_rankdir(rankdir)  # before any work
     r.output_format(output)  # a bad suffix is the first thing said
@@ -68,7 +69,7 @@ def render(
 
 def _statuses(loaded, tree: Path, trace: Path, tick: Optional[int], episode: Optional[int]):
     """The nodes' statuses from a trace (at ``tick``; of one episode), and the caption."""
-    from . import render as r
+    from btuf_cli.pictures import render as r
 
     every = r.read_trace(trace)
     changes, which = r.select_episode(every, episode, str(trace))

@@ -16,8 +16,8 @@ from typing import List, Optional
 
 import typer
 
-from .cli import _state, app, command  # noqa: F401  (app: the command registers on it)
-from .errors import BAD_INPUT, BtufError, SimulatorError
+from btuf_cli.cli import _state, app, command  # noqa: F401  (app: the command registers on it)
+from btuf_cli.errors import BAD_INPUT, BtufError, SimulatorError
 
 DEFAULT_TIMEOUT = 600.0
 
@@ -64,9 +64,10 @@ def run_cmd(
     import gc
 
     gc.enable()  # off for one-shot commands (__main__.py); physics runs are long and make cycles
-    from . import goals, store
-    from .episodes import Spec, episode, make_world, resolve_scene, run_parallel
-    from .plugins import load_registry, warn_broken
+    from btuf_cli.running import goals
+    from btuf_cli.document import store
+    from btuf_cli.running.episodes import Spec, episode, make_world, resolve_scene, run_parallel
+    from btuf_cli.plugins.registry import load_registry, warn_broken
 
     if repeat < 1:
         raise BtufError("--repeat must be at least 1")
@@ -82,10 +83,10 @@ def run_cmd(
         raise BtufError("--repeat and --episodes cannot be combined (an episode is one fresh world)")
 
     if btlog is not None:
-        from .interchange.btlog import checked_path
+        from btuf_cli.interchange.btlog import checked_path
 
         checked_path(btlog)
-    from .params import parse
+    from btuf_cli.document.params import parse
 
     sim_options = parse(sim_option, "--sim-option")
     if gui and jobs > 1 and (episodes or 1) > 1:
@@ -112,7 +113,7 @@ def run_cmd(
         make_world(registry, simulator, gui, sim_options)  # raises the explained error
     scene_name, scene_path = resolve_scene(registry, simulator, scene)
 
-    from . import compile as compiler
+    from btuf_cli.running import compile as compiler
 
     plan = compiler.plan(document, registry, simulator)
     _warn_check(document, registry, simulator, scene_name, str(tree))
@@ -186,7 +187,7 @@ def run_cmd(
 
 def _warn_check(document, registry, simulator: str, scene: str | None, target: str) -> None:
     """`btuf check`'s errors as warnings before the run; the run goes ahead whatever they say."""
-    from . import check
+    from btuf_cli.analysis import check
 
     try:
         report = check.check(document, registry, simulator, scene, target=target)
@@ -201,7 +202,7 @@ def _warn_check(document, registry, simulator: str, scene: str | None, target: s
 def _simulate(spec, seeds, jobs, count, registry, simulator, gui, plan, console, title, results):
     """Run every episode (in worker processes with --jobs), appending to ``results``
     (so a trace of finished episodes survives an error); returns (results, interrupted)."""
-    from .episodes import close_world, episode, make_world, run_parallel
+    from btuf_cli.running.episodes import close_world, episode, make_world, run_parallel
 
     interrupted = False
     if count > 1 and jobs > 1:
@@ -263,7 +264,7 @@ class _Quiet:
 def _view(console, count: int, title: str):
     if console is None:
         return _Quiet()
-    from .live import EpisodeProgress, LiveView
+    from btuf_cli.running.live import EpisodeProgress, LiveView
 
     if count > 1:
         return EpisodeProgress(console, count)
@@ -273,7 +274,7 @@ def _view(console, count: int, title: str):
 def _progress(console, count: int):
     if console is None:
         return _Quiet()
-    from .live import EpisodeProgress
+    from btuf_cli.running.live import EpisodeProgress
 
     return EpisodeProgress(console, count)
 
@@ -289,7 +290,7 @@ def _clean(data: dict) -> dict:
 
 
 def _summary(results: list[dict], count: int, repeat: int, wall: float, has_goal: bool) -> dict:
-    from .episodes import blamed, goal_met
+    from btuf_cli.running.episodes import blamed, goal_met
 
     if count == 1:
         summary = _clean(results[0])
@@ -337,12 +338,12 @@ def _capped_jobs(jobs: int, count: int) -> int:
 def _write_trace(path: Optional[Path], results: list[dict], btlog=None, document=None, registry=None) -> None:
     """Write the trace atomically (a reader never sees half of it), and the Groot2 log."""
     if btlog is not None:
-        from .cli_interchange import write_run_log
+        from btuf_cli.cli_interchange import write_run_log
 
         write_run_log(btlog, document, registry, results)
     if path is None:
         return
-    from . import store
+    from btuf_cli.document import store
 
     lines = [json.dumps(line, ensure_ascii=False, separators=(",", ":")) + "\n"
              for data in results for line in data.get("trace", ())]
@@ -353,7 +354,7 @@ def _write_trace(path: Optional[Path], results: list[dict], btlog=None, document
 
 
 def _record(tree: Path, summary: dict, count: int, repeat: int) -> None:
-    from . import history
+    from btuf_cli.document import history
 
     entry = {k: summary.get(k) for k in ("result", "ticks", "sim_time", "wall_time", "failed_node", "reason",
                                          "simulator", "scene", "seed")}
@@ -364,7 +365,7 @@ def _record(tree: Path, summary: dict, count: int, repeat: int) -> None:
         entry.update(repeat=repeat, successes=summary.get("successes"), goals=summary.get("goals"))
     if summary.get("interrupted"):
         entry["interrupted"] = True
-    from .transaction import append_locked
+    from btuf_cli.document.transaction import append_locked
 
     try:
         append_locked(tree, history.run_entry(entry))
@@ -417,7 +418,7 @@ def _print_summary(summary: dict, results: list[dict], count: int, repeat: int, 
         what = "failed" if not ok else "goal"
         lines.append(f"  {what}: {escape(node + ': ') if node else ''}{escape(summary['reason'])}")
     if ok and summary.get("goal") == {}:
-        from .goals import has_goal
+        from btuf_cli.running.goals import has_goal
 
         why = "no goal of the tree took part in the success" if has_goal(document) else "the tree has no goal condition"
         lines.append(f"  [dim]{why}, so whether the job was done is not checked[/]")

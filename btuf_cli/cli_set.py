@@ -7,8 +7,8 @@ from typing import Optional
 
 import typer
 
-from .cli import RenderOpt, TreeArg, _edit, command
-from .settings import SETTINGS
+from btuf_cli.cli import RenderOpt, TreeArg, _edit, command
+from btuf_cli.document.settings import SETTINGS
 
 
 @command("set")
@@ -21,6 +21,6 @@ def set_cmd(
 ):
     """Change a setting stored in the tree file: require-goal true|false (`btuf run` then exits 1
     when the tree succeeds but its goal does not hold). An edit like any other: undo reverts it."""
-    from . import settings
+    from btuf_cli.document import settings
 
     _edit(ctx, tree, lambda t: settings.change(t, setting, value), render)

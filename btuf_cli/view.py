@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .model import Node, Tree
+from btuf_cli.document.model import Node, Tree
 
 SYMBOL = {"sequence": "→", "fallback": "?", "parallel": "⇒"}
 
@@ -10,7 +10,7 @@ SYMBOL = {"sequence": "→", "fallback": "?", "parallel": "⇒"}
 def printable(text: str) -> str:
     """Text safe for a terminal: control characters (ESC sequences that could retitle or
     clear it) shown as escapes, and bytes of a file name that are not UTF-8 as \\xNN."""
-    from .model import CONTROL_RE
+    from btuf_cli.document.model import CONTROL_RE
 
     text = CONTROL_RE.sub(lambda m: m.group().encode("unicode_escape").decode("ascii"), text)
     return text.encode("utf-8", "backslashreplace").decode("utf-8")
@@ -123,7 +123,7 @@ def print_tree(tree: Tree) -> None:
         return f"{body} [dim]\\[{escape(node.id)}]{escape(_note(node))}[/]"
 
     root = tree.nodes[tree.root]
-    from .settings import shown
+    from btuf_cli.document.settings import shown
 
     about = "; ".join([tree.structure, *shown(tree)])
     top = RichTree(f"[bold]{escape(tree.name)}[/] [dim]({escape(about)})[/]")

@@ -13,10 +13,10 @@ from dataclasses import dataclass
 import py_trees
 from py_trees.common import Status
 
-from btuf_cli import compile as compiler
-from btuf_cli import engine
+from btuf_cli.running import compile as compiler
+from btuf_cli.running import engine
 from btuf_cli.interchange import btcpp_check, btcpp_xml, btlog
-from btuf_cli.plugins import Entry
+from btuf_cli.plugins.registry import Entry
 
 
 class Script:

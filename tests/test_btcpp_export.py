@@ -10,11 +10,11 @@ import pytest
 from typer.testing import CliRunner
 
 from btcpp_replay import Script, btcpp_replay, btuf_replay
-from btuf_cli import edits, store
+from btuf_cli.document import edits, store
 from btuf_cli.cli import app
 from btuf_cli.interchange import btcpp_check, btcpp_import, btcpp_xml
-from btuf_cli.model import Node
-from btuf_cli.plugins import registry_cached
+from btuf_cli.document.model import Node
+from btuf_cli.plugins.registry import registry_cached
 from btuf_testing import PICK_INSPECT_PLACE
 
 bt = pytest.importorskip("behaviortreepy")

@@ -9,10 +9,10 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
-from btuf_cli import store
+from btuf_cli.document import store
 from btuf_cli.cli import app
 from btuf_cli.interchange import btcpp_check, btcpp_import, btcpp_xml
-from btuf_cli.plugins import registry_cached
+from btuf_cli.plugins.registry import registry_cached
 
 runner = CliRunner()
 SHARED = Path(__file__).resolve().parent / "btcpp_xml"  # BT.CPP's own example trees (see its README)

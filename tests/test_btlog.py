@@ -13,10 +13,10 @@ import pytest
 from typer.testing import CliRunner
 
 from btcpp_replay import Script, btuf_replay
-from btuf_cli import edits, store
+from btuf_cli.document import edits, store
 from btuf_cli.cli import app
 from btuf_cli.interchange import btcpp_check, btcpp_xml, btlog
-from btuf_cli.plugins import registry_cached
+from btuf_cli.plugins.registry import registry_cached
 from test_btcpp_export import _random_script, with_alternative
 
 bt = pytest.importorskip("behaviortreepy")

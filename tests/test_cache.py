@@ -6,7 +6,7 @@ import tomllib
 
 import pytest
 
-from btuf_cli import cache, edits, store
+from btuf_cli.document import cache, edits, store
 from btuf_cli.errors import BtufError
 
 

@@ -12,9 +12,11 @@ import types
 import pytest
 
 import fact_world
-from btuf_cli import check, cli, edits, history, store
+from btuf_cli.analysis import check
+from btuf_cli import cli
+from btuf_cli.document import edits, history, store
 from btuf_cli.api import Condition, Param, Simulator, Skill, hookimpl
-from btuf_cli.plugins import load_registry
+from btuf_cli.plugins.registry import load_registry
 
 
 def plugin(name, skills=(), conditions=(), simulators=()):
@@ -341,7 +343,7 @@ def test_plugins_check_command(capsys):
 
 
 def test_run_prints_check_errors_as_warnings_and_still_runs(tmp_path, capsys, monkeypatch):
-    from btuf_cli import plugins
+    from btuf_cli.plugins import registry as plugins
 
     monkeypatch.setattr(plugins, "BUILTIN_PLUGINS", plugins.BUILTIN_PLUGINS + (("facts", "fact_world"),))
     path = tmp_path / "t.toml"
@@ -432,7 +434,7 @@ def test_check_imports_nothing_heavy(tmp_path):
     code = (
         "import sys\nsys.argv = ['btuf', 'check', 't.toml', '--simulator', 'null']\n"
         "from btuf_cli.cli import run\nrun()\n"
-        "print(' '.join(m for m in ('py_trees', 'pybullet', 'numpy', 'graphviz', 'rich', 'btuf_cli.compile') "
+        "print(' '.join(m for m in ('py_trees', 'pybullet', 'numpy', 'graphviz', 'rich', 'btuf_cli.running.compile') "
         "if m in sys.modules))"
     )
     proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True)

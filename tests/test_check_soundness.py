@@ -14,10 +14,12 @@ import random
 import pytest
 
 import fact_world
-from btuf_cli import check, edits, engine
-from btuf_cli import compile as compiler
-from btuf_cli.builtin_behaviours import NullWorld
-from btuf_cli.plugins import load_registry
+from btuf_cli.analysis import check
+from btuf_cli.document import edits
+from btuf_cli.running import engine
+from btuf_cli.running import compile as compiler
+from btuf_cli.plugins.builtin_behaviours import NullWorld
+from btuf_cli.plugins.registry import load_registry
 
 TREES = 200
 SKILLS = sorted(fact_world.SKILLS)

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from btuf_cli import history, store
+from btuf_cli.document import history, store
 from btuf_testing import btuf_executable, run_btuf
 
 
@@ -89,7 +89,7 @@ def test_a_failed_write_leaves_tree_and_history_byte_identical(tree, monkeypatch
 
 
 def test_ctrl_c_between_the_history_line_and_the_rename_records_nothing(tree, monkeypatch):
-    from btuf_cli import transaction
+    from btuf_cli.document import transaction
 
     monkeypatch.setattr(transaction.store, "install", lambda *a: (_ for _ in ()).throw(KeyboardInterrupt))
     before = files(tree.parent)
@@ -202,7 +202,7 @@ def test_new_force_starts_a_fresh_history(tree):
 
 
 def _guided_with_an_action() -> str:
-    from btuf_cli import edits
+    from btuf_cli.document import edits
 
     return store.dumps(edits.add_leaf(edits.new_guided("t"), "action", "Wait")[0])
 

@@ -12,7 +12,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 
-from btuf_cli import edits, store
+from btuf_cli.document import edits, store
 from btuf_testing import btuf_executable
 
 SCRIPT = """

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from btuf_cli import edits, store
+from btuf_cli.document import edits, store
 from btuf_cli.errors import BtufError
-from btuf_cli.model import Tree, validate
+from btuf_cli.document.model import Tree, validate
 
 
 def children(tree: Tree, node_id: str) -> list[str]:

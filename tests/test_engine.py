@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import pytest
 
-from btuf_cli import compile as compiler
-from btuf_cli import engine, suggest
-from btuf_cli.builtin_behaviours import NullWorld
+from btuf_cli.running import compile as compiler
+from btuf_cli.running import engine, suggest
+from btuf_cli.plugins.builtin_behaviours import NullWorld
 from btuf_cli.errors import BtufError, SimulatorError
-from btuf_cli.model import Node, Tree, validate
-from btuf_cli.plugins import load_registry
+from btuf_cli.document.model import Node, Tree, validate
+from btuf_cli.plugins.registry import load_registry
 
 
 @pytest.fixture(scope="module")
@@ -420,8 +420,8 @@ def with_fake_skills(registry):
     import py_trees
 
     from btuf_cli.api import Condition, Skill
-    from btuf_cli.builtin_behaviours import FactHolds, SetFact
-    from btuf_cli.plugins import _entry_from_record
+    from btuf_cli.plugins.builtin_behaviours import FactHolds, SetFact
+    from btuf_cli.plugins.registry import _entry_from_record
 
     class Reach(py_trees.behaviour.Behaviour):
         def __init__(self, world):

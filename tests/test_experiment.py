@@ -184,8 +184,8 @@ def test_every_demo_tree_runs_in_bt_cpp_as_in_btuf(built, name):
     pytest.importorskip("behaviortreepy")
     from btcpp_replay import Script, btcpp_replay, btuf_replay, runs
 
-    from btuf_cli import store
-    from btuf_cli.plugins import registry_cached
+    from btuf_cli.document import store
+    from btuf_cli.plugins.registry import registry_cached
 
     tree = store.load(built / f"{name}.toml")
     registry = registry_cached()

@@ -10,8 +10,9 @@ from pathlib import Path
 import pytest
 
 import faults
-from btuf_cli import cli, history, transaction
-from btuf_cli.cache import fingerprint
+from btuf_cli import cli
+from btuf_cli.document import history, transaction
+from btuf_cli.document.cache import fingerprint
 
 COMMANDS = {
     "new --force": ["new", "{t}", "--force", "--name", "again"],

@@ -17,7 +17,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.stateful import RuleBasedStateMachine, invariant, precondition, rule
 
-from btuf_cli import cli, history, params, store, transaction, view
+from btuf_cli import cli, view
+from btuf_cli.document import history, params, store, transaction
 from btuf_cli.errors import BtufError
 from btuf_testing import run_btuf
 
@@ -228,7 +229,7 @@ class Editing(RuleBasedStateMachine):
     @rule()
     def unlanded_edit(self):
         """A writer killed after its history line, before the rename."""
-        from btuf_cli.cache import fingerprint
+        from btuf_cli.document.cache import fingerprint
 
         current = self.tree.read_text()
         entry = history.edit_entry("btuf add-action t.toml Ghost", ["a99"], current, current + "# never\n")
@@ -271,7 +272,7 @@ class Editing(RuleBasedStateMachine):
 
     @invariant()
     def tree_and_history_agree(self):
-        from btuf_cli.cache import fingerprint
+        from btuf_cli.document.cache import fingerprint
 
         if self.hand_edited:
             return

@@ -14,11 +14,12 @@ import pytest
 from typer.testing import CliRunner
 
 import null_promises
-from btuf_cli import edits, goals, store
-from btuf_cli import compile as compiler
+from btuf_cli.document import edits, store
+from btuf_cli.running import goals
+from btuf_cli.running import compile as compiler
 from btuf_cli.cli import app
-from btuf_cli.episodes import Spec, episode
-from btuf_cli.plugins import load_registry
+from btuf_cli.running.episodes import Spec, episode
+from btuf_cli.plugins.registry import load_registry
 from btuf_testing import btuf_executable, make_dist
 
 runner = CliRunner()
@@ -46,7 +47,7 @@ def guided(conditions=(), actions=()):
 
 def run(registry, tree, live=None, **options) -> dict:
     """One episode of ``tree`` in the null world, as `btuf run` runs it."""
-    from btuf_cli.builtin_behaviours import NullWorld
+    from btuf_cli.plugins.builtin_behaviours import NullWorld
 
     spec = Spec(store.dumps(tree), "t.toml", "null", None, trace=True, **options)
     return episode(spec, 0, registry, NullWorld(), compiler.plan(tree, registry, "null"), live)
@@ -102,7 +103,7 @@ def test_a_chained_sub_goal_undone_by_a_declared_violation_still_counts(registry
 def test_a_goal_undone_after_it_held_is_unmet_even_when_declared(registry):
     from dataclasses import replace
 
-    from btuf_cli.model import Node
+    from btuf_cli.document.model import Node
 
     # Do makes Done hold; the reactive F0 then succeeds on c1 and pre-empts Wait; Forget,
     # put between F0 and the idle Idler, undoes it. The guided goal is never excused.

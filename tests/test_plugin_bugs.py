@@ -14,10 +14,10 @@ import pytest
 from py_trees.common import Status
 from typer.testing import CliRunner
 
-from btuf_cli import edits, store
+from btuf_cli.document import edits, store
 from btuf_cli.api import Condition, Simulator, Skill, hookimpl
 from btuf_cli.cli import app
-from btuf_cli.plugins import load_registry
+from btuf_cli.plugins.registry import load_registry
 from btuf_testing import btuf_executable
 from test_plugins import GOOD, make_dist
 
@@ -61,7 +61,7 @@ BUGGY.btuf_register_conditions = hookimpl(lambda register: register(
 
 @pytest.fixture(autouse=True)
 def buggy(monkeypatch):
-    from btuf_cli import plugins
+    from btuf_cli.plugins import registry as plugins
 
     def with_buggy(no_plugins=None, extra=()):
         return load_registry(True, extra=[("buggy", BUGGY)])
@@ -151,7 +151,7 @@ def test_human_skills_show_their_facts():
 CLOSING = '''
 import os
 from btuf_cli.api import Simulator, Skill, hookimpl
-from btuf_cli.builtin_behaviours import NullWorld
+from btuf_cli.plugins.builtin_behaviours import NullWorld
 
 class ClosingWorld(NullWorld):
     """Leaves a file per process when it starts and when it is closed."""
@@ -173,7 +173,7 @@ def btuf_register_simulators(register):
 
 @hookimpl
 def btuf_register_skills(register):
-    register(Skill("Idler", "Rest.", "btuf_cli.builtin_behaviours:Idler", simulators=("closing",)))
+    register(Skill("Idler", "Rest.", "btuf_cli.plugins.builtin_behaviours:Idler", simulators=("closing",)))
     register(Skill("Explode", "Its factory raises.", explode, simulators=("closing",)))
 '''
 

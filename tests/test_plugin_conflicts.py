@@ -9,13 +9,14 @@ import types
 import pytest
 from typer.testing import CliRunner
 
-from btuf_cli import compile as compiler
-from btuf_cli import edits, engine, store, suggest
+from btuf_cli.running import compile as compiler
+from btuf_cli.document import edits, store
+from btuf_cli.running import engine, suggest
 from btuf_cli.api import Condition, Simulator, Skill, hookimpl
-from btuf_cli.builtin_behaviours import FactHolds, NullWorld, SetFact, Wait
+from btuf_cli.plugins.builtin_behaviours import FactHolds, NullWorld, SetFact, Wait
 from btuf_cli.cli import app
 from btuf_cli.errors import BtufError
-from btuf_cli.plugins import load_registry
+from btuf_cli.plugins.registry import load_registry
 
 runner = CliRunner()
 
@@ -136,7 +137,7 @@ def test_suggestions_qualify_a_name_that_a_bare_edit_would_not_mean():
 
 @pytest.fixture
 def with_addon(monkeypatch):
-    from btuf_cli import plugins
+    from btuf_cli.plugins import registry as plugins
 
     def both(no_plugins=None, extra=()):
         return load_registry(True, extra=[("home", HOME), ("addon", ADDON)])

@@ -13,7 +13,7 @@ import pytest
 
 from btuf_cli.api import Condition, Param, Simulator, Skill, hookimpl
 from btuf_cli.errors import BtufError
-from btuf_cli.plugins import load_registry, registry_cached
+from btuf_cli.plugins.registry import load_registry, registry_cached
 from btuf_testing import btuf_executable, make_dist
 
 
@@ -242,7 +242,7 @@ def test_markup_in_plugin_errors_is_shown_verbatim(site):
 def test_loading_every_installed_plugin_imports_nothing_heavy():
     """Listing skills (the live registry, all entry points) never imports py_trees or a simulator."""
     code = (
-        "import sys\nfrom btuf_cli.plugins import load_registry\nreg = load_registry()\n"
+        "import sys\nfrom btuf_cli.plugins.registry import load_registry\nreg = load_registry()\n"
         "assert reg.names('skills'), 'no skills'\n"
         "print(','.join(m for m in ('py_trees', 'pybullet', 'numpy', 'graphviz') if m in sys.modules))"
     )

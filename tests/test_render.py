@@ -22,7 +22,8 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
-from btuf_cli import edits, render, store
+from btuf_cli.document import edits, store
+from btuf_cli.pictures import render
 from btuf_cli.cli import app
 
 HERE = Path(__file__).resolve().parent
@@ -379,7 +380,7 @@ def test_a_bad_tree_stops_the_started_dot_and_leaves_no_files(tmp_path):
     ],
 )
 def test_only_the_plain_render_line_is_drawn_ahead(argv, expected):
-    from btuf_cli import ahead
+    from btuf_cli.pictures import ahead
 
     assert ahead.plain_render_line(argv) == expected
 
@@ -404,7 +405,7 @@ def test_problems_drawing_ahead_are_reported_by_the_command(btuf, tmp_path):
 
 @needs_dot
 def test_a_picture_begun_ahead_but_not_taken_is_thrown_away(pick, tmp_path, monkeypatch):
-    from btuf_cli import ahead
+    from btuf_cli.pictures import ahead
 
     monkeypatch.chdir(tmp_path)
     ahead.begin(["render", "pick.toml", "-o", "x.svg"])
@@ -557,7 +558,7 @@ from btuf_cli.cli import app
 runner = CliRunner()
 assert runner.invoke(app, ["new", {str(tmp_path / "t.toml")!r}]).exit_code == 0
 assert runner.invoke(app, ["add-action", {str(tmp_path / "t.toml")!r}, "Wait"]).exit_code == 0
-assert "btuf_cli.render" not in sys.modules, "an edit imported the renderer"
+assert "btuf_cli.pictures.render" not in sys.modules, "an edit imported the renderer"
 """
     env = {k: v for k, v in os.environ.items() if k != "BTUF_RENDER"}
     subprocess.run([sys.executable, "-c", code], check=True, env=env)
@@ -565,7 +566,7 @@ assert "btuf_cli.render" not in sys.modules, "an edit imported the renderer"
 
 def test_render_imports_nothing_heavy():
     code = (
-        "import sys, btuf_cli.render\n"
+        "import sys, btuf_cli.pictures.render\n"
         "names = ('graphviz', 'pydot', 'py_trees', 'numpy', 'pybullet', 'rich', 'typer')\n"
         "heavy = [m for m in names if m in sys.modules]\n"
         "assert not heavy, heavy\n"

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
-from btuf_cli import edits, store
+from btuf_cli.document import edits, store
 from btuf_cli.cli import app
 
 runner = CliRunner()
@@ -185,7 +185,7 @@ def test_bad_input_exit_2(good, tmp_path):
 
 
 def test_default_simulator_is_pybullet(good, monkeypatch):
-    from btuf_cli import plugins
+    from btuf_cli.plugins import registry as plugins
 
     real = plugins.load_registry
 
@@ -205,7 +205,7 @@ def test_snapshot_without_support_warns(good, tmp_path):
 
 
 def test_snapshots_are_taken(good, tmp_path, monkeypatch):
-    from btuf_cli import builtin_behaviours
+    from btuf_cli.plugins import builtin_behaviours
 
     def snapshot(self, path):
         with open(path, "wb") as handle:
@@ -220,7 +220,7 @@ def test_snapshots_are_taken(good, tmp_path, monkeypatch):
 
 
 def test_suggestions_for_a_failed_condition_and_action(tmp_path, monkeypatch):
-    from btuf_cli import plugins
+    from btuf_cli.plugins import registry as plugins
 
     from test_engine import with_fake_skills
 
@@ -251,10 +251,10 @@ def test_suggestions_for_a_failed_condition_and_action(tmp_path, monkeypatch):
 def test_live_view_renders_statuses(good):
     from rich.console import Console
 
-    from btuf_cli import compile as compiler
-    from btuf_cli.builtin_behaviours import NullWorld
-    from btuf_cli.live import render
-    from btuf_cli.plugins import load_registry
+    from btuf_cli.running import compile as compiler
+    from btuf_cli.plugins.builtin_behaviours import NullWorld
+    from btuf_cli.running.live import render
+    from btuf_cli.plugins.registry import load_registry
 
     tree = store.load(good)
     world = NullWorld()
@@ -291,7 +291,7 @@ def test_installed_btuf_run_exit_codes(btuf, good, bad):
 def test_simulator_that_dies_exits_3(tmp_path, btuf):
     plugin = tmp_path / "dying_world.py"
     plugin.write_text(
-        "from btuf_cli.builtin_behaviours import NullWorld\n"
+        "from btuf_cli.plugins.builtin_behaviours import NullWorld\n"
         "class Dying(NullWorld):\n"
         "    def step(self):\n"
         "        raise OSError('physics server died')\n"
@@ -299,7 +299,7 @@ def test_simulator_that_dies_exits_3(tmp_path, btuf):
     tree = make_tree(tmp_path, actions=[("Wait", {"ticks": 5})])
     env = {"PYTHONPATH": str(tmp_path), "BTUF_TEST_NULL_FACTORY": "1"}
     code = (
-        "import sys; from btuf_cli import plugins; real = plugins.load_registry\n"
+        "import sys; from btuf_cli.plugins import registry as plugins; real = plugins.load_registry\n"
         "def patched(no_plugins=None):\n"
         "    r = real(no_plugins); e = r.entries['simulators']['null'][0]\n"
         "    import dataclasses; from btuf_cli.api import Simulator\n"

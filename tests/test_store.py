@@ -7,8 +7,8 @@ import stat
 
 import pytest
 
-from btuf_cli import edits, history, store, transaction
-from btuf_cli.cache import fingerprint
+from btuf_cli.document import edits, history, store, transaction
+from btuf_cli.document.cache import fingerprint
 from btuf_cli.errors import BtufError
 
 
@@ -213,7 +213,7 @@ def test_restored_nodes_equal_constructed_ones():
     """Node.restore (used when reading) must fill every field Node() would."""
     import dataclasses
 
-    from btuf_cli.model import Node
+    from btuf_cli.document.model import Node
 
     fields = {"kind": "action", "name": "Wait", "params": {"ticks": 2}, "role": None}
     assert Node.restore("a1", fields) == Node(id="a1", **fields)

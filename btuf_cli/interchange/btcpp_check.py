@@ -10,7 +10,7 @@ instead). Built-in nodes keep their ports, which BT.CPP checks and converts.
 
 from __future__ import annotations
 
-from ..errors import BtufError
+from btuf_cli.errors import BtufError
 
 #: BT.CPP categories that behaviortreepy can register from Python.
 REGISTRABLE = ("Action", "Condition", "Decorator")

@@ -20,11 +20,11 @@ import re
 from dataclasses import replace
 from pathlib import Path
 
-from ..errors import BtufError
-from ..model import FORMAT_VERSION, ID_RE, PREFIX, Node, Tree, validate
-from . import mapping
-from .btcpp_builtins import BUILTIN
-from .btcpp_xml import MAX_DEPTH, port_value
+from btuf_cli.errors import BtufError
+from btuf_cli.document.model import FORMAT_VERSION, ID_RE, PREFIX, Node, Tree, validate
+from btuf_cli.interchange import mapping
+from btuf_cli.interchange.btcpp_builtins import BUILTIN
+from btuf_cli.interchange.btcpp_xml import MAX_DEPTH, port_value
 
 #: What strict XML rejects and tinyxml2 accepts, found in one pass: comments (which may hold
 #: ``--``), CDATA (left alone), quoted attribute values with a ``<`` or ``&`` in them, and a bare ``&``.
@@ -569,7 +569,7 @@ def _typed(text: str, type_name: str | None):
         value = port_value(text, type_name)
         if value is not None:
             return value
-    from ..params import parse_value
+    from btuf_cli.document.params import parse_value
 
     return parse_value(text)
 

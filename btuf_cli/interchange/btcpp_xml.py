@@ -12,11 +12,11 @@ re-imports to the same tree. What BT.CPP will do differently is returned as note
 from __future__ import annotations
 
 import json
-from ..errors import BtufError
-from ..model import Node, Tree
-from . import mapping
-from .btcpp_builtins import BUILTIN
-from .xmltext import COMMENT, Element, write
+from btuf_cli.errors import BtufError
+from btuf_cli.document.model import Node, Tree
+from btuf_cli.interchange import mapping
+from btuf_cli.interchange.btcpp_builtins import BUILTIN
+from btuf_cli.interchange.xmltext import COMMENT, Element, write
 
 #: BT.CPP refuses deeper nesting (its parser's kMaxNestingDepth).
 MAX_DEPTH = 256

@@ -20,11 +20,11 @@ from __future__ import annotations
 import struct
 from dataclasses import dataclass
 
-from ..errors import BtufError
-from . import mapping
-from .btcpp_builtins import BUILTIN
-from .btcpp_xml import Export, _port
-from .xmltext import Element, write
+from btuf_cli.errors import BtufError
+from btuf_cli.interchange import mapping
+from btuf_cli.interchange.btcpp_builtins import BUILTIN
+from btuf_cli.interchange.btcpp_xml import Export, _port
+from btuf_cli.interchange.xmltext import Element, write
 
 MAGIC = b"BTCPP4-FileLogger2"
 VERSION = 1
@@ -133,7 +133,7 @@ def checked_path(path) -> None:
 
 def write_log(path, result: Export, steps) -> list[str]:
     """Write the log of ``steps`` (see ``records``) for ``result``; the node ids the tree lacks."""
-    from ..store import write_atomic
+    from btuf_cli.document.store import write_atomic
 
     log = numbered(result)
     entries, unknown = records(log, steps)

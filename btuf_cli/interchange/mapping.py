@@ -7,7 +7,7 @@ tables, so the two directions cannot drift apart.
 
 from __future__ import annotations
 
-from .btcpp_builtins import BUILTIN
+from btuf_cli.interchange.btcpp_builtins import BUILTIN
 
 #: btuf decorator → BT.CPP tag. The last three have no BT.CPP counterpart: they are
 #: exported as custom decorators (declared in the file's TreeNodesModel).

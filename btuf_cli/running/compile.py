@@ -39,8 +39,8 @@ import py_trees
 from py_trees.behaviour import Behaviour
 from py_trees.common import Status
 
-from .errors import INTERNAL, BtufError, SimulatorError
-from .model import Node, Tree
+from btuf_cli.errors import INTERNAL, BtufError, SimulatorError
+from btuf_cli.document.model import Node, Tree
 
 SUCCESS, FAILURE, RUNNING, INVALID = Status.SUCCESS, Status.FAILURE, Status.RUNNING, Status.INVALID
 _LEAF_KIND = {"action": "skills", "condition": "conditions"}

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 import re
 
-from .errors import BtufError
+from btuf_cli.errors import BtufError
 
 _KEY = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 _INT = re.compile(r"^[+-]?\d+$")

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import shlex
 
-from . import facts
-from .model import Tree
+from btuf_cli.running import facts
+from btuf_cli.document.model import Tree
 
 
 def evaluate_facts(compiled, registry, simulator: str, sim, failure) -> None:

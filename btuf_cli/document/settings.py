@@ -8,8 +8,8 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from .errors import BtufError
-from .model import Tree
+from btuf_cli.errors import BtufError
+from btuf_cli.document.model import Tree
 
 #: setting as typed → (Tree field, what it does)
 SETTINGS = {

@@ -10,7 +10,7 @@ anything, and only when they succeed, so the checks stay on by default.
 
 from __future__ import annotations
 
-from . import facts
+from btuf_cli.running import facts
 
 
 class Promises:

@@ -17,11 +17,11 @@ from __future__ import annotations
 import sys
 from dataclasses import dataclass, field
 
-from . import facts, suggest
-from .errors import BtufError
-from .factflow import (EMPTY, FAILS, HOLDS, WORLD, Analysis, Value, Leaf, ONE, START, truth, declared_facts,
+from btuf_cli.running import facts, suggest
+from btuf_cli.errors import BtufError
+from btuf_cli.analysis.factflow import (EMPTY, FAILS, HOLDS, WORLD, Analysis, Value, Leaf, ONE, START, truth, declared_facts,
                        literal, start_facts)
-from .model import Node, Tree
+from btuf_cli.document.model import Node, Tree
 
 #: Every rule: id → (severity, what it finds). Ids are what --ignore and check.ignore take.
 RULES = {
@@ -624,7 +624,7 @@ def _silenced(order: dict, findings: list[Finding], ignore: tuple) -> Report:
 
 def parse_ignore(entries) -> tuple[str, ...]:
     """``--ignore`` values: known rule ids, each optionally ``@NODE``; a one-line error otherwise."""
-    from .model import IGNORE_RE
+    from btuf_cli.document.model import IGNORE_RE
 
     for entry in entries or ():
         rule = entry.partition("@")[0]
@@ -691,7 +691,7 @@ def check_plugins(registry) -> list[Finding]:
 
 
 def _param_findings(subject: str, owner: str, param: dict) -> list[Finding]:
-    from .params import coerce, within
+    from btuf_cli.document.params import coerce, within
 
     default, kind = param.get("default"), param["type"]
     if default is None:

@@ -6,8 +6,8 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import Any, Mapping, Sequence
 
-from .errors import BtufError
-from .model import (
+from btuf_cli.errors import BtufError
+from btuf_cli.document.model import (
     DECORATORS, INT64_MAX, PREFIX, STRUCTURAL_ROLES, Node, Tree, check_decorator_options, check_text, check_value,
     split_name,
 )

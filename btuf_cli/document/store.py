@@ -12,9 +12,9 @@ import fcntl
 import os
 from pathlib import Path
 
-from . import cache
-from .errors import BtufError
-from .model import FORMAT_VERSION, IGNORE_RE, Node, Tree, validate
+from btuf_cli.document import cache
+from btuf_cli.errors import BtufError
+from btuf_cli.document.model import FORMAT_VERSION, IGNORE_RE, Node, Tree, validate
 
 # tomllib, tomli_w, tempfile and glob are imported where they are used: a command that
 # only reads a cached large tree, or only writes, should not pay for the others.

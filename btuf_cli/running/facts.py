@@ -45,7 +45,7 @@ class World:
 
     def condition(self, name: str):
         if name not in self._built:
-            from .compile import resolve_factory
+            from btuf_cli.running.compile import resolve_factory
 
             try:
                 entry = self.registry.find("conditions", name, None, self.simulator)

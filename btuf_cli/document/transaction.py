@@ -28,9 +28,9 @@ import stat
 from pathlib import Path
 from typing import Callable, Optional
 
-from . import history, store
-from .cache import fingerprint
-from .errors import BtufError
+from btuf_cli.document import history, store
+from btuf_cli.document.cache import fingerprint
+from btuf_cli.errors import BtufError
 
 
 class Change:

@@ -20,8 +20,8 @@ from dataclasses import dataclass, field
 import py_trees
 from py_trees.common import Status
 
-from .compile import Compiled, NoActions
-from .errors import INTERNAL, BtufError, SimulatorError
+from btuf_cli.running.compile import Compiled, NoActions
+from btuf_cli.errors import INTERNAL, BtufError, SimulatorError
 
 SUCCESS, FAILURE, RUNNING, INVALID = Status.SUCCESS, Status.FAILURE, Status.RUNNING, Status.INVALID
 

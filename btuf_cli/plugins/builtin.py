@@ -5,10 +5,10 @@ a user dry-run a tree's logic (``btuf run --simulator null``) and lets btuf's ow
 tests check the engine's semantics; it stays available under ``--no-plugins``.
 """
 
-from .api import Condition, Param, Simulator, Skill, hookimpl
+from btuf_cli.api import Condition, Param, Simulator, Skill, hookimpl
 
 SIM = ("null",)
-_B = "btuf_cli.builtin_behaviours:"
+_B = "btuf_cli.plugins.builtin_behaviours:"
 
 
 @hookimpl(trylast=True)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import py_trees
 from py_trees.common import Status
 
-from .errors import BtufError
+from btuf_cli.errors import BtufError
 
 
 class NullWorld:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .model import Node, Tree
+from btuf_cli.document.model import Node, Tree
 
 # --- facts --------------------------------------------------------------------------
 

@@ -18,8 +18,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from . import facts
-from .model import Tree
+from btuf_cli.running import facts
+from btuf_cli.document.model import Tree
 
 GOAL_ROLES = ("goal", "chained")
 
@@ -55,7 +55,7 @@ def has_goal(tree: Tree) -> bool:
 
 def check(compiled, tracker, ticks: int):
     """Tick the goal conditions of every goal-like fallback that succeeded in the run."""
-    from .engine import Failure
+    from btuf_cli.running.engine import Failure
     from py_trees.common import Status
 
     tree = compiled.tree

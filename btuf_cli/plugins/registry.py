@@ -24,15 +24,15 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from . import __version__
-from .errors import BtufError
+from btuf_cli import __version__
+from btuf_cli.errors import BtufError
 
 #: Set once plugins' code has run in this process (load_registry): the process then
 #: exits normally, with the interpreter's teardown (see __main__.py).
 plugin_code_ran = False
 
 GROUP = "btuf"
-BUILTIN_PLUGINS = (("builtin", "btuf_cli.builtin"),)
+BUILTIN_PLUGINS = (("builtin", "btuf_cli.plugins.builtin"),)
 HOOKS = {
     "skills": "btuf_register_skills",
     "conditions": "btuf_register_conditions",
@@ -150,7 +150,7 @@ class Registry:
         """The entry an edit's ``Name`` or ``plugin:Name`` means, and the plugin to record in
         the leaf: the one chosen, so that a plugin installed later with the same name changes
         nothing; none where the name stands for several simulators' registrations."""
-        from .model import split_name
+        from btuf_cli.document.model import split_name
 
         plugin, name = split_name(text, "condition" if kind == "conditions" else "action")
         found = self.choices(kind, name, plugin)
@@ -196,7 +196,7 @@ class Registry:
 
     def check_params(self, entry: Entry, params: dict) -> dict:
         """Typed parameters with defaults left to the plugin; unknown keys and wrong types are errors."""
-        from .params import coerce, within
+        from btuf_cli.document.params import coerce, within
 
         declared = {p["name"]: p for p in entry.params}
         owner = f"{entry.name}"
@@ -225,7 +225,7 @@ def _overlap(entries: list[Entry]) -> bool:
 
 
 def _entry_from_record(kind: str, plugin: str, record) -> Entry:
-    from .api import Condition, Scene, Simulator, Skill
+    from btuf_cli.api import Condition, Scene, Simulator, Skill
 
     expected = {"skills": Skill, "conditions": Condition, "simulators": Simulator, "scenes": Scene}[kind]
     if not isinstance(record, expected):
@@ -267,7 +267,7 @@ def load_registry(no_plugins: bool | None = None, extra: tuple = ()) -> Registry
     """
     import pluggy
 
-    from . import hookspecs
+    from btuf_cli.plugins import hookspecs
 
     global plugin_code_ran
     plugin_code_ran = True
@@ -363,7 +363,7 @@ def _cache_for(no_plugins: bool) -> str:
 
 
 def _cache_path(no_plugins: bool) -> Path:
-    from . import cache
+    from btuf_cli.document import cache
 
     return cache.folder() / f"registry-{cache.fingerprint(_cache_for(no_plugins))}.json"
 
@@ -404,7 +404,7 @@ def registry_cached(no_plugins: bool | None = None) -> Registry:
     files = _plugin_files(registry)
     data = {"format": CACHE_FORMAT, "for": _cache_for(no_plugins), "fingerprint": _fingerprint(files),
             "files": files, **_to_json(registry)}
-    from .cache import write_json
+    from btuf_cli.document.cache import write_json
 
     write_json(path, data)
     return registry

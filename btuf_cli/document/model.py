@@ -11,7 +11,7 @@ import re
 from dataclasses import dataclass, field, replace
 from typing import Any, Iterator, Mapping
 
-from .errors import BtufError
+from btuf_cli.errors import BtufError
 
 FORMAT_VERSION = 1
 

@@ -35,9 +35,9 @@ import sys
 from pathlib import Path
 from typing import Iterable, Iterator, Mapping, NamedTuple
 
-from .errors import INTERNAL, BtufError
-from .model import STRUCTURAL_ROLES, Node, Tree
-from .store import new_file_mode, read_text, temporary_beside
+from btuf_cli.errors import INTERNAL, BtufError
+from btuf_cli.document.model import STRUCTURAL_ROLES, Node, Tree
+from btuf_cli.document.store import new_file_mode, read_text, temporary_beside
 
 #: Output suffix → Graphviz output format (None: the DOT text itself, no binary needed).
 FORMATS = {".dot": None, ".png": "png", ".svg": "svg", ".pdf": "pdf"}
@@ -717,7 +717,7 @@ class Drawing:
                 sys.stdout.write(text)
                 sys.stdout.flush()
             else:
-                from .store import write_atomic
+                from btuf_cli.document.store import write_atomic
 
                 write_atomic(self.path, text)
             return

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections import Counter
 
-from .model import KINDS, Tree
+from btuf_cli.document.model import KINDS, Tree
 
 
 def metrics(tree: Tree, entries: list[dict]) -> dict:

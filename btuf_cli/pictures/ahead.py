@@ -42,7 +42,8 @@ def begin(argv: list[str]) -> None:
     line = plain_render_line(argv)
     if line is None:
         return
-    from . import render, store
+    from btuf_cli.pictures import render
+    from btuf_cli.document import store
 
     if render.FORMATS.get(Path(line[1]).suffix.lower()) is None:
         return  # DOT text (or a suffix the command will refuse): no dot to start early

@@ -13,7 +13,7 @@ import traceback
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from .errors import INTERNAL, BtufError, SimulatorError
+from btuf_cli.errors import INTERNAL, BtufError, SimulatorError
 
 
 @dataclass(frozen=True)
@@ -41,7 +41,7 @@ class Spec:
 def make_world(registry, simulator: str, gui: bool, options: dict | None = None):
     """Start the simulator as ``factory(gui=gui, **options)``: BtufError (exit 2) when it is
     not installed or refuses an option, SimulatorError (exit 3) when it fails."""
-    from .compile import resolve_factory
+    from btuf_cli.running.compile import resolve_factory
 
     if simulator not in registry.entries["simulators"]:
         known = ", ".join(registry.names("simulators")) or "none"
@@ -111,8 +111,9 @@ def episode(spec: Spec, seed: int, registry, sim, plan, live=None, index: int | 
     """Reset the world with ``seed``, build the tree and run it ``spec.repeat`` times."""
     import py_trees
 
-    from . import compile as compiler
-    from . import engine, goals, promises, suggest, store
+    from btuf_cli.running import compile as compiler
+    from btuf_cli.running import engine, goals, promises, suggest
+    from btuf_cli.document import store
 
     tree = store.loads(spec.tree_text, spec.tree_where)
     folder = None
@@ -264,9 +265,9 @@ def _worker_init(spec_dict: dict, stop) -> None:
 
 
 def _worker_episode(seed: int, index: int) -> dict:
-    from . import compile as compiler
-    from . import store
-    from .plugins import load_registry
+    from btuf_cli.running import compile as compiler
+    from btuf_cli.document import store
+    from btuf_cli.plugins.registry import load_registry
 
     spec: Spec = _WORKER["spec"]
     stop = _WORKER["stop"]

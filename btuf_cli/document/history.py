@@ -24,9 +24,9 @@ import os
 import time
 from pathlib import Path
 
-from .cache import fingerprint
-from .errors import BtufError
-from .store import os_error, sidecar
+from btuf_cli.document.cache import fingerprint
+from btuf_cli.errors import BtufError
+from btuf_cli.document.store import os_error, sidecar
 
 #: Entries that change the tree file.
 CHANGES = ("new", "edit", "undo")
@@ -242,7 +242,7 @@ def truncate(tree_path: Path, offset: int) -> None:
 
 def compact(tree_path: Path) -> None:
     """After ``new`` replaced a tree: keep only the history from that ``new`` on."""
-    from .store import write_atomic
+    from btuf_cli.document.store import write_atomic
 
     lines, size = _read_lines(tree_path)
     starts = [line.offset for line in lines if line.entry and line.entry.get("op") == "new"]

@@ -1,0 +1,1 @@
+"""`btuf check`: what a tree's declared facts say before any run."""
