@@ -17,7 +17,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.stateful import RuleBasedStateMachine, invariant, precondition, rule
 
-from btuf_cli import cli, view
+from btuf_cli import cli
+
+from btuf_cli.commands import view
 from btuf_cli.document import history, params, store, transaction
 from btuf_cli.errors import BtufError
 from btuf_testing import run_btuf

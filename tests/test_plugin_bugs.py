@@ -134,7 +134,7 @@ def test_sim_option_reaches_the_simulators_factory(tmp_path):
 def test_plugins_json_flags_a_simulator_without_idler():
     lonely = types.ModuleType("lonely")
     lonely.btuf_register_simulators = hookimpl(lambda register: register(Simulator("lonely", "No Idler.", "x:y")))
-    from btuf_cli import view
+    from btuf_cli.commands import view
 
     items = {i["name"]: i for i in view.plugins_json(load_registry(True, extra=[("lonely", lonely)]))}
     assert items["lonely"]["incomplete"] == ["simulator 'lonely' has no Idler skill"]

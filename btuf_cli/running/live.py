@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import time
 
-from btuf_cli.view import label
+from btuf_cli.commands.view import label
 
 STYLE = {"SUCCESS": "green", "FAILURE": "red", "RUNNING": "blue", "INVALID": "dim"}
 MAX_LINES = 120

@@ -16,7 +16,7 @@ from typing import List, Optional
 
 import typer
 
-from btuf_cli.cli import TreeArg, _edit, _state, command, print_json
+from btuf_cli.commands.base import TreeArg, edit, state, command, print_json
 from btuf_cli.errors import BtufError
 
 _COLOUR = {"error": "31", "warning": "33", "note": "36"}
@@ -47,10 +47,10 @@ def check_cmd(
     if save:
         if not ignored:
             raise BtufError("--save records --ignore entries: give at least one")
-        _edit(ctx, tree, lambda t: (_with_ignored(t, ignored), []), None)
+        edit(ctx, tree, lambda t: (_with_ignored(t, ignored), []), None)
         ignored = ()
     document = store.load(tree)
-    registry = registry_cached(_state["no_plugins"])
+    registry = registry_cached(state["no_plugins"])
     warn_broken(registry)
     if simulator not in registry.entries["simulators"]:
         known = ", ".join(registry.names("simulators")) or "none"

@@ -13,7 +13,7 @@ from typing import Optional
 
 import typer
 
-from btuf_cli.cli import TreeArg, _check_render_target, _maybe_render, _state, command, create, tell
+from btuf_cli.commands.base import TreeArg, check_render_target, maybe_render, state, command, create, tell
 from btuf_cli.errors import BtufError
 
 
@@ -74,7 +74,7 @@ def export_cmd(
         store.refuse_overwrite(output, tree, "the export")
         _writable(Path(output))
     loaded = store.load(tree)
-    result = exported(loaded, registry_cached(_state["no_plugins"]))
+    result = exported(loaded, registry_cached(state["no_plugins"]))
     _notes(result.notes)
     if trace is not None:
         _write_trace_log(loaded, tree, trace, Path(output), result)
@@ -128,11 +128,11 @@ def import_cmd(
         raise BtufError(f"{output} already exists (use --force to overwrite it)")
     if output.is_dir():
         raise BtufError(f"{output} is a folder")
-    _check_render_target(render, output)
+    check_render_target(render, output)
     documents = btcpp_import.load(source)
-    result = btcpp_import.convert(documents, registry_cached(_state["no_plugins"]), tree_id=tree_id,
+    result = btcpp_import.convert(documents, registry_cached(state["no_plugins"]), tree_id=tree_id,
                                   name=name or output.stem, allow_unknown=allow_unknown)
     create(ctx, output, store.dumps(result.tree), force, copied_from=str(source))
     _notes(result.notes, "warning")
     tell(f"{output}: imported {len(result.tree.nodes)} nodes from {source} as a {result.tree.structure} tree")
-    _maybe_render(result.tree, render)
+    maybe_render(result.tree, render)

@@ -7,7 +7,7 @@ from typing import Optional
 
 import typer
 
-from btuf_cli.cli import RenderOpt, TreeArg, _edit, command
+from btuf_cli.commands.base import RenderOpt, TreeArg, edit, command
 from btuf_cli.document.settings import SETTINGS
 
 
@@ -23,4 +23,4 @@ def set_cmd(
     when the tree succeeds but its goal does not hold). An edit like any other: undo reverts it."""
     from btuf_cli.document import settings
 
-    _edit(ctx, tree, lambda t: settings.change(t, setting, value), render)
+    edit(ctx, tree, lambda t: settings.change(t, setting, value), render)

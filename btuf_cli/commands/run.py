@@ -16,7 +16,7 @@ from typing import List, Optional
 
 import typer
 
-from btuf_cli.cli import _state, app, command  # noqa: F401  (app: the command registers on it)
+from btuf_cli.commands.base import command, state
 from btuf_cli.errors import BAD_INPUT, BtufError, SimulatorError
 
 DEFAULT_TIMEOUT = 600.0
@@ -66,7 +66,7 @@ def run_cmd(
     gc.enable()  # off for one-shot commands (__main__.py); physics runs are long and make cycles
     from btuf_cli.running import goals
     from btuf_cli.document import store
-    from btuf_cli.running.episodes import Spec, episode, make_world, resolve_scene, run_parallel
+    from btuf_cli.running.episodes import Spec, make_world, resolve_scene
     from btuf_cli.plugins.registry import load_registry, warn_broken
 
     if repeat < 1:
@@ -107,7 +107,7 @@ def run_cmd(
         why = "--require-goal" if require_goal else "its require-goal setting"
         raise BtufError(f"{tree}: {why} needs a goal condition to check, and the tree has none "
                         f"(add one with `btuf add-condition {tree} CONDITION`)")
-    registry = load_registry(_state["no_plugins"])
+    registry = load_registry(state["no_plugins"])
     warn_broken(registry)
     if simulator not in registry.entries["simulators"]:
         make_world(registry, simulator, gui, sim_options)  # raises the explained error
@@ -131,7 +131,7 @@ def run_cmd(
         trace=trace is not None or btlog is not None,
         snapshot=str(snapshot) if snapshot else None,
         snapshot_per_episode=count > 1,
-        no_plugins=_state["no_plugins"],
+        no_plugins=state["no_plugins"],
         pace=gui,
         check_promises=check_promises,
         sim_options=sim_options,
@@ -153,7 +153,7 @@ def run_cmd(
         interrupted = True
     except SimulatorError as exc:
         results = getattr(exc, "results", None) or results
-        if _state["debug"] and not exc.details:  # details: printed with the error line
+        if state["debug"] and not exc.details:  # details: printed with the error line
             import traceback
 
             traceback.print_exc()
@@ -338,7 +338,7 @@ def _capped_jobs(jobs: int, count: int) -> int:
 def _write_trace(path: Optional[Path], results: list[dict], btlog=None, document=None, registry=None) -> None:
     """Write the trace atomically (a reader never sees half of it), and the Groot2 log."""
     if btlog is not None:
-        from btuf_cli.cli_interchange import write_run_log
+        from btuf_cli.commands.interchange import write_run_log
 
         write_run_log(btlog, document, registry, results)
     if path is None:
@@ -434,8 +434,8 @@ def _print_summary(summary: dict, results: list[dict], count: int, repeat: int, 
         lines.append(f"  the goal is required ({required_by}): exit 1")
     if summary.get("suggestions"):
         lines.append("  to adapt the tree, try:")
-        for command, why in zip(summary["suggestions"], summary.get("hints", [])):
-            lines.append(f"    [bold]{escape(command)}[/]")
+        for suggested, why in zip(summary["suggestions"], summary.get("hints", [])):
+            lines.append(f"    [bold]{escape(suggested)}[/]")
             lines.append(f"      [dim]{escape(why)}[/]")
     if console is None:
         from rich.console import Console
@@ -443,7 +443,7 @@ def _print_summary(summary: dict, results: list[dict], count: int, repeat: int, 
         console = Console(stderr=True, highlight=False, soft_wrap=True, no_color=True)
     for line in lines:
         console.print(line, soft_wrap=True)
-    if _state["debug"]:
+    if state["debug"]:
         for data in results:
             for run in data.get("runs", [data]):
                 for tb in run.get("tracebacks", []):

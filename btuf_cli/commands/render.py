@@ -14,7 +14,7 @@ from typing import Optional
 
 import typer
 
-from btuf_cli.cli import TreeArg, command
+from btuf_cli.commands.base import TreeArg, command
 from btuf_cli.errors import BtufError
 
 

@@ -1,0 +1,1 @@
+"""btuf's commands, one module per idea; ``base`` holds what they share."""

@@ -1,0 +1,241 @@
+"""What every command shares: the Typer app, the ``command`` decorator that turns a
+BtufError into one line and its exit code, output helpers, shared options, and the edit
+path (load, change, record, replace) that every editing command goes through.
+
+Command modules import this one; ``btuf_cli.cli`` imports the command modules (which
+registers them) and runs a command line. Nothing here imports a command module.
+
+stdout carries only what a script captures (ids, JSON, DOT); people get stderr.
+Heavy modules (py_trees, pybullet, numpy, graphviz) are imported inside the commands
+that need them, never at module level.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import sys
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from btuf_cli import __version__
+from btuf_cli.document import cache, history, store
+from btuf_cli.errors import BtufError
+
+app = typer.Typer(
+    name="btuf",
+    help="Build and adapt robot behaviour trees step by step (Behaviour Tree Update Framework).",
+    no_args_is_help=True,
+    add_completion=True,
+    pretty_exceptions_enable=False,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+
+state = {"no_plugins": None, "debug": False, "registry": None}
+
+
+def _version(value: bool):
+    if value:
+        print(f"btuf {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(
+    version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version."),
+    no_plugins: bool = typer.Option(
+        False, "--no-plugins", help="Load no third-party plugins (also BTUF_NO_PLUGINS=1); built-ins stay."
+    ),
+    debug: bool = typer.Option(False, "--debug", help="Show tracebacks of internal errors and failing skills."),
+):
+    """btuf: build and adapt robot behaviour trees step by step."""
+    if no_plugins:
+        state["no_plugins"] = True
+    state["registry"] = None
+    state["debug"] = debug or bool(os.environ.get("BTUF_DEBUG"))
+
+
+def command(name: str, **kwargs):
+    """Register a command whose BtufError becomes one line on stderr and its exit code."""
+
+    def wrap(fn):
+        @functools.wraps(fn)
+        def run(*args, **kw):
+            try:
+                return fn(*args, **kw)
+            except BtufError as exc:
+                if exc.details and state["debug"]:
+                    print(exc.details, file=sys.stderr, end="")
+                error(str(exc))
+                raise typer.Exit(exc.code) from None
+
+        return app.command(name, **kwargs)(run)
+
+    return wrap
+
+
+def error(message: str) -> None:
+    """One line on stderr; what the user gave is shown with control characters escaped."""
+    from btuf_cli.commands.view import printable
+
+    print(f"btuf: error: {printable(message)}", file=sys.stderr)
+
+
+def print_json(data, **options) -> None:
+    import json  # only the --json commands need it
+
+    text = json.dumps(data, **options)
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:  # a file name that is not UTF-8: escaped, still valid JSON
+        text = json.dumps(data, **{**options, "ensure_ascii": True})
+    print(text)
+
+
+def tell(message: str) -> None:
+    """Human feedback: stderr, and only when someone is looking."""
+    if sys.stderr.isatty():
+        print(message, file=sys.stderr)
+
+
+# --- shared options ---------------------------------------------------------
+
+TreeArg = typer.Argument(..., help="The tree file (TOML).", metavar="TREE")
+
+
+def complete(kind: str):
+    def complete(incomplete: str):
+        from btuf_cli.plugins.registry import registry_cached
+
+        try:
+            names = registry_cached(state["no_plugins"]).names(kind)
+        except Exception:
+            return []
+        bare = incomplete.rstrip("?")
+        return [n for n in names if n.startswith(bare)]
+
+    return complete
+
+
+RenderOpt = typer.Option(None, "--render", help="Re-render the tree to this picture after the edit (or BTUF_RENDER).")
+AtOpt = typer.Option(None, "--at", help="0-based position in the list (default: append).")
+InOpt = typer.Option(None, "--in", help="Add inside this node (id) instead of the guided list.")
+ParamOpt = typer.Option(None, "--param", "-p", help="key=value, repeatable; stored typed.")
+
+
+def invocation(ctx: typer.Context) -> str:
+    import shlex
+
+    words = [ctx.command_path]
+    for param in ctx.command.params:
+        value = ctx.params.get(param.name)
+        if value in (None, False, (), []) or value == param.default or param.name == "render":
+            continue
+        if getattr(param, "param_type_name", "") == "argument":
+            words.append(shlex.quote(str(value)))
+            continue
+        flag = param.opts[0]
+        if value is True:
+            words.append(flag)
+        elif isinstance(value, (list, tuple)):
+            for item in value:
+                words += [flag, shlex.quote(str(item))]
+        else:
+            words += [flag, shlex.quote(str(value))]
+    return " ".join(words)
+
+
+def edit(ctx: typer.Context, path: Path, change, render: Optional[Path]) -> None:
+    """Load, change, record and atomically replace a tree under its lock; print new ids
+    (the write protocol is transaction.py's)."""
+    from btuf_cli.document.transaction import changing
+
+    check_render_target(render, path)
+    with changing(path) as tx:
+        before = tx.read()
+        tree = store.loads(before, str(path))
+        new_tree, created = change(tree)
+        if new_tree is tree:  # nothing to change (a setting that already has its value)
+            tell(f"{path}: unchanged")
+            return
+        after, doc = store.serialize(new_tree)
+        entry = history.edit_entry(invocation(ctx), created, before, after)
+        tx.commit(after, entry, before, deliver=lambda: _deliver(created))
+    cache.keep_parsed_tree(after, doc)  # so the next command on a large tree skips parsing
+    tell(f"{path}: {ctx.info_name} done" + (f" ({', '.join(created)})" if created else ""))
+    maybe_render(new_tree, render)
+
+
+def _deliver(created: list[str]) -> None:
+    """Print the new ids and make sure they left (before the tree is replaced): an edit
+    whose ids a script cannot read did not happen, so the script may safely retry it."""
+    try:
+        if created:
+            sys.stdout.write("".join(f"{node_id}\n" for node_id in created))
+        sys.stdout.flush()
+    except OSError as exc:
+        raise BtufError(f"cannot write the new ids to stdout ({exc.strerror or exc}); the edit was not made") from None
+
+
+def check_render_target(render: Optional[Path], tree: Path) -> None:
+    target = render or os.environ.get("BTUF_RENDER")
+    if target:
+        store.refuse_overwrite(Path(target), tree, "the picture")
+
+
+def maybe_render(tree, render: Optional[Path]) -> None:
+    target = render or os.environ.get("BTUF_RENDER")
+    if not target:
+        return
+    from btuf_cli.pictures.render import render_to_file
+
+    try:
+        render_to_file(tree, Path(target))
+    except BtufError as exc:  # the edit itself is saved; say so rather than fail it
+        print(f"btuf: warning: the edit was saved, but the picture was not drawn: {exc}", file=sys.stderr)
+
+
+def edit_registry():
+    """The registry's cached copy for this command, read (and broken plugins warned about) once."""
+    if state.get("registry") is None:
+        from btuf_cli.plugins.registry import registry_cached, warn_broken
+
+        state["registry"] = registry_cached(state["no_plugins"])
+        warn_broken(state["registry"])
+    return state["registry"]
+
+
+def checked_leaf(kind: str, text: str, params: dict) -> tuple[str, dict]:
+    """Validate a leaf's name and parameters against the installed plugins; the name comes
+    back as ``plugin:Name`` where the leaf is to record its plugin (Registry.pin)."""
+    registry = edit_registry()
+    entry, plugin = registry.pin("skills" if kind == "action" else "conditions", text)
+    return (f"{plugin}:" if plugin else "") + entry.name, registry.check_params(entry, params)
+
+
+def parse_params(pairs):
+    from btuf_cli.document.params import parse
+
+    return parse(pairs)
+
+
+# --- creating ---------------------------------------------------------------
+
+
+def create(ctx: typer.Context, tree: Path, text: str, force: bool, copied_from: Optional[str] = None) -> None:
+    """Write a new tree and start its history (``new``, ``import``): one ``new`` entry,
+    noting where a copy came from; with ``force`` an existing tree is replaced."""
+    from btuf_cli.document.transaction import changing
+
+    with changing(tree) as tx:
+        if tx.exists() and not force:
+            raise BtufError(f"{tree} already exists (use --force to overwrite it)")
+        if tx.path.is_dir():
+            raise BtufError(f"{tree} is a folder")
+        current = tx.read() if tx.exists() else None
+        entry = {"op": "new", "command": invocation(ctx)}
+        if copied_from:
+            entry["from"] = copied_from
+        tx.commit(text, entry, current)
