@@ -253,7 +253,7 @@ def test_live_view_renders_statuses(good):
 
     from btuf_cli.running import compile as compiler
     from btuf_cli.plugins.builtin_behaviours import NullWorld
-    from btuf_cli.running.live import render
+    from btuf_cli.commands.live import render
     from btuf_cli.plugins.registry import load_registry
 
     tree = store.load(good)

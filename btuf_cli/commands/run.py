@@ -264,7 +264,7 @@ class _Quiet:
 def _view(console, count: int, title: str):
     if console is None:
         return _Quiet()
-    from btuf_cli.running.live import EpisodeProgress, LiveView
+    from btuf_cli.commands.live import EpisodeProgress, LiveView
 
     if count > 1:
         return EpisodeProgress(console, count)
@@ -274,7 +274,7 @@ def _view(console, count: int, title: str):
 def _progress(console, count: int):
     if console is None:
         return _Quiet()
-    from btuf_cli.running.live import EpisodeProgress
+    from btuf_cli.commands.live import EpisodeProgress
 
     return EpisodeProgress(console, count)
 
