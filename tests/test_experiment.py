@@ -196,6 +196,7 @@ def test_every_demo_tree_runs_in_bt_cpp_as_in_btuf(built, name):
         results = [report(built, trace_name)] if "runs" not in report(built, trace_name) else \
             report(built, trace_name)["runs"]
         for run, lines in zip(results, runs(trace(built, trace_name))):
+            lines = [line for line in lines if not line.get("check")]  # the final goal check is not a tick
             script = Script(lines).status
             ticks = max(line["tick"] for line in lines) + 2
             ours = btuf_replay(tree, script, ticks)

@@ -29,7 +29,7 @@ def test_setup_commands_and_ci_agree():
 
 @pytest.mark.slow
 def test_the_tour_runs_as_written(tmp_path):
-    (tmp_path / "trees").mkdir()
+    """In an empty folder, as a newcomer types it."""
     script = "set -e\n" + block_after("## A tour")
     env = dict(os.environ, PATH=f"{Path(btuf_executable()).parent}:{os.environ['PATH']}")
     proc = subprocess.run(["bash", "-c", script], cwd=tmp_path, capture_output=True, text=True, env=env)
