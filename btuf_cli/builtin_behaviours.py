@@ -25,6 +25,30 @@ class NullWorld:
         self.steps += 1
         self.time = self.steps * self.tick_period
 
+    # World files (btuf run --world, btuf world): the clock and the facts are the whole world.
+    changes = ("fact.NAME=true|false",)
+
+    def save(self) -> dict:
+        return {"time": self.time, "steps": self.steps, "facts": dict(sorted(self.facts.items())),
+                "bodies": {}}
+
+    def restore(self, scene: str | None, seed: int, state: dict) -> None:
+        self.reset(scene, seed)
+        facts, steps = state.get("facts"), state.get("steps")
+        if not isinstance(facts, dict) or not all(isinstance(v, bool) for v in facts.values()) or not isinstance(
+                steps, int) or isinstance(steps, bool) or steps < 0:
+            raise BtufError("the saved null world is damaged (facts must be true or false, steps a count)")
+        self.steps, self.facts = steps, dict(facts)
+        self.time = steps * self.tick_period
+
+    def change(self, setting: str, value: str | None) -> None:
+        kind, _, fact = setting.partition(".")
+        if kind != "fact" or not fact:
+            raise BtufError(f"cannot change {setting!r}; offered: {', '.join(self.changes)}")
+        if value not in ("true", "false"):
+            raise BtufError(f"{setting} must be set to true or false, like {setting}=true")
+        self.facts[fact] = value == "true"
+
     def close(self) -> None:
         pass
 

@@ -24,6 +24,7 @@ DEFAULT_TIMEOUT = 600.0
 
 @command("run")
 def run_cmd(
+    ctx: typer.Context,
     tree: Path = typer.Argument(..., help="The tree file (TOML); it is never changed.", metavar="TREE"),
     scene: Optional[str] = typer.Option(
         None, "--scene", help="A scene registered by a plugin, or a scene file (default: the simulator's first scene)."
@@ -46,8 +47,28 @@ def run_cmd(
         None, "--snapshot", help="Save start.png, end.png and failure.png pictures of the world in DIR."
     ),
     btlog: Optional[Path] = typer.Option(None, "--btlog", help="Write the run as a Groot2 log (FILE.btlog)."),
+    world: Optional[Path] = typer.Option(
+        None, "--world", help="Continue in the world FILE holds (a missing FILE starts one) and save it back."
+    ),
 ):
     """Run the tree in a simulator until its root succeeds or fails; exit 0 on success, 1 on failure."""
+    if world is None:
+        return _run(tree, scene, simulator, seed, gui, repeat, episodes, jobs, max_ticks, timeout, as_json, trace,
+                    snapshot, btlog, None, set())
+    from . import store
+
+    if episodes is not None or jobs > 1:
+        raise BtufError("--world cannot be combined with --episodes or --jobs (a world file holds one world)")
+    store.refuse_overwrite(world, tree, "the world")
+    given = {name for name in ("scene", "simulator", "seed") if ctx.get_parameter_source(name).name != "DEFAULT"}
+    with store.locked(store.target(world)):  # one run at a time continues a world
+        return _run(tree, scene, simulator, seed, gui, repeat, episodes, jobs, max_ticks, timeout, as_json, trace,
+                    snapshot, btlog, world, given)
+
+
+def _run(tree, scene, simulator, seed, gui, repeat, episodes, jobs, max_ticks, timeout, as_json, trace, snapshot,
+         btlog, world, given):
+    """`run` itself; with ``world``, its lock is held and ``given`` names the options the user set."""
     import gc
 
     gc.enable()  # off for one-shot commands (__main__.py); physics runs are long and make cycles
@@ -85,11 +106,24 @@ def run_cmd(
     jobs = _capped_jobs(jobs, episodes or 1)
     text = store.read_text(tree)
     document = store.loads(text, str(tree))
+    saved = None
+    if world is not None:
+        from . import world as worlds
+
+        saved = worlds.read(world)
+        if saved is not None:  # the world file says where it came from; options may only agree
+            if "seed" in given and seed != saved["seed"]:
+                raise BtufError(f"{world}: a world of seed {saved['seed']}, not {seed} (leave out --seed)")
+            seed = saved["seed"]
+            simulator = simulator if "simulator" in given else saved["simulator"]
+            scene = scene if "scene" in given else saved["scene"]
     registry = load_registry(_state["no_plugins"])
     warn_broken(registry)
     if simulator not in registry.entries["simulators"]:
         make_world(registry, simulator, gui)  # raises the explained error
     scene_name, scene_path = resolve_scene(registry, simulator, scene)
+    if saved is not None:
+        worlds.fits(saved, str(world), simulator, scene_name, scene_path)
 
     from . import compile as compiler
 
@@ -111,6 +145,7 @@ def run_cmd(
         snapshot_per_episode=count > 1,
         no_plugins=_state["no_plugins"],
         pace=gui,
+        world=None if world is None else {"where": str(world), "scene": scene_name, "doc": saved},
     )
     console = None
     if sys.stderr.isatty():
@@ -136,6 +171,10 @@ def run_cmd(
         _write_trace(trace, results, btlog, document, registry)
         raise
     wall = time.perf_counter() - wall_start
+    if world is not None and results and "world_file" in results[0]:
+        from . import world as worlds
+
+        worlds.write(world, results[0]["world_file"])  # also after a failure, a limit or Ctrl-C
     _write_trace(trace, results, btlog, document, registry)
     if not results:
         print("btuf: interrupted", file=sys.stderr)
@@ -184,6 +223,10 @@ def _simulate(spec, seeds, jobs, count, registry, simulator, gui, plan, console,
     else:
         sim = make_world(registry, simulator, gui)
         try:
+            if spec.world is not None:
+                from .world import require
+
+                require(sim, simulator)
             view = _view(console, count, title)
             with view:
                 for index, episode_seed in enumerate(seeds):
@@ -254,7 +297,7 @@ def _progress(console, count: int):
     return EpisodeProgress(console, count)
 
 
-_PRIVATE = ("trace", "tracebacks")
+_PRIVATE = ("trace", "tracebacks", "world_file")
 
 
 def _clean(data: dict) -> dict:

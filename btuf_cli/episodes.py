@@ -32,6 +32,8 @@ class Spec:
     snapshot_per_episode: bool = False
     no_plugins: bool | None = None
     pace: bool = False
+    # --world: {"where": the file as given, "scene": the scene's name, "doc": the saved world or None}
+    world: dict | None = None
 
 
 def make_world(registry, simulator: str, gui: bool):
@@ -105,13 +107,13 @@ def episode(spec: Spec, seed: int, registry, sim, plan, live=None, index: int | 
     if spec.snapshot:
         folder = Path(spec.snapshot) / (f"seed-{seed}" if spec.snapshot_per_episode else "")
     warned: list = []
-    py_trees.blackboard.Blackboard.clear()
-    try:
-        sim.reset(spec.scene, seed)
-    except BtufError:
-        raise
-    except Exception as exc:  # noqa: BLE001
-        raise SimulatorError(f"the simulator failed in reset(): {type(exc).__name__}: {exc}") from None
+    from . import world as worlds
+
+    saved = spec.world["doc"] if spec.world else None
+    if saved is not None:
+        worlds.restore(sim, saved, spec.scene, spec.world["where"])  # the world as the last run left it
+    else:
+        worlds.start(sim, spec.scene, seed)
     compiled = compiler.build(plan, sim)
     _snapshot(sim, folder, "start.png", warned)
     took_failure = []
@@ -181,6 +183,10 @@ def episode(spec: Spec, seed: int, registry, sim, plan, live=None, index: int | 
             summary["world"] = {"error": f"{type(exc).__name__}: {exc}"}
     if spec.repeat > 1:
         summary["runs"] = runs
+    if spec.world is not None:  # saved by the caller once the run is reported
+        before = saved["runs"] if saved is not None else 0
+        summary["world_file"] = worlds.capture(sim, spec.simulator, spec.world["scene"], spec.scene, seed,
+                                               before + len(runs))
     summary["trace"] = trace
     return summary
 

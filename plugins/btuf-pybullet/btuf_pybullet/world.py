@@ -120,6 +120,7 @@ class World:
         self.active_skill = None
         self.static_bodies = frozenset()
         self.contacts: dict[tuple[int, int], float] = {}
+        self.removed: set[str] = set()
 
     # -- building ---------------------------------------------------------
     def reset(self, scene_path: str, seed: int) -> None:
@@ -133,6 +134,7 @@ class World:
             self.scene = self.robot = None
             raise
         self.start = {name: self.object_pose(body)[0] for name, body in self._movables().items()}
+        self.removed: set[str] = set()
 
     def _build(self, scene, rng):
         self.scene = scene
@@ -348,6 +350,127 @@ class World:
                 "on_table": abs(now[2] - self.start[name][2]) < 0.01,
             }
         return result
+
+    # -- world files (btuf run --world, btuf world) -----------------------
+    #: what ``change`` offers (``btuf world set``)
+    changes = ("object.position=X,Y,Z", "obstacle.position=X,Y,Z", "obstacle.remove")
+
+    def save(self) -> dict:
+        """The whole world as JSON-able data: PyBullet's own saved state (``saveBullet``:
+        every body's pose, joint positions, velocities and the contact cache that warm-starts
+        the solver), the clock, the last tick's contacts, the motor targets (which Bullet's
+        file does not hold) and the scene's start poses."""
+        import base64
+        import tempfile
+
+        if self.robot is None:
+            raise SimulatorError("save before reset: no scene loaded")
+        self._require_connected()
+        with tempfile.TemporaryDirectory(prefix="btuf-world-") as folder:
+            path = os.path.join(folder, "world.bullet")
+            p.saveBullet(path, physicsClientId=self.client)
+            with open(path, "rb") as handle:
+                blob = handle.read()
+        return {
+            "bullet": base64.b64encode(blob).decode("ascii"),
+            "time": self.time,
+            "steps": self.steps,
+            "contacts": [[body, link, force] for (body, link), force in sorted(self.contacts.items())],
+            "arm_target": list(self.robot.target),
+            "finger_target": self.robot.finger_target,
+            "start": self.start,
+            "removed": sorted(self.removed),
+            "bodies": self.bodies(),
+        }
+
+    def restore(self, scene_path: str, seed: int, state: dict) -> None:
+        """Rebuild the world from its scene and seed, then put back what ``save`` returned."""
+        import base64
+        import binascii
+        import tempfile
+
+        try:
+            blob = base64.b64decode(state["bullet"], validate=True)
+            clock, steps = float(state["time"]), int(state["steps"])
+            contacts = {(int(b), int(k)): float(f) for b, k, f in state["contacts"]}
+            arm, fingers = [float(v) for v in state["arm_target"]], float(state["finger_target"])
+            start = {str(k): [float(v) for v in pos] for k, pos in state["start"].items()}
+            removed = [str(name) for name in state.get("removed", [])]
+        except (KeyError, TypeError, ValueError, AttributeError, binascii.Error):
+            raise BtufError("the saved PyBullet state is incomplete or damaged") from None
+        if len(arm) != 7 or not set(removed) <= {"obstacle"}:
+            raise BtufError("the saved PyBullet state does not fit this plugin's world")
+        self.reset(scene_path, seed)
+        for name in removed:
+            self._remove(name)
+        with tempfile.TemporaryDirectory(prefix="btuf-world-") as folder:
+            path = os.path.join(folder, "world.bullet")
+            with open(path, "wb") as handle:
+                handle.write(blob)
+            try:
+                p.restoreState(fileName=path, physicsClientId=self.client)
+            except p.error as exc:
+                raise BtufError(f"PyBullet cannot restore the saved state ({exc}): it holds other bodies "
+                                "than the scene builds, or is damaged") from None
+        self.robot.command(arm)
+        self.robot.grip(fingers)
+        self.time, self.steps, self.contacts, self.start = clock, steps, contacts, start
+
+    def change(self, setting: str, value: str | None) -> None:
+        """Change the world between runs, as the operator in the thesis's experiment did."""
+        offered = "; offered: " + ", ".join(self.changes)
+        name, _, what = setting.partition(".")
+        body = {"object": self.object, "obstacle": self.obstacle}.get(name)
+        if name not in ("object", "obstacle") or what not in ("position", "remove") or (
+                name, what) == ("object", "remove"):
+            raise BtufError(f"cannot change {setting!r}{offered}")
+        if body is None:
+            raise BtufError(f"there is no {name} in this world (any more)")
+        if what == "remove":
+            if value is not None:
+                raise BtufError(f"{setting} takes no value")
+            self._remove(name)
+            return
+        try:
+            xyz = [float(v) for v in (value or "").split(",")]
+        except ValueError:
+            xyz = []
+        if len(xyz) != 3 or not all(abs(v) < 5.0 for v in xyz):
+            raise BtufError(f"{setting} needs X,Y,Z in metres (each within 5 m), like {setting}=0.46,0,0.65")
+        _, orn = self.object_pose(body)
+        p.resetBasePositionAndOrientation(body, xyz, orn, physicsClientId=self.client)
+        p.resetBaseVelocity(body, [0, 0, 0], [0, 0, 0], physicsClientId=self.client)
+
+    def _remove(self, name: str) -> None:
+        body = self._movables().get(name)
+        if body is None:
+            return
+        p.removeBody(body, physicsClientId=self.client)
+        self.names.pop(body, None)
+        if name == "obstacle":
+            self.obstacle = None
+        self.removed.add(name)
+
+    def bodies(self) -> dict:
+        """Poses for ``btuf world show``: the free bodies (and how far they moved since the
+        scene's start) and the arm's joints."""
+        out = {}
+        for name, body in self._movables().items():
+            pos, orn = self.object_pose(body)
+            out[name] = {
+                "position": [round(v, 6) for v in pos],
+                "orientation": [round(v, 6) for v in orn],
+                "moved": round(geom.norm([a - b for a, b in zip(pos, self.start[name])]), 6),
+            }
+        for name in sorted(self.removed):
+            out[name] = {"removed": True}
+        ee, _ = self.robot.ee()
+        out["arm"] = {
+            "joints": [round(v, 6) for v in self.robot.q()],
+            "fingers": [round(v, 6) for v in self.robot.fingers()],
+            "gripper": [round(v, 6) for v in ee],
+        }
+        return out
 
     # -- pictures and shutdown --------------------------------------------
     def snapshot(self, path: str) -> None:
