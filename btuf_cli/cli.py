@@ -51,8 +51,9 @@ def _main(
     _state["debug"] = debug or bool(os.environ.get("BTUF_DEBUG"))
 
 
-def command(name: str, **kwargs):
-    """Register a command whose BtufError becomes one line on stderr and its exit code."""
+def command(name: str, on: Optional[typer.Typer] = None, **kwargs):
+    """Register a command (on ``app``, or the sub-app ``on``) whose BtufError becomes one
+    line on stderr and its exit code."""
 
     def wrap(fn):
         @functools.wraps(fn)
@@ -63,7 +64,7 @@ def command(name: str, **kwargs):
                 error(str(exc))
                 raise typer.Exit(exc.code) from None
 
-        return app.command(name, **kwargs)(run)
+        return (on or app).command(name, **kwargs)(run)
 
     return wrap
 
@@ -528,16 +529,17 @@ def _click_group(argv: List[str]):
     one built; help, shell completion and misspelt commands still see them all."""
     from typer.main import get_command
 
-    every = app.registered_commands
+    every, groups = app.registered_commands, app.registered_groups
     name = None if os.environ.get("_BTUF_COMPLETE") else _command_named(argv)
     only = [info for info in every if info.name == name]
-    if only:
-        app.registered_commands = only
+    group = [info for info in groups if info.name == name]
+    if only or group:
+        app.registered_commands, app.registered_groups = only, group
     try:
         return get_command(app)
     finally:
-        app.registered_commands = every
+        app.registered_commands, app.registered_groups = every, groups
 
 
 # Commands that live in their own modules register themselves on ``app`` (cheap imports only).
-from . import cli_check, cli_interchange, cli_render, cli_run  # noqa: E402,F401
+from . import cli_check, cli_interchange, cli_render, cli_run, cli_world  # noqa: E402,F401

@@ -115,7 +115,9 @@ def _run(tree, scene, simulator, seed, gui, repeat, episodes, jobs, max_ticks, t
             if "seed" in given and seed != saved["seed"]:
                 raise BtufError(f"{world}: a world of seed {saved['seed']}, not {seed} (leave out --seed)")
             seed = saved["seed"]
-            simulator = simulator if "simulator" in given else saved["simulator"]
+            if "simulator" in given and simulator != saved["simulator"]:
+                raise BtufError(f"{world}: a world of simulator {saved['simulator']!r}, not {simulator!r}")
+            simulator = saved["simulator"]
             scene = scene if "scene" in given else saved["scene"]
     registry = load_registry(_state["no_plugins"])
     warn_broken(registry)
