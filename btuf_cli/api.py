@@ -171,6 +171,13 @@ class SimulatorInterface:
     ``snapshot(path)``  write a PNG picture of the scene (optional).
     ``state()``      a small JSON-able dict of the world as a run left it (optional;
                      ``btuf run --json`` reports it as ``world``).
+    ``save()``       the whole world as JSON-able data for a world file (optional, with
+                     ``restore``; ``btuf run --world`` and ``btuf world`` need them); its
+                     ``bodies`` and ``facts`` entries are what ``btuf world show`` prints.
+    ``restore(scene, seed, state)``  rebuild the world from the scene and seed, then put
+                     back what ``save()`` returned; ``BtufError`` when it does not fit.
+    ``change(setting, value)``  change the world between runs (``btuf world set``;
+                     optional, ``changes`` lists the settings offered).
     ``close()``      release everything; called once, also after errors.
     Skills and conditions receive the instance and read or command the world through it.
     """
