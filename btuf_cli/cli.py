@@ -542,4 +542,4 @@ def _click_group(argv: List[str]):
 
 
 # Commands that live in their own modules register themselves on ``app`` (cheap imports only).
-from . import cli_check, cli_interchange, cli_render, cli_run, cli_world  # noqa: E402,F401
+from . import cli_check, cli_interchange, cli_render, cli_run, cli_session, cli_world  # noqa: E402,F401

@@ -215,7 +215,7 @@ def _warn_check(document, registry, simulator: str, scene: str | None, target: s
 def _simulate(spec, seeds, jobs, count, registry, simulator, gui, plan, console, title, results):
     """Run every episode (in worker processes with --jobs), appending to ``results``
     (so a trace of finished episodes survives an error); returns (results, interrupted)."""
-    from .episodes import episode, make_world, run_parallel
+    from .episodes import episode, kept, make_world, run_parallel
 
     interrupted = False
     if count > 1 and jobs > 1:
@@ -241,7 +241,8 @@ def _simulate(spec, seeds, jobs, count, registry, simulator, gui, plan, console,
                         break
         finally:
             try:
-                sim.close()
+                if not kept(sim):  # a session keeps its simulator (and window) for the next run
+                    sim.close()
             except Exception as exc:  # noqa: BLE001
                 print(f"btuf: warning: the simulator failed to close: {type(exc).__name__}: {exc}", file=sys.stderr)
     return results, interrupted

@@ -29,7 +29,7 @@ FILE = typer.Argument(..., help="The world file (JSON, written by btuf).", metav
 
 
 def _simulator(name: str, gui: bool = False):
-    from .episodes import make_world
+    from .episodes import make_world, release
     from .plugins import load_registry, warn_broken
     from .world import require
 
@@ -39,7 +39,7 @@ def _simulator(name: str, gui: bool = False):
     try:
         require(sim, name)
     except BaseException:
-        sim.close()
+        release(sim)
         raise
     return registry, sim
 
@@ -47,7 +47,7 @@ def _simulator(name: str, gui: bool = False):
 def _opened(path: Path):
     """(doc, sim, scene path): the world a file holds, restored in a started simulator."""
     from . import world as worlds
-    from .episodes import resolve_scene
+    from .episodes import release, resolve_scene
 
     doc = worlds.read(path)
     if doc is None:
@@ -58,7 +58,7 @@ def _opened(path: Path):
         worlds.fits(doc, str(path), doc["simulator"], name, scene_path)
         worlds.restore(sim, doc, scene_path, str(path))
     except BaseException:
-        sim.close()
+        release(sim)
         raise
     return doc, sim, scene_path
 
@@ -73,7 +73,7 @@ def new_cmd(
     """Make a world file: the scene as a run starts in it, before any run."""
     from . import store
     from . import world as worlds
-    from .episodes import resolve_scene
+    from .episodes import release, resolve_scene
 
     real = store.target(path)
     with store.locked(real):
@@ -85,7 +85,7 @@ def new_cmd(
             worlds.start(sim, scene_path, seed)
             doc = worlds.capture(sim, simulator, name, scene_path, seed, 0)
         finally:
-            sim.close()
+            release(sim)
         worlds.write(path, doc)
     print(f"btuf: made {path}: a {simulator} world of scene {name} (seed {seed})", file=sys.stderr)
 
@@ -157,6 +157,7 @@ def set_cmd(
     """Change the world between runs, as the operator in the thesis's experiment did."""
     from . import store
     from . import world as worlds
+    from .episodes import release
 
     with store.locked(store.target(path)):
         doc, sim, scene_path = _opened(path)
@@ -169,7 +170,7 @@ def set_cmd(
                 change(key, value if sep else None)
             new = worlds.capture(sim, doc["simulator"], doc["scene"], scene_path, doc["seed"], doc["runs"])
         finally:
-            sim.close()
+            release(sim)
         worlds.write(path, new)
     print(f"btuf: changed {path}: {', '.join(settings)}", file=sys.stderr)
 
@@ -181,6 +182,7 @@ def snapshot_cmd(
 ):
     """Write a picture of the world a file holds (PNG, from the scene's camera)."""
     from . import store
+    from .episodes import release
 
     store.refuse_overwrite(output, path, "the picture")
     if output.resolve() == path.resolve():
@@ -198,4 +200,4 @@ def snapshot_cmd(
             store.discard(tmp)
             raise
     finally:
-        sim.close()
+        release(sim)

@@ -36,8 +36,32 @@ class Spec:
     world: dict | None = None
 
 
+#: Simulators kept alive between runs (``btuf session``: one world and its window), by
+#: (simulator, gui); None in one-shot commands, where every run starts its own.
+kept_worlds: dict | None = None
+
+
+def kept(sim) -> bool:
+    return kept_worlds is not None and any(s is sim for s in kept_worlds.values())
+
+
+def release(sim) -> None:
+    """Close a simulator unless a session keeps it."""
+    if not kept(sim):
+        sim.close()
+
+
 def make_world(registry, simulator: str, gui: bool):
     """Start the simulator: BtufError (exit 2) when it is not installed, SimulatorError (exit 3) when it fails."""
+    if kept_worlds is not None and (simulator, gui) in kept_worlds:
+        return kept_worlds[simulator, gui]
+    sim = _start_world(registry, simulator, gui)
+    if kept_worlds is not None:
+        kept_worlds[simulator, gui] = sim
+    return sim
+
+
+def _start_world(registry, simulator: str, gui: bool):
     from .compile import resolve_factory
 
     if simulator not in registry.entries["simulators"]:
