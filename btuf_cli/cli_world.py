@@ -184,9 +184,9 @@ def snapshot_cmd(
     from . import store
     from .episodes import release
 
-    store.refuse_overwrite(output, path, "the picture")
     if output.resolve() == path.resolve():
         raise BtufError(f"{output}: is the world file itself; write the picture elsewhere")
+    store.refuse_overwrite(output, path, "the picture")
     doc, sim, _ = _opened(path)
     try:
         take = getattr(sim, "snapshot", None)
