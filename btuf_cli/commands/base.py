@@ -16,13 +16,13 @@ import functools
 import os
 import sys
 from pathlib import Path
-from typing import Optional
+from typing import List, Optional
 
 import typer
 
 from btuf_cli import __version__
 from btuf_cli.document import cache, history, store
-from btuf_cli.errors import BtufError
+from btuf_cli.errors import BAD_INPUT, BtufError
 
 app = typer.Typer(
     name="btuf",
@@ -57,8 +57,9 @@ def _main(
     state["debug"] = debug or bool(os.environ.get("BTUF_DEBUG"))
 
 
-def command(name: str, **kwargs):
-    """Register a command whose BtufError becomes one line on stderr and its exit code."""
+def command(name: str, on: Optional[typer.Typer] = None, **kwargs):
+    """Register a command (on ``app``, or the sub-app ``on``) whose BtufError becomes one
+    line on stderr and its exit code."""
 
     def wrap(fn):
         @functools.wraps(fn)
@@ -71,7 +72,7 @@ def command(name: str, **kwargs):
                 error(str(exc))
                 raise typer.Exit(exc.code) from None
 
-        return app.command(name, **kwargs)(run)
+        return (on or app).command(name, **kwargs)(run)
 
     return wrap
 
@@ -239,3 +240,69 @@ def create(ctx: typer.Context, tree: Path, text: str, force: bool, copied_from: 
         if copied_from:
             entry["from"] = copied_from
         tx.commit(text, entry, current)
+
+
+# --- running one command line -------------------------------------------------
+
+
+def run(argv: Optional[List[str]] = None) -> int:
+    """Parse and execute one command line; its exit code: 0 ok, 1 a failed run, 2 bad
+    input or usage (one line on stderr), 3 an internal error, 130 interrupted."""
+    from typer._click.exceptions import ClickException
+    from typer.exceptions import Abort
+
+    argv = sys.argv[1:] if argv is None else list(argv)
+    try:
+        code = _click_group(argv).main(args=argv, prog_name="btuf", standalone_mode=False)
+    except ClickException as exc:  # usage errors
+        hint = ""
+        ctx = getattr(exc, "ctx", None)
+        if ctx is not None:
+            hint = f" (see `{ctx.command_path} --help`)"
+        error(exc.format_message() + hint)
+        return getattr(exc, "exit_code", BAD_INPUT) or BAD_INPUT
+    except (Abort, KeyboardInterrupt):
+        print("btuf: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        sys.stderr.close()
+        return 1
+    except Exception as exc:
+        if state["debug"]:
+            raise
+        error(f"internal error: {type(exc).__name__}: {exc} (run with --debug for the traceback)")
+        return 3
+    return code or 0
+
+
+def _command_named(argv: List[str]) -> Optional[str]:
+    """The command word of a command line: btuf's own options come first and take no value."""
+    for word in argv:
+        if word == "--":
+            return None
+        if not word.startswith("-"):
+            return word
+    return None
+
+
+def _click_group(argv: List[str]):
+    """Typer's click group for this command line.
+
+    Typer turns every registered command into a click command on each start, inspecting
+    its signature (about 0.5 ms a command). A line that names its command gets only that
+    one built; help, shell completion and misspelt commands still see them all."""
+    from typer.main import get_command
+
+    every, groups = app.registered_commands, app.registered_groups
+    name = None if os.environ.get("_BTUF_COMPLETE") else _command_named(argv)
+    only = [info for info in every if info.name == name]
+    group = [info for info in groups if info.name == name]
+    if only or group:
+        app.registered_commands, app.registered_groups = only, group
+    try:
+        return get_command(app)
+    finally:
+        app.registered_commands, app.registered_groups = every, groups
+
+
+# Commands that live in their own modules register themselves on ``app`` (cheap imports only).

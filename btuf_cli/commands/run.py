@@ -24,6 +24,7 @@ DEFAULT_TIMEOUT = 600.0
 
 @command("run")
 def run_cmd(
+    ctx: typer.Context,
     tree: Path = typer.Argument(..., help="The tree file (TOML); it is never changed.", metavar="TREE"),
     scene: Optional[str] = typer.Option(
         None, "--scene", help="A scene registered by a plugin, or a scene file (default: the simulator's first scene)."
@@ -58,9 +59,30 @@ def run_cmd(
     sim_option: Optional[List[str]] = typer.Option(
         None, "--sim-option", help="key=value for the simulator's factory (repeatable; typed like --param)."
     ),
+    world: Optional[Path] = typer.Option(
+        None, "--world", help="Continue in the world FILE holds (a missing FILE starts one) and save it back."
+    ),
 ):
     """Run the tree in a simulator until its root succeeds or fails; exit 0 on success, 1 on failure
     (or, with --require-goal, when the goal does not hold after the run)."""
+    options = dict(tree=tree, scene=scene, simulator=simulator, seed=seed, gui=gui, repeat=repeat, episodes=episodes,
+                   jobs=jobs, max_ticks=max_ticks, timeout=timeout, as_json=as_json, trace=trace, snapshot=snapshot,
+                   btlog=btlog, require_goal=require_goal, check_promises=check_promises, sim_option=sim_option)
+    if world is None:
+        return _run(**options, world=None, given=set())
+    from btuf_cli.document import store
+
+    if episodes is not None or jobs > 1:
+        raise BtufError("--world cannot be combined with --episodes or --jobs (a world file holds one world)")
+    store.refuse_overwrite(world, tree, "the world")
+    given = {name for name in ("scene", "simulator", "seed") if ctx.get_parameter_source(name).name != "DEFAULT"}
+    with store.locked(store.target(world)):  # one run at a time continues a world
+        return _run(**options, world=world, given=given)
+
+
+def _run(tree, scene, simulator, seed, gui, repeat, episodes, jobs, max_ticks, timeout, as_json, trace, snapshot,
+         btlog, require_goal, check_promises, sim_option, world, given):
+    """`run` itself; with ``world``, its lock is held and ``given`` names the options the user set."""
     import gc
 
     gc.enable()  # off for one-shot commands (__main__.py); physics runs are long and make cycles
@@ -107,11 +129,26 @@ def run_cmd(
         why = "--require-goal" if require_goal else "its require-goal setting"
         raise BtufError(f"{tree}: {why} needs a goal condition to check, and the tree has none "
                         f"(add one with `btuf add-condition {tree} CONDITION`)")
+    saved = None
+    if world is not None:
+        from btuf_cli.running import world as worlds
+
+        saved = worlds.read(world)
+        if saved is not None:  # the world file says where it came from; options may only agree
+            if "seed" in given and seed != saved["seed"]:
+                raise BtufError(f"{world}: a world of seed {saved['seed']}, not {seed} (leave out --seed)")
+            seed = saved["seed"]
+            if "simulator" in given and simulator != saved["simulator"]:
+                raise BtufError(f"{world}: a world of simulator {saved['simulator']!r}, not {simulator!r}")
+            simulator = saved["simulator"]
+            scene = scene if "scene" in given else saved["scene"]
     registry = load_registry(state["no_plugins"])
     warn_broken(registry)
     if simulator not in registry.entries["simulators"]:
         make_world(registry, simulator, gui, sim_options)  # raises the explained error
     scene_name, scene_path = resolve_scene(registry, simulator, scene)
+    if saved is not None:
+        worlds.fits(saved, str(world), simulator, scene_name, scene_path)
 
     from btuf_cli.running import compile as compiler
 
@@ -135,6 +172,7 @@ def run_cmd(
         pace=gui,
         check_promises=check_promises,
         sim_options=sim_options,
+        world=None if world is None else {"where": str(world), "scene": scene_name, "doc": saved},
     )
     console = None
     if sys.stderr.isatty():
@@ -160,6 +198,10 @@ def run_cmd(
         _write_trace(trace, results, btlog, document, registry)
         raise
     wall = time.perf_counter() - wall_start
+    if world is not None and results and "world_file" in results[0]:
+        from btuf_cli.running import world as worlds
+
+        worlds.write(world, results[0]["world_file"])  # also after a failure, a limit or Ctrl-C
     _write_trace(trace, results, btlog, document, registry)
     if not results:
         print("btuf: interrupted", file=sys.stderr)
@@ -202,7 +244,7 @@ def _warn_check(document, registry, simulator: str, scene: str | None, target: s
 def _simulate(spec, seeds, jobs, count, registry, simulator, gui, plan, console, title, results):
     """Run every episode (in worker processes with --jobs), appending to ``results``
     (so a trace of finished episodes survives an error); returns (results, interrupted)."""
-    from btuf_cli.running.episodes import close_world, episode, make_world, run_parallel
+    from btuf_cli.running.episodes import close_world, episode, kept, make_world, run_parallel
 
     interrupted = False
     if count > 1 and jobs > 1:
@@ -212,6 +254,10 @@ def _simulate(spec, seeds, jobs, count, registry, simulator, gui, plan, console,
     else:
         sim = make_world(registry, simulator, gui, spec.sim_options)
         try:
+            if spec.world is not None:
+                from btuf_cli.running.world import require
+
+                require(sim, simulator)
             view = _view(console, count, title)
             with view:
                 for index, episode_seed in enumerate(seeds):
@@ -223,7 +269,8 @@ def _simulate(spec, seeds, jobs, count, registry, simulator, gui, plan, console,
                         interrupted = True
                         break
         finally:
-            close_world(sim)
+            if not kept(sim):  # a session keeps its simulator (and window) for the next run
+                close_world(sim)
     return results, interrupted
 
 
@@ -279,7 +326,7 @@ def _progress(console, count: int):
     return EpisodeProgress(console, count)
 
 
-_PRIVATE = ("trace", "tracebacks")
+_PRIVATE = ("trace", "tracebacks", "world_file")
 
 
 def _clean(data: dict) -> dict:

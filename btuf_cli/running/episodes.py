@@ -36,11 +36,38 @@ class Spec:
     check_goal: bool = True  # the final goal check after a run that succeeded (goals.py)
     check_promises: bool = True  # what each succeeding skill declares it achieves (promises.py)
     sim_options: dict | None = None  # --sim-option: keyword arguments of the simulator's factory
+    # --world: {"where": the file as given, "scene": the scene's name, "doc": the saved world or None}
+    world: dict | None = None
+
+
+#: Simulators kept alive between runs (``btuf session``: one world and its window), by
+#: (simulator, gui); None in one-shot commands, where every run starts its own.
+kept_worlds: dict | None = None
+
+
+def kept(sim) -> bool:
+    return kept_worlds is not None and any(s is sim for s in kept_worlds.values())
+
+
+def release(sim) -> None:
+    """Close a simulator unless a session keeps it."""
+    if not kept(sim):
+        close_world(sim)
 
 
 def make_world(registry, simulator: str, gui: bool, options: dict | None = None):
-    """Start the simulator as ``factory(gui=gui, **options)``: BtufError (exit 2) when it is
-    not installed or refuses an option, SimulatorError (exit 3) when it fails."""
+    """Start the simulator as ``factory(gui=gui, **options)`` (or hand out the one a session
+    keeps): BtufError (exit 2) when it is not installed or refuses an option,
+    SimulatorError (exit 3) when it fails."""
+    if kept_worlds is not None and (simulator, gui) in kept_worlds:
+        return kept_worlds[simulator, gui]
+    sim = _start_world(registry, simulator, gui, options)
+    if kept_worlds is not None:
+        kept_worlds[simulator, gui] = sim
+    return sim
+
+
+def _start_world(registry, simulator: str, gui: bool, options: dict | None = None):
     from btuf_cli.running.compile import resolve_factory
 
     if simulator not in registry.entries["simulators"]:
@@ -120,14 +147,13 @@ def episode(spec: Spec, seed: int, registry, sim, plan, live=None, index: int | 
     if spec.snapshot:
         folder = Path(spec.snapshot) / (f"seed-{seed}" if spec.snapshot_per_episode else "")
     warned: list = []
-    py_trees.blackboard.Blackboard.clear()
-    try:
-        sim.reset(spec.scene, seed)
-    except BtufError:
-        raise
-    except Exception as exc:  # noqa: BLE001
-        raise SimulatorError(f"the simulator failed in reset(): {type(exc).__name__}: {exc}",
-                             traceback.format_exc()) from None
+    from btuf_cli.running import world as worlds
+
+    saved = spec.world["doc"] if spec.world else None
+    if saved is not None:
+        worlds.restore(sim, saved, spec.scene, spec.world["where"])  # the world as the last run left it
+    else:
+        worlds.start(sim, spec.scene, seed)
     compiled = compiler.build(plan, sim)
     _snapshot(sim, folder, "start.png", warned)
     took_failure = []
@@ -208,6 +234,10 @@ def episode(spec: Spec, seed: int, registry, sim, plan, live=None, index: int | 
             summary["world"] = {"error": f"{type(exc).__name__}: {exc}"}
     if spec.repeat > 1:
         summary["runs"] = runs
+    if spec.world is not None:  # saved by the caller once the run is reported
+        before = saved["runs"] if saved is not None else 0
+        summary["world_file"] = worlds.capture(sim, spec.simulator, spec.world["scene"], spec.scene, seed,
+                                               before + len(runs))
     summary["trace"] = trace
     return summary
 
