@@ -7,18 +7,24 @@ export PATH := $(abspath $(BIN)):$(PATH)
 .PHONY: demo test test-fast fuzz bench setup system-deps clean
 
 $(BIN)/btuf: pyproject.toml plugins/btuf-pybullet/pyproject.toml
-	$(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[test]' -e plugins/btuf-pybullet
-	touch $@
+	@echo "btuf setup: creating the virtual environment $(VENV)"
+	@$(PYTHON) -m venv $(VENV)
+	@echo "btuf setup: updating pip"
+	@$(BIN)/python -m pip install --quiet --upgrade pip
+	@echo "btuf setup: installing btuf, btuf-pybullet and the test tools (PyBullet's wheel is large: a minute or two)"
+	@$(BIN)/python -m pip install --quiet -e '.[test]' -e plugins/btuf-pybullet
+	@touch $@
+	@echo "btuf setup: done; \`source $(VENV)/bin/activate\` puts btuf on your PATH"
 
 # Graphviz's `dot` renders pictures; Xvfb lets the tests open PyBullet's window (--gui)
 # without a screen. Installed from Debian (or Homebrew) when missing.
 system-deps:
-	@command -v dot >/dev/null && command -v xvfb-run >/dev/null || { \
+	@command -v dot >/dev/null && command -v xvfb-run >/dev/null && $(PYTHON) -c "import ensurepip, venv" 2>/dev/null || { \
+	  echo "btuf setup: installing system packages (Graphviz, Xvfb, python3-venv)"; \
 	  if command -v apt-get >/dev/null; then \
 	    SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
-	    $$SUDO apt-get update -qq && $$SUDO apt-get install -y -qq graphviz xvfb xauth >/dev/null; \
+	    VENV_PKG=$$($(PYTHON) -c "import ensurepip, venv" 2>/dev/null || echo python3-venv); \
+	    $$SUDO apt-get update -qq && $$SUDO apt-get install -y -qq graphviz xvfb xauth $$VENV_PKG >/dev/null; \
 	  elif command -v brew >/dev/null; then command -v dot >/dev/null || brew install graphviz; \
 	  else echo "please install Graphviz (dot)"; exit 1; fi; }
 
@@ -26,14 +32,17 @@ setup: system-deps $(BIN)/btuf
 
 # The main job: build the thesis's trees step by step and run them headless.
 demo: setup
-	$(MAKE) -C trees
+	@echo "btuf demo: building the thesis's trees step by step and running them headless (trees/)"
+	@$(MAKE) --no-print-directory -C trees
+	@echo "btuf demo: done; the trees, their pictures and their runs are in trees/"
 
 # The whole test suite, slow real-physics tests included.
+# Both cores (pytest-xdist); the slowest tests are listed at the end.
 test: setup
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n 2 --durations=15
 
 test-fast: setup
-	$(BIN)/python -m pytest -q -m "not slow"
+	$(BIN)/python -m pytest -q -n 2 -m "not slow"
 
 # The fuzzing suite with many more examples than `make test` runs (minutes).
 fuzz: setup

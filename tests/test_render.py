@@ -512,8 +512,7 @@ def test_trace_from_a_real_run(tmp_path):
         assert btuf(*args).exit_code == 0
     trace = tmp_path / "run.jsonl"
     run = btuf("run", path, "--simulator", "null", "--trace", trace)
-    if not trace.exists():
-        pytest.skip(f"btuf run --trace did not write a trace here: {run.stderr.strip()}")
+    assert run.exit_code == 0 and trace.exists(), f"btuf run --trace wrote no trace: {run.stderr.strip()}"
     result = btuf("render", path, "--trace", trace, "-o", tmp_path / "t.svg")
     assert result.exit_code == 0, result.stderr
     assert render.STATUS_COLOUR["SUCCESS"][0] in (tmp_path / "t.svg").read_text(encoding="utf-8")

@@ -266,9 +266,30 @@ def test_live_view_renders_statuses(good):
     console.print(render(compiled, ticks=2))
     styled = console.export_text(styles=True)
     assert "FactHolds? fact=done" in styled and "tick 2" in styled
-    assert "\x1b[31mFactHolds? fact=done" in styled  # red: the check failed
-    assert "\x1b[34mSetFact fact=done ticks=3" in styled  # blue: running
-    assert "\x1b[2mIdler (reset)" in styled  # dim: not ticked
+    assert "\x1b[31m✗ FactHolds? fact=done" in styled  # red: the check failed
+    assert "\x1b[34m▶ SetFact fact=done ticks=3" in styled  # blue: running
+    assert "\x1b[2m· Idler (reset)" in styled  # dim: not ticked
+
+
+def test_live_view_reads_without_colours_and_tells_halted_from_never_ticked(good):
+    """NO_COLOR: the symbols alone say what succeeded, failed, runs, was halted, never ran."""
+    from py_trees.common import Status
+    from rich.console import Console
+
+    from btuf_cli.commands.live import render
+    from btuf_cli.plugins.builtin_behaviours import NullWorld
+    from btuf_cli.plugins.registry import load_registry
+    from btuf_cli.running import compile as compiler
+
+    tree = store.load(good)
+    compiled = compiler.build(compiler.plan(tree, load_registry(True), "null"), NullWorld())
+    of = {node.name: compiled.behaviour_of[node.id] for node in tree.nodes.values() if node.is_leaf}
+    statuses = {of["FactHolds"]: Status.FAILURE, of["SetFact"]: Status.INVALID}  # SetFact ran, then was halted
+    console = Console(width=100, record=True, no_color=True, force_terminal=True)
+    console.print(render(compiled, ticks=5, statuses=statuses))
+    text = console.export_text()
+    assert "✗ FactHolds? fact=done" in text and "◌ SetFact fact=done ticks=3" in text
+    assert "· Idler (reset)" in text and "\x1b[3" not in console.export_text(styles=True)
 
 
 # --- the installed command in a subprocess ---------------------------------------------

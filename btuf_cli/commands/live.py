@@ -1,8 +1,11 @@
 """The live terminal view of a run (stderr, only on a terminal).
 
-Each node is coloured by its status as in the handout's Figure 1: green SUCCESS, red
-FAILURE, blue RUNNING, dim when not ticked (INVALID). The view is redrawn at most
-``fps`` times a wall-clock second, so a fast run pays almost nothing for it.
+Each node is coloured by its status as in the handout's Figure 1 — green SUCCESS, red
+FAILURE, blue RUNNING, dim when never ticked — and marked with a symbol too, so that
+the view reads the same without colours (``NO_COLOR=1``): ✓ success, ✗ failure,
+▶ running, ◌ halted (it was running, then stopped: pre-empted or at a limit), · never
+ticked. The view is redrawn at most ``fps`` times a wall-clock second, so a fast run
+pays almost nothing for it.
 """
 
 from __future__ import annotations
@@ -11,7 +14,9 @@ import time
 
 from btuf_cli.commands.view import label
 
-STYLE = {"SUCCESS": "green", "FAILURE": "red", "RUNNING": "blue", "INVALID": "dim"}
+#: status → (style, symbol); HALTED: ticked, then stopped (INVALID after RUNNING); UNTICKED: never ticked.
+STYLE = {"SUCCESS": ("green", "✓"), "FAILURE": ("red", "✗"), "RUNNING": ("blue", "▶"),
+         "HALTED": ("dim italic", "◌"), "UNTICKED": ("dim", "·")}
 MAX_LINES = 120
 
 
@@ -73,11 +78,14 @@ def render(compiled, title: str = "", ticks: int = 0, statuses=None):
 
     def status_of(behaviour) -> str:
         if behaviour is None:
-            return "INVALID"
+            return "UNTICKED"
         if statuses is not None:
             found = statuses.get(behaviour)
-            return found.value if found is not None else "INVALID"
-        return behaviour.status.value
+            if found is None:
+                return "UNTICKED"
+            return "HALTED" if found.value == "INVALID" else found.value
+        value = behaviour.status.value  # without a tracker a halted node cannot be told apart
+        return "UNTICKED" if value == "INVALID" else value
 
     show = None
     if len(tree.nodes) > MAX_LINES:
@@ -85,7 +93,7 @@ def render(compiled, title: str = "", ticks: int = 0, statuses=None):
         parents = tree.parents()
         show = set()
         for node_id, behaviour in behaviours.items():
-            if status_of(behaviour) != "INVALID":
+            if status_of(behaviour) != "UNTICKED":
                 while node_id is not None and node_id not in show:
                     show.add(node_id)
                     node_id = parents.get(node_id)
@@ -95,7 +103,8 @@ def render(compiled, title: str = "", ticks: int = 0, statuses=None):
         node = tree.nodes[node_id]
         behaviour = behaviours.get(node_id)
         status = status_of(behaviour)
-        body = f"[{STYLE[status]}]{escape(label(node))}[/] [dim]\\[{escape(node.id)}][/]"
+        style, symbol = STYLE[status]
+        body = f"[{style}]{symbol} {escape(label(node))}[/] [dim]\\[{escape(node.id)}][/]"
         message = getattr(behaviour, "feedback_message", "") if status in ("RUNNING", "FAILURE") else ""
         if message and node.is_leaf:
             body += f" [dim]{escape(str(message)[:80])}[/]"
