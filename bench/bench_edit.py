@@ -30,7 +30,8 @@ def _tree_text(leaves: int) -> str:
     return store.dumps(tree)
 
 
-def _time(cmd, cwd, before=None) -> float:
+def time_command(cmd, cwd, before=None) -> float:
+    """Wall seconds of one command (after ``before()``), its output discarded."""
     if before:
         before()
     start = time.perf_counter()
@@ -56,11 +57,11 @@ def run() -> list[dict]:
             "edit 10,000 nodes": ([btuf, "add-action", "big.toml", "Wait"], restore("big.toml", big)),
         }
         for cmd, before in cases.values():  # warm caches (registry cache, page cache)
-            _time(cmd, folder, before)
+            time_command(cmd, folder, before)
         times = {name: [] for name in cases}
         for _ in range(ROUNDS):
             for name, (cmd, before) in cases.items():
-                times[name].append(_time(cmd, folder, before))
+                times[name].append(time_command(cmd, folder, before))
     med = {name: statistics.median(values) for name, values in times.items()}
     ms = ", ".join(f"{name} {value * 1000:.1f} ms" for name, value in med.items())
     return [

@@ -16,6 +16,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from bench_edit import time_command  # bench/ is on sys.path: bench/run.py runs from there
+
 ROUNDS = int(os.environ.get("BTUF_BENCH_ROUNDS", "21"))
 
 
@@ -32,14 +34,6 @@ def _tree_text(nodes: int) -> str:
     while len(tree.nodes) < nodes:
         tree, _ = edits.add_leaf(tree, "action", "Wait", {"ticks": i % 5})
     return store.dumps(tree)
-
-
-def _time(cmd, cwd, before=None) -> float:
-    if before:
-        before()
-    start = time.perf_counter()
-    subprocess.run(cmd, cwd=cwd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    return time.perf_counter() - start
 
 
 def run() -> list[dict]:
@@ -61,11 +55,11 @@ def run() -> list[dict]:
             "import": ([btuf, "import", "big.xml", "-o", "in.toml", "--force"], None),
         }
         for cmd, before in cases.values():  # warm caches (registry cache, page cache)
-            _time(cmd, folder, before)
+            time_command(cmd, folder, before)
         times = {name: [] for name in cases}
         for _ in range(ROUNDS):
             for name, (cmd, before) in cases.items():
-                times[name].append(_time(cmd, folder, before))
+                times[name].append(time_command(cmd, folder, before))
     med = {name: statistics.median(values) for name, values in times.items()}
     ms = ", ".join(f"{name} {value * 1000:.1f} ms" for name, value in med.items())
     return [
