@@ -62,12 +62,17 @@ def run_cmd(
     world: Optional[Path] = typer.Option(
         None, "--world", help="Continue in the world FILE holds (a missing FILE starts one) and save it back."
     ),
+    record_demo: Optional[str] = typer.Option(
+        None, "--record-demo", metavar="NODE=DEMO",
+        help="Record what the action NODE did (its first run) as a demonstration file DEMO (for `btuf teach`).",
+    ),
 ):
     """Run the tree in a simulator until its root succeeds or fails; exit 0 on success, 1 on failure
     (or, with --require-goal, when the goal does not hold after the run)."""
     options = dict(tree=tree, scene=scene, simulator=simulator, seed=seed, gui=gui, repeat=repeat, episodes=episodes,
                    jobs=jobs, max_ticks=max_ticks, timeout=timeout, as_json=as_json, trace=trace, snapshot=snapshot,
-                   btlog=btlog, require_goal=require_goal, check_promises=check_promises, sim_option=sim_option)
+                   btlog=btlog, require_goal=require_goal, check_promises=check_promises, sim_option=sim_option,
+                   record_demo=record_demo)
     if world is None:
         return _run(**options, world=None, given=set())
     from btuf_cli.document import store
@@ -81,7 +86,7 @@ def run_cmd(
 
 
 def _run(tree, scene, simulator, seed, gui, repeat, episodes, jobs, max_ticks, timeout, as_json, trace, snapshot,
-         btlog, require_goal, check_promises, sim_option, world, given):
+         btlog, require_goal, check_promises, sim_option, world, given, record_demo=None):
     """`run` itself; with ``world``, its lock is held and ``given`` names the options the user set."""
     import gc
 
@@ -121,9 +126,19 @@ def _run(tree, scene, simulator, seed, gui, repeat, episodes, jobs, max_ticks, t
             store.refuse_overwrite(output, tree, what)
     if snapshot is not None and snapshot.exists() and not snapshot.is_dir():
         raise BtufError(f"--snapshot {snapshot}: is a file; give a folder for the pictures")
+    demo_node = demo_path = None
+    if record_demo is not None:
+        from btuf_cli.learning.record import parse_option
+
+        demo_node, demo_path = parse_option(record_demo)
+        if (episodes or 1) > 1:
+            raise BtufError("--record-demo records one episode: leave out --episodes")
+        store.refuse_overwrite(demo_path, tree, "the demonstration")
     jobs = _capped_jobs(jobs, episodes or 1)
     text = store.read_text(tree)
     document = store.loads(text, str(tree))
+    if demo_node is not None and (demo_node not in document.nodes or document.nodes[demo_node].kind != "action"):
+        raise BtufError(f"--record-demo {demo_node}: {tree} has no action {demo_node!r} (see `btuf show {tree}`)")
     required = bool(document.require_goal) if require_goal is None else require_goal
     if required and not goals.has_goal(document):
         why = "--require-goal" if require_goal else "its require-goal setting"
@@ -173,6 +188,7 @@ def _run(tree, scene, simulator, seed, gui, repeat, episodes, jobs, max_ticks, t
         check_promises=check_promises,
         sim_options=sim_options,
         world=None if world is None else {"where": str(world), "scene": scene_name, "doc": saved},
+        record_demo=demo_node,
     )
     console = None
     if sys.stderr.isatty():
@@ -206,6 +222,8 @@ def _run(tree, scene, simulator, seed, gui, repeat, episodes, jobs, max_ticks, t
     if not results:
         print("btuf: interrupted", file=sys.stderr)
         raise typer.Exit(130)
+    if demo_node is not None:
+        _write_demo(demo_path, results[0], document.nodes[demo_node], str(tree), simulator, scene_name, seed)
 
     summary = _summary(results, count, repeat, wall, goals.has_goal(document))
     summary.update({"tree": str(tree), "simulator": simulator, "scene": scene_name, "seed": seed})
@@ -326,7 +344,26 @@ def _progress(console, count: int):
     return EpisodeProgress(console, count)
 
 
-_PRIVATE = ("trace", "tracebacks", "world_file")
+_PRIVATE = ("trace", "tracebacks", "world_file", "demo")
+
+
+def _write_demo(path: str, data: dict, node, tree: str, simulator: str, scene: str | None, seed: int) -> None:
+    """The demonstration --record-demo recorded, written atomically; none for an action
+    that did not run to success (a teacher's failure teaches nothing)."""
+    from btuf_cli.document import store
+    from btuf_cli.learning import demo
+
+    report = data["demo"]
+    if report["result"] != "SUCCESS":
+        what = "never ran" if report["result"] is None else f"ended with {report['result']}"
+        raise BtufError(f"--record-demo {node.id}: {node.name} {what}; no demonstration written to {path}")
+    if len(report["samples"]) < demo.MIN_SAMPLES:
+        raise BtufError(f"--record-demo {node.id}: {node.name} ran only {len(report['samples'])} ticks "
+                        f"(a demonstration needs {demo.MIN_SAMPLES}); no demonstration written to {path}")
+    header = {"simulator": simulator, "scene": scene, "seed": seed, "bodies": report["bodies"],
+              "source": f"btuf run {tree} --seed {seed}: {node.id} {node.name}"}
+    store.write_atomic(Path(path), demo.dumps({k: v for k, v in header.items() if v is not None}, report["samples"]))
+    print(f"btuf: recorded {len(report['samples'])} samples of {node.id} {node.name} in {path}", file=sys.stderr)
 
 
 def _clean(data: dict) -> dict:

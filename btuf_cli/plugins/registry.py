@@ -32,7 +32,7 @@ from btuf_cli.errors import BtufError
 plugin_code_ran = False
 
 GROUP = "btuf"
-BUILTIN_PLUGINS = (("builtin", "btuf_cli.plugins.builtin"),)
+BUILTIN_PLUGINS = (("builtin", "btuf_cli.plugins.builtin"), ("learned", "btuf_cli.plugins.learned"))
 HOOKS = {
     "skills": "btuf_register_skills",
     "conditions": "btuf_register_conditions",
@@ -358,8 +358,11 @@ def warn_broken(registry: Registry) -> None:
 
 
 def _cache_for(no_plugins: bool) -> str:
-    """What a registry cache entry was made for: this environment, Python and btuf."""
-    return f"{sys.prefix}|{sys.version}|{__version__}|{no_plugins}"
+    """What a registry cache entry was made for: this environment, Python and btuf, and the
+    folders learned skills are read from (./skills/ depends on the current folder)."""
+    from btuf_cli.learning.skillfile import folders
+
+    return f"{sys.prefix}|{sys.version}|{__version__}|{no_plugins}|{os.pathsep.join(map(str, folders()))}"
 
 
 def _cache_path(no_plugins: bool) -> Path:
@@ -401,7 +404,9 @@ def registry_cached(no_plugins: bool | None = None) -> Registry:
     registry = load_registry(no_plugins)
     if registry.broken():
         return registry  # not cached: a fix to the plugin must be noticed at once
-    files = _plugin_files(registry)
+    from btuf_cli.plugins.learned import watched
+
+    files = _plugin_files(registry) + watched()
     data = {"format": CACHE_FORMAT, "for": _cache_for(no_plugins), "fingerprint": _fingerprint(files),
             "files": files, **_to_json(registry)}
     from btuf_cli.document.cache import write_json

@@ -38,6 +38,7 @@ class Spec:
     sim_options: dict | None = None  # --sim-option: keyword arguments of the simulator's factory
     # --world: {"where": the file as given, "scene": the scene's name, "doc": the saved world or None}
     world: dict | None = None
+    record_demo: str | None = None  # --record-demo: the leaf whose first run is recorded (learning/record.py)
 
 
 #: Simulators kept alive between runs (``btuf session``: one world and its window), by
@@ -168,6 +169,12 @@ def episode(spec: Spec, seed: int, registry, sim, plan, live=None, index: int | 
         failure_picture()
 
     on_tick = getattr(live, "tick", None)
+    recorder = None
+    if spec.record_demo is not None:
+        from btuf_cli.learning.record import Recorder
+
+        recorder = Recorder(compiled, spec.record_demo, sim)
+        on_tick = recorder if on_tick is None else _both(on_tick, recorder)
     runs = []
     trace: list = []
     for number in range(spec.repeat):
@@ -239,7 +246,16 @@ def episode(spec: Spec, seed: int, registry, sim, plan, live=None, index: int | 
         summary["world_file"] = worlds.capture(sim, spec.simulator, spec.world["scene"], spec.scene, seed,
                                                before + len(runs))
     summary["trace"] = trace
+    if recorder is not None:
+        summary["demo"] = recorder.report()
     return summary
+
+
+def _both(first, second):
+    def on_tick(tick, final=False):
+        first(tick, final)
+        second(tick, final)
+    return on_tick
 
 
 def goal_met(runs: list[dict]) -> bool | None:

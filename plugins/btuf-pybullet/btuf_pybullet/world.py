@@ -498,6 +498,25 @@ class World:
         }
         return out
 
+    # -- demonstrations and learned skills (btuf run --record-demo, btuf teach) --
+    def demo_sample(self) -> dict:
+        """One sample of a demonstration, now: time, the hand's pose, gripper, joints."""
+        from .learned import sample
+
+        return sample(self)
+
+    def demo_bodies(self) -> dict:
+        """The free bodies' poses, now (where a demonstration starts)."""
+        from .learned import bodies
+
+        return bodies(self)
+
+    def learned_skill(self, doc: dict, **params):
+        """The behaviour that executes a learned-skill file's primitive in this world."""
+        from .learned import LearnedSkill
+
+        return LearnedSkill(self, doc, **params)
+
     # -- pictures and shutdown --------------------------------------------
     def snapshot(self, path: str) -> None:
         """Write a PNG of the scene from the scene's camera (TinyRenderer, works headless)."""
