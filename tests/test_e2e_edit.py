@@ -155,7 +155,8 @@ def test_editing_imports_no_heavy_modules(tmp_path, argv, printed):
         "from btuf_cli.cli import main\n"
         "try: main()\n"
         "except SystemExit: pass\n"
-        "print(' '.join(m for m in ('py_trees','pybullet','numpy','graphviz','pydantic','rich','defusedxml',"
+        "print(' '.join(m for m in ('py_trees','pybullet','numpy','scipy','movement_primitives','pytransform3d',"
+        "'graphviz','pydantic','rich','defusedxml',"
         "'xml.etree.ElementTree','pyexpat','behaviortreepy','btuf_cli.interchange') if m in sys.modules), file=sys.stderr)"
     )
     subprocess.run([btuf_executable(), "new", "t.toml"], cwd=tmp_path, check=True)

@@ -244,7 +244,8 @@ def test_loading_every_installed_plugin_imports_nothing_heavy():
     code = (
         "import sys\nfrom btuf_cli.plugins.registry import load_registry\nreg = load_registry()\n"
         "assert reg.names('skills'), 'no skills'\n"
-        "print(','.join(m for m in ('py_trees', 'pybullet', 'numpy', 'graphviz') if m in sys.modules))"
+        "print(','.join(m for m in ('py_trees', 'pybullet', 'numpy', 'scipy', 'movement_primitives', 'graphviz')"
+        " if m in sys.modules))"
     )
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr

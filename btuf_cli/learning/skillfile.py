@@ -56,8 +56,9 @@ def _field(where, key):
     return f"{where}: field {key}"
 
 
-def _numbers(data, key, where, count=None) -> list:
+def _numbers(data, key, where, count=None, prefix="") -> list:
     value = data.get(key)
+    key = prefix + key
     if not isinstance(value, list) or (count is not None and len(value) != count) or not all(
             isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value):
         size = f"{count} " if count is not None else ""
@@ -65,8 +66,9 @@ def _numbers(data, key, where, count=None) -> list:
     return [float(v) for v in value]
 
 
-def _number(data, key, where, positive=True) -> float:
+def _number(data, key, where, positive=True, prefix="") -> float:
     value = data.get(key)
+    key = prefix + key
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or (
             positive and value <= 0):
         raise BtufError(f"{_field(where, key)} must be a {'positive ' if positive else ''}number")
@@ -108,19 +110,18 @@ def check(doc: dict, where: str) -> dict:
     mp = doc.get("primitive")
     if not isinstance(mp, dict):
         raise BtufError(f"{_field(where, 'primitive')} must be a table")
-    at = f"{where}: primitive"
     if mp.get("kind") != KIND:
         raise BtufError(f"{_field(where, 'primitive.kind')} must be {KIND!r}")
     for key in ("execution_time", "alpha_y", "beta_y"):
-        _number(mp, key, at)
+        _number(mp, key, where, prefix="primitive.")
     n = mp.get("n_weights_per_dim")
     if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= 1000:
         raise BtufError(f"{_field(where, 'primitive.n_weights_per_dim')} must be a whole number from 1 to 1000")
-    _numbers(mp, "start", at, 7)
-    goal = _numbers(mp, "goal", at, 7)
+    _numbers(mp, "start", where, 7, "primitive.")
+    goal = _numbers(mp, "goal", where, 7, "primitive.")
     if not 0.9 < math.sqrt(sum(v * v for v in goal[3:])) < 1.1:
         raise BtufError(f"{_field(where, 'primitive.goal')}: its orientation is no unit quaternion")
-    _numbers(mp, "weights", at, 6 * n)
+    _numbers(mp, "weights", where, 6 * n, "primitive.")
     gripper = doc.get("gripper", {"events": []})
     events = gripper.get("events") if isinstance(gripper, dict) else None
     if not isinstance(events, list):
@@ -128,7 +129,7 @@ def check(doc: dict, where: str) -> dict:
     for event in events:
         if not isinstance(event, dict) or event.get("action") not in GRIPPER_ACTIONS:
             raise BtufError(f"{_field(where, 'gripper.events')}: each needs action = \"open\" or \"close\"")
-        _number(event, "t", f"{where}: gripper.events", positive=False)
+        _number(event, "t", where, positive=False, prefix="gripper.events.")
     return doc
 
 
