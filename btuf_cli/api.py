@@ -184,6 +184,12 @@ class SimulatorInterface:
                      back what ``save()`` returned; ``BtufError`` when it does not fit.
     ``change(setting, value)``  change the world between runs (``btuf world set``;
                      optional, ``changes`` lists the settings offered).
+    ``demo_bodies()``, ``demo_sample()``  offer demonstrations (optional; ``btuf run
+                     --record-demo``): the free bodies' poses, and one sample of the robot
+                     (``t``, ``position``, ``orientation``, ``gripper``, ``joints``; the README's
+                     "The demonstration file"), asked after every tick the recorded action ran.
+    ``learned_skill(doc, **params)``  a behaviour that executes a learned-skill file's data
+                     (optional; skills taught with ``btuf teach``).
     ``close()``      release everything; called once, also after errors and in every
                      ``--jobs`` worker process.
     Skills and conditions receive the instance and read or command the world through it.

@@ -1,0 +1,54 @@
+"""Teaching a reach by demonstration in real headless PyBullet (slow): record what
+ReachObjectWithArm did at seed 0, teach it, put it in place of the hand-written reach."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+
+import pytest
+
+from btuf_testing import btuf_executable
+
+pytestmark = pytest.mark.slow
+
+PICK = ["FreeArmFromUnderneathTable", "ReachObjectWithArm", "GraspObjectWithGripper", "LiftObjectFromTableWithArm",
+        "InspectObjectWhileLiftedFromTable", "PlaceObjectOnTable"]
+
+
+def btuf(cwd, *args, check=0):
+    proc = subprocess.run([btuf_executable(), *map(str, args)], cwd=cwd, capture_output=True, text=True,
+                          env=dict(os.environ))
+    if check is not None:
+        assert proc.returncode == check, (args, proc.stdout, proc.stderr)
+    return proc
+
+
+def test_a_reach_taught_from_one_recorded_demonstration_generalises(tmp_path):
+    btuf(tmp_path, "new", "p2.toml", "--name", "pick-inspect-place")
+    btuf(tmp_path, "add-condition", "p2.toml", "ObjectPlacedOnTable")
+    for skill in PICK:
+        btuf(tmp_path, "add-action", "p2.toml", skill)
+    before = (tmp_path / "p2.toml").read_bytes()
+    btuf(tmp_path, "run", "p2.toml", "--seed", "0", "--record-demo", "a2=reach.jsonl")
+    assert (tmp_path / "p2.toml").read_bytes() == before
+    header = json.loads((tmp_path / "reach.jsonl").read_text().splitlines()[0])
+    assert header["format"] == "btuf-demo" and header["seed"] == 0 and "object" in header["bodies"]
+    facts = ["--requires", "!ArmBlockedByTable", "--achieves", "ObjectReachedWithArm"]
+    for name, frame in (("ReachObject", "object"), ("ReachWorld", "world")):
+        btuf(tmp_path, "teach", name, "reach.jsonl", "--frame", frame, *facts)
+        btuf(tmp_path, "new", f"{frame}.toml", "--from", "p2.toml")
+        btuf(tmp_path, "remove", f"{frame}.toml", "a2")
+        btuf(tmp_path, "add-action", f"{frame}.toml", name, "--at", "1")
+    # The seeds the world-frame replay misses most (the cube lies farthest from where it was shown).
+    rates = {}
+    for frame in ("object", "world"):
+        proc = btuf(tmp_path, "run", f"{frame}.toml", "--seed", "1", "--episodes", "6", "--jobs", "2", "--json",
+                    check=None)
+        rates[frame] = json.loads(proc.stdout)["success_rate"]
+    assert rates["object"] == 1.0, rates
+    assert rates["world"] <= 0.5, rates
+    # A demonstration of an action that never ran is not written.
+    proc = btuf(tmp_path, "run", "object.toml", "--seed", "0", "--record-demo", "a2=none.jsonl", check=2)
+    assert "no action 'a2'" in proc.stderr and not (tmp_path / "none.jsonl").exists()
