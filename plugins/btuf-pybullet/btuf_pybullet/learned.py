@@ -127,7 +127,7 @@ class LearnedSkill(api.MotionSkill):
         return bool(known) and all(fact_fails(self.world, f) is None for f in known)
 
     def plan(self):
-        return [PrimitiveMove(self.doc, self.speed, label=self.doc["name"])]
+        return [PrimitiveMove(self.doc, self.speed)]
 
     def succeeded(self):
         for fact in self.doc.get("achieves", ()):
