@@ -175,6 +175,8 @@ class SimulatorInterface:
                      raise ``BtufError`` (exit 2) for a bad scene file.
     ``step()``       advance the world by one ``tick_period``; skills never step it.
     ``snapshot(path)``  write a PNG picture of the scene (optional).
+    ``frame(camera, width, height)``  one picture of the world now as ``(width, height, RGB
+                     bytes)``, for ``btuf run --video`` (optional; ``cameras``: the views offered).
     ``state()``      a small JSON-able dict of the world as a run left it (optional;
                      ``btuf run --json`` reports it as ``world``).
     ``save()``       the whole world as JSON-able data for a world file (optional, with

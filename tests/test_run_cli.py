@@ -373,3 +373,14 @@ def test_ctrl_c_with_jobs_stops_every_worker(tmp_path):
     data = json.loads(out)
     assert data["interrupted"] is True and data["result"] == "FAILURE"
     assert all(r["stopped"] == "interrupted" for r in data["runs"])
+
+
+def test_a_video_needs_a_simulator_that_takes_pictures(tmp_path):
+    from btuf_testing import run_btuf
+
+    tree = tmp_path / "t.toml"
+    assert run_btuf("new", tree, "--free")[0] == 0
+    assert run_btuf("add-action", tree, "Wait", "--in", "R0")[0] == 0
+    code, out, err = run_btuf("run", tree, "--simulator", "null", "--video", tmp_path / "v.mp4")
+    assert code == 2 and "cannot take pictures" in err and err.count("\n") == 1
+    assert not (tmp_path / "v.mp4").exists() and not list(tmp_path.glob(".v.mp4*"))

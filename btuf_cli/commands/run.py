@@ -66,13 +66,18 @@ def run_cmd(
         None, "--record-demo", metavar="NODE=DEMO",
         help="Record what the action NODE did (its first run) as a demonstration file DEMO (for `btuf teach`).",
     ),
+    video: Optional[Path] = typer.Option(
+        None, "--video", help="Record the run as FILE.mp4 or FILE.gif (with --episodes: a folder, one video per seed)."
+    ),
+    fps: float = typer.Option(10.0, "--fps", help="Video frames per SIMULATED second."),
+    camera: str = typer.Option("wide", "--camera", help="The simulator's camera for --video (pybullet: wide, close)."),
 ):
     """Run the tree in a simulator until its root succeeds or fails; exit 0 on success, 1 on failure
     (or, with --require-goal, when the goal does not hold after the run)."""
     options = dict(tree=tree, scene=scene, simulator=simulator, seed=seed, gui=gui, repeat=repeat, episodes=episodes,
                    jobs=jobs, max_ticks=max_ticks, timeout=timeout, as_json=as_json, trace=trace, snapshot=snapshot,
                    btlog=btlog, require_goal=require_goal, check_promises=check_promises, sim_option=sim_option,
-                   record_demo=record_demo)
+                   record_demo=record_demo, video=video, fps=fps, camera=camera)
     if world is None:
         return _run(**options, world=None, given=set())
     from btuf_cli.document import store
@@ -86,7 +91,8 @@ def run_cmd(
 
 
 def _run(tree, scene, simulator, seed, gui, repeat, episodes, jobs, max_ticks, timeout, as_json, trace, snapshot,
-         btlog, require_goal, check_promises, sim_option, world, given, record_demo=None):
+         btlog, require_goal, check_promises, sim_option, world, given, record_demo=None, video=None, fps=10.0,
+         camera="wide"):
     """`run` itself; with ``world``, its lock is held and ``given`` names the options the user set."""
     import gc
 
@@ -134,6 +140,14 @@ def _run(tree, scene, simulator, seed, gui, repeat, episodes, jobs, max_ticks, t
         if (episodes or 1) > 1:
             raise BtufError("--record-demo records one episode: leave out --episodes")
         store.refuse_overwrite(demo_path, tree, "the demonstration")
+    if video is not None:
+        from btuf_cli.running import video as videos
+
+        videos.check_path(video, folder=(episodes or 1) > 1)
+        store.refuse_overwrite(video, tree, "the video")
+        if not 0 < fps <= 120:  # also refuses nan
+            raise BtufError("--fps must be more than 0 and at most 120 frames per simulated second")
+        videos.check_available()
     jobs = _capped_jobs(jobs, episodes or 1)
     text = store.read_text(tree)
     document = store.loads(text, str(tree))
@@ -189,6 +203,9 @@ def _run(tree, scene, simulator, seed, gui, repeat, episodes, jobs, max_ticks, t
         sim_options=sim_options,
         world=None if world is None else {"where": str(world), "scene": scene_name, "doc": saved},
         record_demo=demo_node,
+        video=str(video) if video is not None else None,
+        video_fps=fps,
+        video_camera=camera,
     )
     console = None
     if sys.stderr.isatty():
@@ -276,6 +293,10 @@ def _simulate(spec, seeds, jobs, count, registry, simulator, gui, plan, console,
                 from btuf_cli.running.world import require
 
                 require(sim, simulator)
+            if spec.video is not None:
+                from btuf_cli.running.video import check_simulator
+
+                check_simulator(sim, simulator, spec.video_camera)
             view = _view(console, count, title)
             with view:
                 for index, episode_seed in enumerate(seeds):

@@ -39,6 +39,9 @@ class Spec:
     # --world: {"where": the file as given, "scene": the scene's name, "doc": the saved world or None}
     world: dict | None = None
     record_demo: str | None = None  # --record-demo: the leaf whose first run is recorded (learning/record.py)
+    video: str | None = None  # --video: a .mp4/.gif file, or with several episodes a folder (video.py)
+    video_fps: float = 10.0
+    video_camera: str = "wide"
 
 
 #: Simulators kept alive between runs (``btuf session``: one world and its window), by
@@ -177,60 +180,70 @@ def episode(spec: Spec, seed: int, registry, sim, plan, live=None, index: int | 
         on_tick = recorder if on_tick is None else _both(on_tick, recorder)
     runs = []
     trace: list = []
-    for number in range(spec.repeat):
-        if number:
-            compiler.reset(compiled)
-        tracker = engine.Tracker()
-        if live is not None:
-            live.attach(compiled, tracker)
-        promised = promises.Promises(compiled, registry, spec.simulator, sim) if spec.check_promises else None
-        try:
-            result = engine.run(
-                compiled,
-                sim,
-                max_ticks=spec.max_ticks,
-                timeout=spec.timeout,
-                tracker=tracker,
-                on_tick=on_tick,
-                on_failure=on_failure,
-                on_action_failure=failure_picture if folder is not None else None,
-                on_success=promised if promised is not None and promised.promised else None,
-                pace=spec.pace,
-                should_stop=should_stop,
-            )
-        except BaseException:
+    video = _video(spec, sim, seed, index)
+    if video is not None:
+        on_tick = video if on_tick is None else _both(on_tick, video)
+    try:
+        for number in range(spec.repeat):
+            if number:
+                compiler.reset(compiled)
+            tracker = engine.Tracker()
+            if live is not None:
+                live.attach(compiled, tracker)
+            promised = promises.Promises(compiled, registry, spec.simulator, sim) if spec.check_promises else None
             try:
-                compiled.root.stop(py_trees.common.Status.INVALID)
-            except Exception:  # noqa: BLE001
-                pass
-            raise
-        goal = goals.check(compiled, tracker, result.ticks) if spec.check_goal and result.ok else None
-        if spec.trace:
-            extra = {}
-            if index is not None:
-                extra["episode"] = index
+                result = engine.run(
+                    compiled,
+                    sim,
+                    max_ticks=spec.max_ticks,
+                    timeout=spec.timeout,
+                    tracker=tracker,
+                    on_tick=on_tick,
+                    on_failure=on_failure,
+                    on_action_failure=failure_picture if folder is not None else None,
+                    on_success=promised if promised is not None and promised.promised else None,
+                    pace=spec.pace,
+                    should_stop=should_stop,
+                )
+            except BaseException:
+                try:
+                    compiled.root.stop(py_trees.common.Status.INVALID)
+                except Exception:  # noqa: BLE001
+                    pass
+                raise
+            goal = goals.check(compiled, tracker, result.ticks) if spec.check_goal and result.ok else None
+            if spec.trace:
+                extra = {}
+                if index is not None:
+                    extra["episode"] = index
+                if spec.repeat > 1:
+                    extra["run"] = number
+                trace.extend(tracker.lines(compiled, extra or None))
+                if goal is not None:
+                    trace.extend(goals.trace_lines(goal, compiled, result.ticks, sim.time, extra or None))
+            data = result.as_dict()
+            data.update(goal.as_dict() if goal is not None else {"goal": None, "goal_met": None, "goal_undone": None})
+            failure = result.failure
+            if goal is not None and goal.failure is not None:  # a success whose goal does not hold
+                failure = goal.failure
+                data["failed_node"], data["reason"] = failure.node, failure.reason
+            data["broken_promises"] = promised.broken if promised is not None else []
+            advice = suggest.suggest(tree, spec.tree_where, registry, spec.simulator, failure)
+            data["suggestions"] = [command for command, _ in advice]
+            data["hints"] = [why for _, why in advice]
+            data["facts"] = dict(result.failure.facts) if result.failure else {}
+            data["tracebacks"] = [tb for _, _, tb in result.errors]
             if spec.repeat > 1:
-                extra["run"] = number
-            trace.extend(tracker.lines(compiled, extra or None))
-            if goal is not None:
-                trace.extend(goals.trace_lines(goal, compiled, result.ticks, sim.time, extra or None))
-        data = result.as_dict()
-        data.update(goal.as_dict() if goal is not None else {"goal": None, "goal_met": None, "goal_undone": None})
-        failure = result.failure
-        if goal is not None and goal.failure is not None:  # a success whose goal does not hold
-            failure = goal.failure
-            data["failed_node"], data["reason"] = failure.node, failure.reason
-        data["broken_promises"] = promised.broken if promised is not None else []
-        advice = suggest.suggest(tree, spec.tree_where, registry, spec.simulator, failure)
-        data["suggestions"] = [command for command, _ in advice]
-        data["hints"] = [why for _, why in advice]
-        data["facts"] = dict(result.failure.facts) if result.failure else {}
-        data["tracebacks"] = [tb for _, _, tb in result.errors]
-        if spec.repeat > 1:
-            data = {"run": number, **data}
-        runs.append(data)
-        if result.stopped == "interrupted":
-            break
+                data = {"run": number, **data}
+            runs.append(data)
+            if result.stopped == "interrupted":
+                break
+    except BaseException:
+        if video is not None:
+            video.discard()
+        raise
+    if video is not None:
+        video.close()
     _snapshot(sim, folder, "end.png", warned)
     summary = combine(runs) if spec.repeat > 1 else dict(runs[0])
     summary = {"seed": seed, **summary}
@@ -249,6 +262,18 @@ def episode(spec: Spec, seed: int, registry, sim, plan, live=None, index: int | 
     if recorder is not None:
         summary["demo"] = recorder.report()
     return summary
+
+
+def _video(spec: Spec, sim, seed: int, index: int | None):
+    """The episode's video recorder, if ``--video`` asked for one."""
+    if spec.video is None:
+        return None
+    from btuf_cli.running.video import Video
+
+    path = Path(spec.video)
+    if index is not None:  # several episodes: one video per seed in the folder
+        path = path / f"seed-{seed}.mp4"
+    return Video(sim, path, spec.video_fps, spec.video_camera)
 
 
 def _both(first, second):

@@ -520,20 +520,42 @@ class World:
     # -- pictures and shutdown --------------------------------------------
     def snapshot(self, path: str) -> None:
         """Write a PNG of the scene from the scene's camera (TinyRenderer, works headless)."""
-        if self.scene is None:
-            raise SimulatorError("snapshot before reset: no scene loaded")
-        self._require_connected()
+        cam = self.scene.camera if self.scene is not None else None
+        w, h, rgb = self.frame("wide", cam.width if cam else 640, cam.height if cam else 480)
+        with open(path, "wb") as handle:
+            handle.write(png.encode_rgb(w, h, rgb))
+
+    #: The cameras ``frame`` offers: the scene's own wide view, and one close to the grasp.
+    cameras = ("wide", "close")
+
+    def camera_matrices(self, camera: str, width: int, height: int):
+        """PyBullet's view and projection matrices of one of ``cameras``."""
+        if camera not in self.cameras:
+            raise BtufError(f"no camera {camera!r}; pybullet has {', '.join(self.cameras)}")
         cam = self.scene.camera
-        view = p.computeViewMatrixFromYawPitchRoll(cam.target, cam.distance, cam.yaw, cam.pitch, 0, 2)
-        proj = p.computeProjectionMatrixFOV(50, cam.width / cam.height, 0.05, 20.0)
-        w, h, rgba, _, _ = p.getCameraImage(cam.width, cam.height, view, proj, renderer=p.ER_TINY_RENDERER,
+        if camera == "wide":
+            target, distance, yaw, pitch = cam.target, cam.distance, cam.yaw, cam.pitch
+        else:
+            position, _ = p.getBasePositionAndOrientation(self.object, physicsClientId=self.client)
+            target, distance, yaw, pitch = position, 0.55, cam.yaw + 20.0, -30.0
+        view = p.computeViewMatrixFromYawPitchRoll(target, distance, yaw, pitch, 0, 2)
+        return view, p.computeProjectionMatrixFOV(50, width / height, 0.05, 20.0)
+
+    def frame(self, camera: str = "wide", width: int = 320, height: int = 240) -> tuple[int, int, bytes]:
+        """One picture of the world now, as (width, height, RGB bytes): ``wide`` is the
+        scene's camera; ``close`` looks at the cube from 0.55 m, near enough to see the
+        fingers close. TinyRenderer, so it works without a screen or a GPU."""
+        if self.scene is None:
+            raise SimulatorError("a picture before reset: no scene loaded")
+        self._require_connected()
+        view, proj = self.camera_matrices(camera, width, height)
+        w, h, rgba, _, _ = p.getCameraImage(width, height, view, proj, renderer=p.ER_TINY_RENDERER,
                                             physicsClientId=self.client)
         if hasattr(rgba, "tobytes"):
             raw = rgba.astype("uint8").tobytes()
         else:
             raw = bytes(int(v) & 0xFF for v in rgba)
-        with open(path, "wb") as handle:
-            handle.write(png.encode_rgb(w, h, png.rgba_to_rgb(raw)))
+        return w, h, png.rgba_to_rgb(raw)
 
     def close(self) -> None:
         for client in (self.client, self.ik_client):
