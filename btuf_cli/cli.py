@@ -118,19 +118,28 @@ ParamOpt = typer.Option(None, "--param", "-p", help="key=value, repeatable; stor
 
 
 def _invocation(ctx: typer.Context) -> str:
+    """The command line as the user gave it, canonically spelt, so that `btuf log` replays
+    it exactly: every argument, and every option that was given (0 and false included),
+    but no default the user did not type, and no --render (a picture, not the tree)."""
     import shlex
+
+    from typer._click.core import ParameterSource
 
     words = [ctx.command_path]
     for param in ctx.command.params:
         value = ctx.params.get(param.name)
-        if value in (None, False, (), []) or value == param.default or param.name == "render":
+        if param.name == "render" or value is None:
             continue
         if getattr(param, "param_type_name", "") == "argument":
-            words.append(shlex.quote(str(value)))
+            words += [shlex.quote(str(item)) for item in (value if isinstance(value, (list, tuple)) else [value])]
+            continue
+        if ctx.get_parameter_source(param.name) in (ParameterSource.DEFAULT, ParameterSource.DEFAULT_MAP):
             continue
         flag = param.opts[0]
-        if value is True:
-            words.append(flag)
+        if isinstance(value, bool) and getattr(param, "is_flag", False):
+            if not value and not param.secondary_opts:
+                continue  # a plain flag set to false is no flag at all
+            words.append(flag if value else param.secondary_opts[0])
         elif isinstance(value, (list, tuple)):
             for item in value:
                 words += [flag, shlex.quote(str(item))]
@@ -148,6 +157,7 @@ def _edit(ctx: typer.Context, path: Path, change, render: Optional[Path]) -> Non
     with changing(path) as tx:
         before = tx.read()
         tree = store.loads(before, str(path))
+        tree = dataclasses.replace(tree, spent=history.spent(tx.entries))  # ids are never reused
         new_tree, created = change(tree)
         after, doc = store.serialize(new_tree)
         entry = history.edit_entry(_invocation(ctx), created, before, after)
@@ -354,23 +364,30 @@ def attach(
 
 @command("undo")
 def undo(
+    ctx: typer.Context,
     tree: Path = TreeArg,
     force: bool = typer.Option(False, "--force", help="Undo even if the file was changed outside btuf."),
     render: Optional[Path] = RenderOpt,
 ):
     """Revert the last edit (repeatable, back to the tree's creation); the file is restored byte for byte."""
+    step_back(ctx, tree, force, render, history.undo, "undone")
+
+
+def step_back(ctx: typer.Context, tree: Path, force: bool, render: Optional[Path], step, done: str) -> None:
+    """Undo or redo (``step``: history.undo or history.redo): restore an earlier text of the
+    tree through the write protocol, once it parses as a tree."""
     from .transaction import changing
 
     _check_render_target(render, tree)
     with changing(tree) as tx:
         current = tx.read()
-        before, entry = history.undo(tx.path, current, force)
+        text, entry = step(tx.path, current, force, tx.entries)
         try:
-            restored = store.loads(before, "the earlier version")
+            restored = store.loads(text, "the earlier version")
         except BtufError as exc:
-            raise BtufError(f"{history.path_for(tree)} is damaged: {exc}; nothing was undone") from None
-        tx.commit(before, entry, current)
-    tell(f"{tree}: undone")
+            raise BtufError(f"{history.path_for(tree)} is damaged: {exc}; nothing was {done}") from None
+        tx.commit(text, {**entry, "command": _invocation(ctx)}, current)
+    tell(f"{tree}: {done}")
     if render or os.environ.get("BTUF_RENDER"):
         _maybe_render(restored, render)
 
@@ -399,7 +416,7 @@ def log(
     tree: Path = TreeArg,
     as_json: bool = typer.Option(False, "--json", help="One JSON object per line."),
 ):
-    """List the edits, undos and runs recorded for the tree."""
+    """List the edits, undos, redos and runs recorded for the tree (each change's command line replays it)."""
     store.read_text(tree)  # a clear error for a missing tree
     from .view import printable
 
@@ -416,6 +433,10 @@ def log(
             fields = (item.get("time", ""), "run", f"{item.get('result', '')} ({detail})")
         else:
             fields = (item.get("time", ""), item.get("op"), item.get("command", ""))
+            if "undid_command" in item:  # what it took back, after the command that replays it
+                fields += (f"undid {item.get('undid', -1) + 1}: {item['undid_command']}",)
+            elif "redid_command" in item:
+                fields += (f"redid {item.get('redid', -1) + 1}: {item['redid_command']}",)
         print(f"{number}\t" + "\t".join(printable(str(f)) for f in fields))
 
 
@@ -540,4 +561,4 @@ def _click_group(argv: List[str]):
 
 
 # Commands that live in their own modules register themselves on ``app`` (cheap imports only).
-from . import cli_check, cli_interchange, cli_render, cli_run  # noqa: E402,F401
+from . import cli_adapt, cli_check, cli_interchange, cli_render, cli_run  # noqa: E402,F401

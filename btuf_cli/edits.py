@@ -45,11 +45,12 @@ class _Ids:
 
     def __init__(self, tree: Tree):
         self.counters = dict(tree.counters)
+        self.spent = tree.spent  # what the history handed out before undos took it back
         self.taken = set(tree.nodes)
 
     def new(self, key: str) -> str:
         prefix = PREFIX[key]
-        number = self.counters.get(prefix, 0)
+        number = max(self.counters.get(prefix, 0), self.spent.get(prefix, 0))
         while True:
             number += 1
             if number >= INT64_MAX:

@@ -2,11 +2,11 @@
 undo or run, so that undo restores earlier versions byte for byte and ``log``/``stats``
 count what was done.
 
-Entries that change the tree (``new``, ``edit``, ``undo``) carry the fingerprints
-(length and CRC-32) of the file before (``prior``) and after (``after``) the change;
-edits also carry what undo needs to restore the previous file: its text (``before``),
-or for large trees a diff against the new text (``before_diff``), so a history grows
-with the changes, not with the tree. The history and the file move together through
+Entries that change the tree (``new``, ``edit``, ``undo``, ``redo``) carry the
+fingerprints (length and CRC-32) of the file before (``prior``) and after (``after``)
+the change; edits, undos and redos also carry what taking them back needs: the
+previous file's text (``before``), or for large trees a diff against the new text
+(``before_diff``), so a history grows with the changes, not with the tree. The history and the file move together through
 ``transaction.py``; ``recover`` and ``entries`` settle what a crashed writer left:
 
 - a last line cut off by a crash is dropped (its change never reached the file);
@@ -29,7 +29,7 @@ from .errors import BtufError
 from .store import os_error, sidecar
 
 #: Entries that change the tree file.
-CHANGES = ("new", "edit", "undo")
+CHANGES = ("new", "edit", "undo", "redo")
 #: Trees whose previous text is stored as a diff rather than in full.
 DIFF_MIN_BYTES = 64 * 1024
 
@@ -123,11 +123,8 @@ def _unlanded(lines: list[_Line], current: str | None) -> int | None:
     return None
 
 
-def entries(tree_path: Path) -> list[dict]:
-    """The history as it stands for the file now: from the tree's last ``new`` on, without
-    a change that never reached the file (see the module's docstring)."""
-    lines, _ = _read_lines(tree_path)
-    cut = _unlanded(lines, _fingerprint_of(tree_path))
+def _settled(lines: list[_Line], cut: int | None) -> list[dict]:
+    """The entries as they stand: without a change that never landed, from the last ``new`` on."""
     if cut is not None:
         lines = lines[:cut] + lines[cut + 1:]
     items = [line.entry for line in lines]
@@ -135,24 +132,34 @@ def entries(tree_path: Path) -> list[dict]:
     return items[start:]
 
 
-def recover(tree_path: Path) -> None:
+def entries(tree_path: Path) -> list[dict]:
+    """The history as it stands for the file now: from the tree's last ``new`` on, without
+    a change that never reached the file (see the module's docstring)."""
+    lines, _ = _read_lines(tree_path)
+    return _settled(lines, _unlanded(lines, _fingerprint_of(tree_path)))
+
+
+def recover(tree_path: Path) -> list[dict]:
     """Settle what an interrupted writer left (callers hold the tree's lock): cut off a
     torn last line or a change that never landed, end a whole last line with its newline,
-    drop the history before the last ``new``."""
+    drop the history before the last ``new``. Returns the entries as they then stand
+    (what ``entries`` would read), so a writer reads the history once."""
     lines, size = _read_lines(tree_path)
     if not lines:
-        return
+        return []
     cut = _unlanded(lines, _fingerprint_of(tree_path))
     if cut is not None and cut == len(lines) - 1:
         if lines[cut].offset == 0:  # an empty history is no history: as before that command
             _remove(path_for(tree_path))
-            return
+            return []
         truncate(tree_path, lines[cut].offset)
         lines.pop()
+        cut = None
     elif not lines[-1].complete:
         _write_end(tree_path, b"\n")
     if any(line.entry.get("op") == "new" for line in lines[1:]):
         compact(tree_path)  # a ``new --force`` that died before cutting off the old history
+    return _settled(lines, cut)
 
 
 # --- writing ------------------------------------------------------------------
@@ -259,12 +266,15 @@ def compact(tree_path: Path) -> None:
 
 def edit_entry(command: str, created: list[str], before: str, after: str) -> dict:
     """What an edit records: how to get ``before`` back from ``after``."""
-    entry: dict = {"op": "edit", "command": command, "created": created}
+    return {"op": "edit", "command": command, "created": created, **restorable(before, after)}
+
+
+def restorable(before: str, after: str) -> dict:
+    """What taking a change back needs: the text before it, or for large trees a diff
+    from the text after it (``before_diff``)."""
     if len(before) >= DIFF_MIN_BYTES:
-        entry["before_diff"] = diff(after, before)
-    else:
-        entry["before"] = before
-    return entry
+        return {"before_diff": diff(after, before)}
+    return {"before": before}
 
 
 def run_entry(summary: dict) -> dict:
@@ -314,39 +324,53 @@ def _left(after: str | None, text: str) -> bool:
     return after == fingerprint(text)
 
 
-def undo_stack(items: list[dict]) -> list[int]:
-    """Indexes of the edits that are in effect, oldest first."""
-    stack: list[int] = []
+def stacks(items: list[dict]) -> tuple[list[int], list[int]]:
+    """Indexes of the changes undo takes back (edits and redos in effect, oldest first)
+    and of the undos redo takes back (the last undone first on top), as in every editor:
+    a new edit drops what could be redone."""
+    undo: list[int] = []
+    redo: list[int] = []
     for index, item in enumerate(items):
-        if item.get("op") == "edit":
-            stack.append(index)
-        elif item.get("op") == "undo" and stack:
-            stack.pop()
-        elif item.get("op") == "new":
-            stack.clear()
-    return stack
+        op = item.get("op")
+        if op == "edit":
+            undo.append(index)
+            redo.clear()
+        elif op == "undo" and undo:
+            undo.pop()
+            redo.append(index)
+        elif op == "redo" and redo:
+            redo.pop()
+            undo.append(index)
+        elif op == "new":
+            undo.clear()
+            redo.clear()
+    return undo, redo
 
 
-def undo(tree_path: Path, current: str, force: bool = False) -> tuple[str, dict]:
-    """The text before the last edit in effect, and the entry that records its undo.
-    The text is checked by the caller (it must parse as a tree) before it is written."""
-    items = entries(tree_path)
-    stack = undo_stack(items)
-    if not stack:
-        raise BtufError(f"{tree_path}: nothing to undo (the tree is as it was created)")
-    index = stack[-1]
-    item = items[index]
+def undo_stack(items: list[dict]) -> list[int]:
+    """Indexes of the changes that undo takes back, oldest first."""
+    return stacks(items)[0]
+
+
+def did(item: dict) -> str:
+    """The edit command a change in effect stands for (a redo's: the edit it redid)."""
+    if item.get("op") == "redo":
+        return item.get("redid_command", "")
+    return item.get("command", "")
+
+
+def _restore(tree_path: Path, item: dict, current: str, force: bool, what: str, tell: str) -> str:
+    """The text before ``item`` (an edit, undo or redo), after checking that ``current``
+    is what it left (unless ``force``)."""
     landed = _left(item.get("after"), current)
     if not landed and not force:
-        raise BtufError(
-            f"{tree_path} was changed outside btuf after `{item.get('command', '?')}`; "
-            "undo would lose that change (use --force to undo anyway)"
-        )
-    where = f"{path_for(tree_path)}: the entry of `{item.get('command', '?')}`"
+        raise BtufError(f"{tree_path} was changed outside btuf after {tell}; "
+                        f"{what} would lose that change (use --force to {what} anyway)")
+    where = f"{path_for(tree_path)}: the entry of {tell}"
     if "before_diff" in item:
         if not landed:
             raise BtufError(f"{where} holds a diff against the file it left, which was changed by hand since; "
-                            "undo cannot rebuild the earlier version from the changed file")
+                            f"{what} cannot rebuild the earlier version from the changed file")
         try:
             before = patch(current, item["before_diff"])
         except (TypeError, ValueError, IndexError):
@@ -355,4 +379,53 @@ def undo(tree_path: Path, current: str, force: bool = False) -> tuple[str, dict]
         before = item.get("before")
     if not isinstance(before, str):
         raise BtufError(f"{where} holds no earlier version of the tree (damaged history)")
-    return before, {"op": "undo", "undid": index, "command": item.get("command", "")}
+    return before
+
+
+def undo(tree_path: Path, current: str, force: bool = False, items: list[dict] | None = None) -> tuple[str, dict]:
+    """The text before the last change in effect, and the entry that records its undo
+    (with what redo needs; the caller adds its ``command``). The text is checked by the
+    caller (it must parse as a tree) before it is written."""
+    items = entries(tree_path) if items is None else items
+    stack = stacks(items)[0]
+    if not stack:
+        raise BtufError(f"{tree_path}: nothing to undo (the tree is as it was created)")
+    index = stack[-1]
+    command = did(items[index])
+    before = _restore(tree_path, items[index], current, force, "undo", f"`{command or '?'}`")
+    return before, {"op": "undo", "undid": index, "undid_command": command, **restorable(current, before)}
+
+
+def redo(tree_path: Path, current: str, force: bool = False, items: list[dict] | None = None) -> tuple[str, dict]:
+    """The text the last undo took back, and the entry that records its redo (with what
+    a later undo needs; the caller adds its ``command``)."""
+    items = entries(tree_path) if items is None else items
+    stack = stacks(items)[1]
+    if not stack:
+        raise BtufError(f"{tree_path}: nothing to redo (no undo since the last edit)")
+    index = stack[-1]
+    item = items[index]
+    command = item.get("undid_command")
+    if command is None or ("before" not in item and "before_diff" not in item):
+        raise BtufError(f"{tree_path}: the last undo was recorded by an older btuf, "
+                        "without what redo needs; it cannot be redone")
+    before = _restore(tree_path, item, current, force, "redo", f"the undo of `{command or '?'}`")
+    return before, {"op": "redo", "redid": index, "redid_command": command, **restorable(current, before)}
+
+
+def spent(items: list[dict]) -> dict[str, int]:
+    """The highest number of each id prefix that an edit since the last ``new`` created:
+    new ids count on from there, so an id that undo took away is never handed out again."""
+    highest: dict[str, int] = {}
+    for item in items:
+        created = item.get("created") if item.get("op") == "edit" else None
+        if not isinstance(created, list):
+            continue
+        for node_id in created:
+            if not isinstance(node_id, str):
+                continue
+            prefix = node_id.rstrip("0123456789")
+            digits = node_id[len(prefix):]
+            if prefix and digits and digits.isascii() and len(digits) < 19:
+                highest[prefix] = max(highest.get(prefix, 0), int(digits))
+    return highest

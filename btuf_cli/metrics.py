@@ -8,12 +8,12 @@ from .model import KINDS, Tree
 
 
 def metrics(tree: Tree, entries: list[dict]) -> dict:
-    """TBTN total nodes; AC actions taken (edits, undos, and loading a saved tree with
+    """TBTN total nodes; AC actions taken (edits, undos, redos, and loading a saved tree with
     ``new --from``, as the thesis counted loads); RC runs in the log."""
     kinds = Counter(node.kind for node in tree.nodes.values())
     return {
         "tbtn": len(tree.nodes),
-        "ac": sum(1 for e in entries if e.get("op") in ("edit", "undo") or (e.get("op") == "new" and "from" in e)),
+        "ac": sum(1 for e in entries if e.get("op") in ("edit", "undo", "redo") or (e.get("op") == "new" and "from" in e)),
         "rc": sum(1 for e in entries if e.get("op") == "run"),
         "depth": tree.depth(),
         "kinds": {kind: kinds.get(kind, 0) for kind in KINDS},

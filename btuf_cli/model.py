@@ -141,6 +141,9 @@ class Tree:
     nodes: Mapping[str, Node]
     counters: Mapping[str, int] = field(default_factory=dict)
     ignore: tuple[str, ...] = ()  # findings of `btuf check` not to report: "RULE" or "RULE@NODE"
+    #: Not stored in the file: the highest number of each id prefix the tree's history has
+    #: handed out (``history.spent``), so that ids which undo took away are not reused.
+    spent: Mapping[str, int] = field(default_factory=dict, compare=False, repr=False)
 
     @property
     def guided(self) -> bool:

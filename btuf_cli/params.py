@@ -26,19 +26,27 @@ def parse_value(text: str):
     return text
 
 
-def parse(pairs: list[str] | None) -> dict:
-    """``["speed=0.5", "name=box"]`` → ``{"speed": 0.5, "name": "box"}``."""
-    result: dict = {}
+def split(pairs: list[str] | None, what: str = "--param") -> dict[str, str]:
+    """``["speed=0.5"]`` → ``{"speed": "0.5"}``: the keys checked, the values as typed."""
+    result: dict[str, str] = {}
     for pair in pairs or []:
         key, sep, value = pair.partition("=")
         key = key.strip()
         if not sep or not _KEY.match(key):
-            raise BtufError(f"--param {pair!r}: expected key=value with key made of letters, digits and _")
+            raise BtufError(f"{what} {pair!r}: expected key=value with key made of letters, digits and _")
         if key in result:
-            raise BtufError(f"--param {key!r} given twice")
-        result[key] = parse_value(value.strip())
+            raise BtufError(f"{what} {key!r} given twice")
+        result[key] = value.strip()
+    return result
+
+
+def parse(pairs: list[str] | None, what: str = "--param") -> dict:
+    """``["speed=0.5", "name=box"]`` → ``{"speed": 0.5, "name": "box"}``."""
+    result: dict = {}
+    for key, text in split(pairs, what).items():
+        result[key] = parse_value(text)
         if isinstance(result[key], float) and not math.isfinite(result[key]):
-            raise BtufError(f"--param {pair!r}: {value.strip()} is not a finite number")
+            raise BtufError(f"{what} '{key}={text}': {text} is not a finite number")
     return result
 
 

@@ -36,9 +36,10 @@ from .errors import BtufError
 class Change:
     """One locked change of a tree: read it, then ``commit`` the new text once."""
 
-    def __init__(self, shown: Path, path: Path):
+    def __init__(self, shown: Path, path: Path, entries: list[dict]):
         self.shown = shown  # the path as the user gave it (messages)
         self.path = path  # the file actually written: a symbolic link's target
+        self.entries = entries  # the history as it stands, read once when it was settled
 
     def exists(self) -> bool:
         return self.path.exists() or self.path.is_symlink()
@@ -72,8 +73,7 @@ def changing(path: Path):
     that a hand edit made later cannot hide it; ``commit`` does the rest."""
     real = store.target(path)
     with store.locked(real):
-        history.recover(real)
-        yield Change(path, real)
+        yield Change(path, real, history.recover(real))
 
 
 def append_locked(path: Path, entry: dict) -> None:
