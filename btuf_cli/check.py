@@ -122,7 +122,7 @@ def _lookup(registry, kind: str, name: str, plugin: str | None, simulator: str):
         return usable[0], ("ambiguous", str(exc), "")
 
 
-def _leaves(tree: Tree, registry, simulator: str, findings: list) -> dict:
+def _leaves(tree: Tree, registry, simulator: str, findings: list, target: str = "TREE") -> dict:
     """Every leaf with what its registry entry declares; problems with names and parameters become findings."""
     leaves, looked_up = {}, {}
     for node in tree.nodes.values():
@@ -139,7 +139,7 @@ def _leaves(tree: Tree, registry, simulator: str, findings: list) -> dict:
             try:
                 registry.check_params(entry, dict(node.params))
             except BtufError as exc:
-                findings.append(_finding("bad-param", node.id, str(exc)))
+                findings.append(_finding("bad-param", node.id, str(exc), fixes=_param_fixes(registry, entry, node, target)))
         leaf = Leaf(node, entry)
         if node.kind == "condition":
             params = ",".join(f"{k}={node.params[k]}" for k in sorted(node.params))
@@ -161,7 +161,7 @@ def check(tree: Tree, registry, simulator: str, scene: str | None = None, target
     the tree's own ``check.ignore`` and ``ignore`` left out (counted in ``Report.ignored``)."""
     findings: list[Finding] = []
     walked = list(tree.walk())  # tick order, walked once
-    leaves = _leaves(tree, registry, simulator, findings)
+    leaves = _leaves(tree, registry, simulator, findings, target)
     known, closed = start_facts(registry, simulator, scene)
     tracked = declared_facts(registry)
     start = {fact: Value(ONE[truth], START) for fact, truth in known.items()}
@@ -243,6 +243,20 @@ def _show(fact: str, want: bool) -> str:
     return fact if want else f"not {fact}"
 
 
+def _param_fixes(registry, entry, node: Node, target: str) -> tuple[str, ...]:
+    """``btuf set … --unset KEY`` for each parameter that does not fit its declaration:
+    back to the skill's default, in place."""
+    import shlex
+
+    bad = []
+    for key in sorted(node.params):
+        try:
+            registry.check_params(entry, {key: node.params[key]})
+        except BtufError:
+            bad.append(key)
+    return tuple(f"btuf set {shlex.quote(target)} {node.id} --unset {key}" for key in bad)
+
+
 def _finding(rule: str, node: str | None, message: str, why: str = "", fixes=(), related=(), severity=None):
     return Finding(severity or RULES[rule][0], rule, node, message, why, tuple(fixes), tuple(related))
 
@@ -268,14 +282,15 @@ def _structure(ctx: _Context) -> list[Finding]:
                     "reactive-retry", node.id,
                     f"fallback {node.id} has no memory and {ctx.label(busy[0])} comes before {ctx.label(busy[1])}",
                     f"it re-tries {busy[0]} every tick while {busy[1]} runs, and pre-empts it as soon as {busy[0]} "
-                    f"runs again; give the fallback memory (`btuf add-node {ctx.quoted} fallback --memory`)",
-                    related=busy[:2]))
+                    "runs again; give the fallback memory",
+                    (f"btuf set {ctx.quoted} {node.id} --memory",), related=busy[:2]))
             elif len(busy) >= 2:
                 out.append(_finding(
                     "reactive-restart", node.id,
                     f"sequence {node.id} has no memory and two children that run actions, {busy[0]} and {busy[1]}",
                     f"it re-ticks {busy[0]} from the start every tick, so while {busy[1]} runs {busy[0]} starts "
-                    "again and pre-empts it: two running children", related=busy[:2]))
+                    "again and pre-empts it: two running children", (f"btuf set {ctx.quoted} {node.id} --memory",),
+                    related=busy[:2]))
         if node.kind == "action":
             out += _self_preempt(ctx, node)
     return out

@@ -111,6 +111,7 @@ def run_cmd(
         snapshot_per_episode=count > 1,
         no_plugins=_state["no_plugins"],
         pace=gui,
+        run_options=_run_options(simulator, scene, repeat, max_ticks, timeout),
     )
     console = None
     if sys.stderr.isatty():
@@ -155,6 +156,21 @@ def run_cmd(
 
 
 # --- helpers ----------------------------------------------------------------------
+
+
+def _run_options(simulator: str, scene: str | None, repeat: int, max_ticks: int | None, timeout: float) -> tuple:
+    """The options that make a run what it was (its seed is each episode's own), for the
+    `btuf run` commands its suggestions print: they must run the same world."""
+    words = ["--simulator", simulator]
+    if scene is not None:
+        words += ["--scene", scene]
+    if repeat > 1:
+        words += ["--repeat", str(repeat)]
+    if max_ticks is not None:
+        words += ["--max-ticks", str(max_ticks)]
+    if timeout != DEFAULT_TIMEOUT:
+        words += ["--timeout", str(timeout)]
+    return tuple(words)
 
 
 def _warn_check(document, registry, simulator: str, scene: str | None, target: str) -> None:

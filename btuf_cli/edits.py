@@ -75,7 +75,21 @@ def resolve(tree: Tree, target: str) -> Node:
     if len(matches) > 1:
         ids = ", ".join(sorted(n.id for n in matches))
         raise BtufError(f"{target!r} appears {len(matches)} times ({ids}); give an id")
-    raise BtufError(f"no node {target!r} in this tree (see `btuf show` for ids)")
+    raise BtufError(f"no node {target!r} in this tree{_did_you_mean(tree, bare)} (see `btuf show` for ids)")
+
+
+def _did_you_mean(tree: Tree, typed: str) -> str:
+    """The leaves whose names are close to a TARGET that matched none, as ids to give."""
+    from .names import closest
+
+    leaves: dict[str, list[str]] = {}
+    for node in tree.nodes.values():
+        if node.is_leaf:
+            leaves.setdefault(node.name, []).append(node.id)
+    names = closest(typed, sorted(leaves))
+    if not names:
+        return ""
+    return "; did you mean " + ", ".join(f"{', '.join(sorted(leaves[n]))} ({n})" for n in names) + "?"
 
 
 def _goal_and_actions(tree: Tree, node: Node) -> tuple[Node, Node] | None:

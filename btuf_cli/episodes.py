@@ -32,6 +32,7 @@ class Spec:
     snapshot_per_episode: bool = False
     no_plugins: bool | None = None
     pace: bool = False
+    run_options: tuple = ()  # the run's options as words, kept in the `btuf run` commands it suggests
 
 
 def make_world(registry, simulator: str, gui: bool):
@@ -161,7 +162,8 @@ def episode(spec: Spec, seed: int, registry, sim, plan, live=None, index: int | 
                 extra["run"] = number
             trace.extend(tracker.lines(compiled, extra or None))
         data = result.as_dict()
-        advice = suggest.suggest(tree, spec.tree_where, registry, spec.simulator, result.failure)
+        advice = suggest.suggest(tree, spec.tree_where, registry, spec.simulator, result.failure,
+                                 (*spec.run_options, "--seed", str(seed)))
         data["suggestions"] = [command for command, _ in advice]
         data["hints"] = [why for _, why in advice]
         data["facts"] = dict(result.failure.facts) if result.failure else {}

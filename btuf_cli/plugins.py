@@ -125,15 +125,13 @@ class Registry:
         return found[0]
 
     def _unknown(self, kind: str, what: str, name: str) -> str:
-        import difflib
-
         other = {"skills": "conditions", "conditions": "skills"}.get(kind)
         if other and name in self.entries[other]:
             command = "add-condition" if other == "conditions" else "add-action"
             return f"{name!r} is a {other[:-1]}, not a {what} (use `btuf {command}`)"
-        close = difflib.get_close_matches(name, self.names(kind), n=3, cutoff=0.5)
-        lowered = [n for n in self.names(kind) if n.lower() == name.lower()]
-        close = lowered + [c for c in close if c not in lowered]
+        from .names import closest
+
+        close = closest(name, self.names(kind))
         hint = f"; did you mean {', '.join(close)}?" if close else f" (see `btuf {'skills' if kind in ('skills', 'conditions') else 'plugins'}`)"
         return f"unknown {what} {name!r}{hint}"
 

@@ -95,8 +95,51 @@ def _chain_before(tree: Tree, target: str, fact: str, skill: str, parent_id: str
     return " ".join(shlex.quote(w) for w in words)
 
 
-def suggest(tree: Tree, target: str, registry, simulator: str, failure) -> list[tuple[str, str]]:
-    """``[(command, why), …]`` for a failed run; empty when there is nothing concrete to say."""
+def _move_before(tree: Tree, target: str, skill: str, node_id: str, parent_id: str, index: int) -> tuple[str, str] | None:
+    """``(command, id)`` that moves an action ``skill`` which comes *after* ``node_id`` in
+    tick order to ``index`` of ``parent_id`` (just before it): the fix for a misordered
+    action, rather than a second copy. A chained branch whose actions hold it moves whole."""
+    order = {n.id: i for i, (n, _) in enumerate(tree.walk())}
+    later = [n for n in tree.nodes.values()
+             if n.kind == "action" and n.name == skill and order.get(n.id, -1) > order[node_id]]
+    if not later:
+        return None
+    moved = min(later, key=lambda n: order[n.id])
+    parents = tree.parents()
+    home = parents[moved.id]
+    branch = parents.get(home)
+    if (home != parent_id and tree.nodes[home].role == "actions" and branch is not None
+            and tree.nodes[branch].role == "chained" and node_id not in tree.subtree_ids(branch)):
+        moved, home = tree.nodes[branch], parents[branch]
+    words = ["btuf", "move", target, moved.id, *([] if home == parent_id else ["--in", parent_id]), "--at", str(index)]
+    return " ".join(shlex.quote(w) for w in words), moved.id
+
+
+def _reset_params(tree: Tree, target: str, node, entry) -> list[tuple[str, str]]:
+    """``btuf set … --unset KEY`` for each parameter a failed action ran with that is not
+    its skill's default: a wrong parameter is fixed where it is, not by a new node."""
+    declared = {p["name"]: p for p in (entry.params if entry else [])}
+    out = []
+    for key in sorted(node.params):
+        if key in declared and node.params[key] != declared[key].get("default"):
+            default = declared[key].get("default")
+            command = " ".join(shlex.quote(w) for w in ("btuf", "set", target, node.id, "--unset", key))
+            out.append((command, f"{node.id} ran with {key}={node.params[key]!r}, not its default {default!r}; "
+                                 f"if that is why it failed, set it back (or `btuf set {shlex.quote(target)} {node.id} "
+                                 f"{key}=VALUE`)"))
+    return out
+
+
+def _run_again(target: str, run_options, *words: str) -> str:
+    """A `btuf run` command for the same tree with the run's own options (simulator,
+    scene, seed …), so that it reproduces that run."""
+    return " ".join(shlex.quote(w) for w in ("btuf", *words, target, *run_options))
+
+
+def suggest(tree: Tree, target: str, registry, simulator: str, failure, run_options=()) -> list[tuple[str, str]]:
+    """``[(command, why), …]`` for a failed run; empty when there is nothing concrete to say.
+    ``run_options`` are the run's own words (``--simulator null --seed 3`` …), kept in
+    the `btuf run` commands it suggests."""
     if failure is None:
         return []
     quote = shlex.quote
@@ -116,6 +159,11 @@ def suggest(tree: Tree, target: str, registry, simulator: str, failure) -> list[
             state = "unknown" if holds is None else ("held" if holds else "did not hold")
             need = f"{node.name} needs {'not ' if negated else ''}{fact}, which {state} when it failed"
             for skill in _achievers(registry, simulator, requirement, exclude=node.name):
+                moved = _move_before(tree, target, skill, node.id, *where) if where is not None else None
+                if moved is not None:
+                    out.append((moved[0], f"{need}; {skill} ({moved[1]}) achieves {requirement} but runs after "
+                                          f"{node.name}: move it before"))
+                    continue
                 if where is not None and not negated and _has_condition(registry, simulator, fact):
                     # The thesis's way (3.2.4): a condition-action pair before the action,
                     # so the skill runs only when the precondition does not hold.
@@ -131,7 +179,9 @@ def suggest(tree: Tree, target: str, registry, simulator: str, failure) -> list[
                     out.append((command, f"{need}; backward chaining: when {posts[0]}? does not hold, "
                                          f"run {skill} and then {node.name}"))
         if not out and failure.kind == "error":
-            out.append((f"btuf --debug run {quote(target)}", f"{node.name} raised an exception; see its traceback"))
+            out.append((_run_again(target, run_options, "--debug", "run"),
+                        f"{node.name} raised an exception; see its traceback"))
+        out += _reset_params(tree, target, node, entry)
     elif failure.kind in ("goal", "condition") and node is not None and node.kind == "condition":
         achievers = _achievers(registry, simulator, node.name)
         goal = tree.nodes.get(failure.goal) if failure.goal else None
@@ -153,6 +203,21 @@ def suggest(tree: Tree, target: str, registry, simulator: str, failure) -> list[
         out.append((f"btuf add-action {quote(target)} SKILL", "the tree has no actions yet (see `btuf skills`)"))
     elif failure.kind == "limit" and failure.reason.startswith("stopped"):
         flag = "--max-ticks" if "--max-ticks" in failure.reason else "--timeout"
-        out.append((f"btuf run {quote(target)} {flag} N",
+        kept = _without(run_options, flag)
+        out.append((_run_again(target, kept, "run") + f" {flag} N",
                     f"the run hit its {flag} limit; give it longer if the running action was making progress"))
     return out
+
+
+def _without(words, flag: str) -> list[str]:
+    """Command-line words without ``flag`` and its value."""
+    words, kept = list(words), []
+    skip = False
+    for word in words:
+        if skip:
+            skip = False
+        elif word == flag:
+            skip = True
+        else:
+            kept.append(word)
+    return kept
