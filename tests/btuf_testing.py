@@ -36,3 +36,34 @@ def run_btuf(*args) -> tuple[int, str, str]:
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
         code = cli.run([str(a) for a in args])
     return code, out.getvalue(), err.getvalue()
+
+
+def replay_log(tree: Path, folder: Path, sources: Path | None = None) -> Path:
+    """Rebuild ``tree`` in the empty ``folder`` from its `btuf log` lines alone (runs
+    skipped), as a person would paste them into a shell; files the commands read (a
+    ``new --from`` or ``attach`` source) are copied from ``sources`` first. The commands
+    must name their files relative to the tree's folder. Returns the rebuilt tree."""
+    import os
+    import shlex
+
+    code, out, err = run_btuf("log", tree)
+    assert code == 0, err
+    if sources is not None:
+        for path in sources.iterdir():
+            if path.is_file() and path.name != tree.name and not path.name.startswith("."):
+                shutil.copy(path, folder / path.name)
+    cwd = os.getcwd()
+    os.chdir(folder)
+    try:
+        for line in out.splitlines():
+            number, _time, op, command, *_note = line.split("\t")
+            if op == "run":
+                continue
+            words = shlex.split(command)
+            assert words[0] == "btuf", line
+            code, _, err = run_btuf(*words[1:])
+            allowed = (0, 1) if words[1] == "check" else (0,)  # `check --save` exits 1 on an error it found
+            assert code in allowed, f"line {number} `{command}` did not replay: {err}"
+    finally:
+        os.chdir(cwd)
+    return folder / tree.name

@@ -438,3 +438,23 @@ def test_check_imports_nothing_heavy(tmp_path):
     proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == ""
+
+
+def test_settings_and_parameters_are_fixed_in_place_with_set(registry):
+    """A fallback without memory gets it, a bad parameter goes back to its default: `btuf set`."""
+    from btuf_cli import adapt
+
+    for rule, node in (("reactive-retry", "fb1"), ("reactive-restart", "sq1")):
+        tree = CASES[rule][0]
+        assert [f.fixes for f in findings(tree, registry) if f.rule == rule] == [(f"btuf set TREE {node} --memory",)]
+        fixed, _ = adapt.configure(tree, node, {}, (), {"memory": True})
+        assert rule not in rules_of(fixed, registry)
+    tree = guided(("FetchKey", {"ticks": 0, "nope": 1}))
+    bad = [f for f in findings(tree, registry) if f.rule == "bad-param"]
+    assert [f.fixes for f in bad] == [("btuf set TREE a1 --unset nope", "btuf set TREE a1 --unset ticks")]
+    for fix in bad[0].fixes:  # each of them really is a fix
+        key = fix.split()[-1]
+        fixed = dataclasses.replace(tree, nodes={**tree.nodes, "a1": dataclasses.replace(
+            tree.nodes["a1"], params={k: v for k, v in tree.nodes["a1"].params.items() if k != key})})
+        still = [f for f in findings(fixed, registry) if f.rule == "bad-param"]
+        assert len(still) == 1 and key not in still[0].fixes[0]

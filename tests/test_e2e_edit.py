@@ -145,21 +145,47 @@ def test_python_m_and_no_traceback_on_usage_errors(tmp_path):
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "Missing argument" in proc.stderr
 
 
-def test_editing_imports_no_heavy_modules(tmp_path):
+EDITS = [
+    (["add-action", "t.toml", "Wait"], "a2"),
+    (["move", "t.toml", "a1", "--in", "sq1"], ""),
+    (["set", "t.toml", "a1", "ticks=2"], ""),
+    (["set", "t.toml", "sq1", "--reactive", "--label", "L"], ""),
+    (["replace", "t.toml", "a1", "SetFact", "--param", "ticks=0"], ""),
+    (["undo", "t.toml"], ""),
+]
+
+
+@pytest.mark.parametrize("argv, printed", EDITS, ids=[" ".join(a[:1] + a[2:]) for a, _ in EDITS])
+def test_editing_imports_no_heavy_modules(tmp_path, argv, printed):
     import sys
 
     code = (
-        "import sys, runpy; sys.argv=['btuf','add-action','t.toml','Wait'];"
+        f"import sys, runpy; sys.argv=['btuf', *{argv!r}];"
         "from btuf_cli.cli import main\n"
         "try: main()\n"
         "except SystemExit: pass\n"
-        "print(' '.join(m for m in ('py_trees','pybullet','numpy','graphviz','pydantic','rich','defusedxml',"
-        "'xml.etree.ElementTree','pyexpat','behaviortreepy','btuf_cli.interchange') if m in sys.modules), file=sys.stderr)"
+        "print('loaded:', *(m for m in ('py_trees','pybullet','numpy','graphviz','pydantic','rich','defusedxml',"
+        "'xml.etree.ElementTree','pyexpat','behaviortreepy','btuf_cli.interchange','btuf_cli.render') "
+        "if m in sys.modules), file=sys.stderr)"
     )
-    subprocess.run([btuf_executable(), "new", "t.toml"], cwd=tmp_path, check=True)
+    for setup in (["new", "t.toml"], ["add-action", "t.toml", "Wait"], ["add-node", "t.toml", "sequence"]):
+        subprocess.run([btuf_executable(), *setup], cwd=tmp_path, check=True, capture_output=True)
     proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True)
-    assert proc.stdout.strip() == "a1"
-    assert proc.stderr.strip().splitlines()[-1:] in ([], [""]), proc.stderr
+    assert proc.stdout.strip() == printed
+    assert proc.stderr.strip().splitlines()[-1:] == ["loaded:"], proc.stderr
+
+
+def test_redo_imports_no_heavy_modules(tmp_path):
+    import sys
+
+    for setup in (["new", "t.toml"], ["add-action", "t.toml", "Wait"], ["undo", "t.toml"]):
+        subprocess.run([btuf_executable(), *setup], cwd=tmp_path, check=True, capture_output=True)
+    code = ("import sys; sys.argv=['btuf', 'redo', 't.toml']\nfrom btuf_cli.cli import main\n"
+            "try: main()\nexcept SystemExit as exc: assert not exc.code, exc.code\n"
+            "print(' '.join(m for m in ('py_trees','pybullet','numpy','rich','btuf_cli.render') if m in sys.modules))")
+    proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == ""
 
 
 def test_one_shot_output_survives_the_quick_exit(tmp_path):

@@ -25,24 +25,30 @@ COMMANDS = {
     "attach": ["attach", "{t}", "{o}"],
     "undo": ["undo", "{t}"],
     "undo --force": ["undo", "{t}", "--force"],
+    "move": ["move", "{t}", "a2", "--at", "0"],
+    "set": ["set", "{t}", "a1", "ticks=3", "result=FAILURE"],
+    "replace": ["replace", "{t}", "a2", "Wait", "--param", "ticks=2"],
+    "redo": ["redo", "{r}"],
+    "redo --force": ["redo", "{r}", "--force"],
     "run": ["run", "{t}", "--simulator", "null"],
 }
 
 
 def TREES(folder: Path) -> list[Path]:
-    return [folder / name for name in ("t.toml", "other.toml", "fresh.toml", "copy.toml")]
+    return [folder / name for name in ("t.toml", "other.toml", "fresh.toml", "copy.toml", "r.toml")]
 
 
 @pytest.fixture(scope="module")
 def base(tmp_path_factory):
-    """A folder with a tree of a few edits (and its history) and a saved tree to attach."""
+    """A folder with a tree of a few edits (and its history), a saved tree to attach, and
+    a tree whose last change is an undo (to redo)."""
     import py_trees  # noqa: F401 - imported once here, so forked children do not each pay for it
 
     folder = tmp_path_factory.mktemp("base") / "work"
     folder.mkdir()
-    t, o = folder / "t.toml", folder / "other.toml"
-    for argv in (["new", t], ["add-action", t, "Wait"], ["add-condition", t, "FactHolds"], ["new", o],
-                 ["add-action", o, "SetFact"]):
+    t, o, r = folder / "t.toml", folder / "other.toml", folder / "r.toml"
+    for argv in (["new", t], ["add-action", t, "Wait"], ["add-condition", t, "FactHolds"], ["add-action", t, "SetFact"],
+                 ["new", o], ["add-action", o, "SetFact"], ["new", r], ["add-action", r, "Wait"], ["undo", r]):
         assert cli.run([str(a) for a in argv]) == 0
     return folder
 
@@ -80,7 +86,7 @@ def test_every_write_fails_or_dies_cleanly(base, tmp_path, name):
     folder = tmp_path / "work"
     shutil.copytree(base, folder)
     start = _state(folder)
-    argv = [a.format(t=folder / "t.toml", o=folder / "other.toml", d=folder) for a in COMMANDS[name]]
+    argv = [a.format(t=folder / "t.toml", o=folder / "other.toml", r=folder / "r.toml", d=folder) for a in COMMANDS[name]]
 
     clean = faults.run(argv, folder)
     assert clean.code in (0, 1), clean.stderr  # `run` of this tree fails (exit 1): it is the reset's

@@ -77,7 +77,16 @@ COMMAND_LINES = st.one_of(
                                         "--duration"]) | TEXT, max_size=5)),
     st.tuples(st.just("chain"), st.just("--condition"), st.lists(st.sampled_from(["FactHolds", "--action", "Wait", "SetFact",
                                                                                    "--replace", "--at", "--in"]) | TEXT, max_size=6)),
-    st.tuples(st.sampled_from(["remove", "undo", "show", "log", "stats", "render"]),
+    st.tuples(st.just("move"), st.sampled_from(["a1", "c1", "bc1", "c2", "bs1", "S1", "R0", "Wait", "I0", "nothing"]),
+              st.lists(st.sampled_from(["--at", "--in", "--render", "0", "1", "2", "bc1", "S1", "F0", "a1", "R0"]) | TEXT,
+                       max_size=4)),
+    st.tuples(st.just("set"), st.sampled_from(["a1", "c1", "bc1", "a2", "S1", "R0", "tree", "Wait", "nothing"]),
+              st.lists(st.sampled_from(["ticks=2", "result=FAILURE", "fact=x", "value=false", "name=n", "--unset",
+                                        "ticks", "--label", "--memory", "--reactive", "--policy", "--count",
+                                        "--duration", "label=x", "memory=true"]) | TEXT, max_size=4)),
+    st.tuples(st.just("replace"), st.sampled_from(["a1", "c1", "c2", "a2", "bc1", "I0", "S1", "nothing"]),
+              st.lists(st.sampled_from(SKILLS + CONDITIONS + ["--param", "ticks=1", "fact=y"]) | TEXT, max_size=3)),
+    st.tuples(st.sampled_from(["remove", "undo", "redo", "show", "log", "stats", "render"]),
               st.sampled_from(["a1", "c1", "R0", "S1", "--force", "--json", "-o", "x.dot", "x.png", "-"]),
               st.lists(TEXT | st.sampled_from(["--json", "--force", "--trace", "--tick", "--episode", "-o"]), max_size=3)),
     st.tuples(st.just("run"), st.just("--simulator"), st.lists(st.sampled_from(["null", "--repeat", "--episodes", "--max-ticks",
@@ -120,8 +129,10 @@ def test_random_command_lines_never_crash_or_change_files_on_failure(built, tmp_
 
 
 class Editing(RuleBasedStateMachine):
-    """A person and their scripts adapting one tree: the model is the list of versions
-    undo must walk back through, and whether someone edited the file by hand."""
+    """A person and their scripts adapting one tree. The model: for every change in effect
+    the text it found and the text it left (undo gives back the first, and refuses
+    without --force unless the file is the second); the same for every undo that redo
+    can take back; and the text btuf last wrote (the file, unless edited by hand since)."""
 
     def __init__(self):
         super().__init__()
@@ -129,10 +140,14 @@ class Editing(RuleBasedStateMachine):
         self.tree = self.folder / "t.toml"
         code, _, err = run_btuf("new", self.tree)
         assert code == 0, err
-        self.versions = [self.tree.read_text()]  # the versions undo will restore, oldest first
-        self.hand_edited = False
-        self.dirty: list[bool] = []  # per edit in effect: whether the file it changed had been hand-edited
+        self.undos: list[tuple[str, str]] = []  # (before, after) of each change undo takes back, the next last
+        self.redos: list[tuple[str, str]] = []  # (before, after) of each undo redo takes back, the next last
+        self.written = self.tree.read_text()
         self.phantom = False
+
+    @property
+    def hand_edited(self) -> bool:
+        return self.tree.read_text() != self.written
 
     def teardown(self):
         shutil.rmtree(self.folder, ignore_errors=True)
@@ -149,13 +164,34 @@ class Editing(RuleBasedStateMachine):
         code, out, err = run_btuf(*argv)
         check(code, out, err)
         if code == 0:
-            self.versions.append(self.tree.read_text())
-            assert self.versions[-2] == text_before or self.hand_edited
-            self.dirty.append(self.hand_edited)  # undo back to here meets that hand edit again
-            self.hand_edited = False
-            self.versions[-2] = text_before  # what undo restores is what the file was
+            self.written = self.tree.read_text()
+            self.undos.append((text_before, self.written))
+            self.redos.clear()
+            if argv[0] in ("move", "set", "replace"):
+                assert out == "", (argv, out)
         elif code == 2:
             assert files(self.folder) == before, (argv, err)
+
+    def _step(self, op: str, force: bool):
+        """undo or redo: byte-exact, refused only when there is nothing to take back or
+        the file is not what that change left (without --force)."""
+        self.phantom = False
+        before = self._settled()
+        current = self.tree.read_text()
+        done, other = (self.undos, self.redos) if op == "undo" else (self.redos, self.undos)
+        code, out, err = run_btuf(op, self.tree, *(["--force"] if force else []))
+        check(code, out, err)
+        if code == 2:
+            assert files(self.folder) == before, err
+            if done and (force or current == done[-1][1]):
+                pytest.fail(f"{op} refused although {len(done)} changes can be taken back: {err}")
+            return
+        assert code == 0 and out == ""
+        assert done and (force or current == done[-1][1]), err
+        text, _ = done.pop()
+        self.written = self.tree.read_text()
+        assert self.written == text, f"{op} is not byte-exact"
+        other.append((current, self.written))
 
     @rule(skill=st.sampled_from(SKILLS), at=st.one_of(st.none(), st.integers(-1, 4)))
     def add_action(self, skill, at):
@@ -178,31 +214,39 @@ class Editing(RuleBasedStateMachine):
     def remove(self, node):
         self._edit("remove", self.tree, node)
 
+    @rule(node=st.sampled_from(["a1", "a2", "a3", "c1", "c2", "bc1", "sq1", "d1", "S1", "I0", "Wait"]),
+          at=st.one_of(st.none(), st.integers(-1, 3)),
+          into=st.one_of(st.none(), st.sampled_from(["S1", "F0", "R0", "bc1", "bs1", "sq1", "fb1", "d1", "a1"])))
+    def move(self, node, at, into):
+        self._edit("move", self.tree, node, *([] if at is None else ["--at", at]),
+                   *([] if into is None else ["--in", into]))
+
+    @rule(node=st.sampled_from(["a1", "a2", "a3", "c1", "bc1", "sq1", "fb1", "d1", "S1", "tree", "nothing"]),
+          words=st.lists(st.sampled_from(["ticks=2", "ticks=0", "result=FAILURE", "fact=x", "value=false",
+                                          "name=again", "--unset=ticks", "--unset=fact", "--unset=label",
+                                          "--label=L", "--memory", "--reactive", "--count=3", "count=0", "ticks=x"]),
+                         min_size=1, max_size=3, unique=True))
+    def set(self, node, words):
+        self._edit("set", self.tree, node, *[w for word in words for w in (word.split("=", 1) if word[:2] == "--" else [word])])
+
+    @rule(node=st.sampled_from(["a1", "a2", "a3", "c1", "c2", "bc1", "I0", "Wait"]),
+          skill=st.sampled_from(["Wait", "SetFact", "FactHolds", "NoSuch"]))
+    def replace(self, node, skill):
+        self._edit("replace", self.tree, node, skill)
+
     @rule(force=st.booleans())
     def undo(self, force):
-        self.phantom = False
-        before = self._settled()
-        current = self.tree.read_text()
-        code, out, err = run_btuf("undo", self.tree, *(["--force"] if force else []))
-        check(code, out, err)
-        if code == 2:
-            assert files(self.folder) == before, err
-            if len(self.versions) > 1 and not self.hand_edited:
-                pytest.fail(f"undo refused although {len(self.versions) - 1} edits are in effect: {err}")
-            return
-        assert code == 0
-        assert len(self.versions) > 1 and (force or not self.hand_edited), err
-        self.versions.pop()
-        assert self.tree.read_text() == self.versions[-1], "undo is not byte-exact"
-        self.hand_edited = self.dirty.pop()
-        del current
+        self._step("undo", force)
+
+    @rule(force=st.booleans())
+    def redo(self, force):
+        self._step("redo", force)
 
     @precondition(lambda self: not self.phantom)
     @rule(extra=st.sampled_from(["# a comment\n", "\n"]))
     def hand_edit(self, extra):
         """A valid change made in an editor: undo must then refuse without --force."""
         self.tree.write_text(self.tree.read_text() + extra)
-        self.hand_edited = True
 
     @rule(garbage=st.sampled_from(["not toml [[[", "format = 99\n", "", "\x00\x01"]))
     def hand_damage_and_repair(self, garbage):
@@ -210,7 +254,8 @@ class Editing(RuleBasedStateMachine):
         good = self.tree.read_text()
         self.tree.write_text(garbage)
         before = self._settled()
-        for argv in (["add-action", self.tree, "Wait"], ["undo", self.tree], ["show", self.tree]):
+        for argv in (["add-action", self.tree, "Wait"], ["undo", self.tree], ["redo", self.tree],
+                     ["move", self.tree, "a1", "--at", "0"], ["set", self.tree, "a1", "ticks=1"], ["show", self.tree]):
             code, out, err = run_btuf(*argv)
             check(code, out, err)
             assert code == 2 and files(self.folder) == before
@@ -264,10 +309,12 @@ class Editing(RuleBasedStateMachine):
         # Which editor won which turn is the scheduler's choice: take the versions they
         # made from the history, and check that each is one step of the undo stack.
         items = history.entries(self.tree)
-        stack = history.undo_stack(items)
-        assert len(stack) == len(self.versions) - 1 + count
-        self.versions = self.versions[:len(self.versions) - 1] + [items[i]["before"] for i in stack[-count:]] + [text]
-        self.dirty += [False] * count
+        stack, redo = history.stacks(items)
+        assert len(stack) == len(self.undos) + count and not redo
+        found = [items[i]["before"] for i in stack[-count:]]
+        self.undos += list(zip(found, found[1:] + [text]))
+        self.redos.clear()
+        self.written = text
 
     @invariant()
     def tree_and_history_agree(self):
