@@ -160,7 +160,8 @@ def _edit(ctx: typer.Context, path: Path, change, render: Optional[Path]) -> Non
         tree = dataclasses.replace(tree, spent=history.spent(tx.entries))  # ids are never reused
         new_tree, created = change(tree)
         after, doc = store.serialize(new_tree)
-        entry = history.edit_entry(_invocation(ctx), created, before, after)
+        moved_on = {k: n for k, n in new_tree.counters.items() if n > tree.counters.get(k, 0)}
+        entry = history.edit_entry(_invocation(ctx), created, before, after, moved_on)
         tx.commit(after, entry, before, deliver=lambda: _deliver(created))
     cache.keep_parsed_tree(after, doc)  # so the next command on a large tree skips parsing
     tell(f"{path}: {ctx.info_name} done" + (f" ({', '.join(created)})" if created else ""))

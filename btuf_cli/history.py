@@ -264,9 +264,14 @@ def compact(tree_path: Path) -> None:
         pass  # ``entries`` starts at the last ``new`` anyway
 
 
-def edit_entry(command: str, created: list[str], before: str, after: str) -> dict:
-    """What an edit records: how to get ``before`` back from ``after``."""
-    return {"op": "edit", "command": command, "created": created, **restorable(before, after)}
+def edit_entry(command: str, created: list[str], before: str, after: str, counters: dict | None = None) -> dict:
+    """What an edit records: how to get ``before`` back from ``after``, and the id counters
+    it moved on (``counters``: also those of nodes it made but does not print, such as an
+    attached copy's), so that no later edit hands those ids out again."""
+    entry = {"op": "edit", "command": command, "created": created, **restorable(before, after)}
+    if counters:
+        entry["counters"] = counters
+    return entry
 
 
 def restorable(before: str, after: str) -> dict:
@@ -414,11 +419,19 @@ def redo(tree_path: Path, current: str, force: bool = False, items: list[dict] |
 
 
 def spent(items: list[dict]) -> dict[str, int]:
-    """The highest number of each id prefix that an edit since the last ``new`` created:
-    new ids count on from there, so an id that undo took away is never handed out again."""
+    """The highest number of each id prefix that an edit since the last ``new`` handed out
+    (its ``counters``, and the ids it ``created``): new ids count on from there, so an id
+    that undo took away is never handed out again."""
     highest: dict[str, int] = {}
     for item in items:
-        created = item.get("created") if item.get("op") == "edit" else None
+        if item.get("op") != "edit":
+            continue
+        counters = item.get("counters")
+        if isinstance(counters, dict):
+            for prefix, number in counters.items():
+                if isinstance(number, int) and not isinstance(number, bool) and 0 <= number < 2**63 - 1:
+                    highest[prefix] = max(highest.get(prefix, 0), number)
+        created = item.get("created")
         if not isinstance(created, list):
             continue
         for node_id in created:

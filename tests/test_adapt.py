@@ -430,10 +430,12 @@ def test_without_its_history_a_tree_counts_from_its_own_counters(tmp_path):
     assert run_btuf("add-action", path, "Wait")[1] == "a1\n"
 
 
-def test_spent_reads_only_the_created_lists_of_edits():
+def test_spent_reads_the_counters_and_created_lists_of_edits():
     items = [{"op": "new"}, {"op": "edit", "created": ["a1", "bc2", "c3", "bs2", "a4"]},
-             {"op": "edit", "created": ["a12", 7, "a", "x9", "a99999999999999999999"]}, {"op": "undo", "created": ["a50"]}]
-    assert history.spent(items) == {"a": 12, "bc": 2, "c": 3, "bs": 2, "x": 9}
+             {"op": "edit", "created": ["a12", 7, "a", "x9", "a99999999999999999999"]}, {"op": "undo", "created": ["a50"]},
+             {"op": "edit", "created": ["p1"], "counters": {"p": 1, "sq": 3, "c": 2, "bad": True, "big": 2**64}},
+             {"op": "undo", "counters": {"a": 70}}]
+    assert history.spent(items) == {"a": 12, "bc": 2, "c": 3, "bs": 2, "x": 9, "p": 1, "sq": 3}
 
 
 # --- log lines replay exactly ----------------------------------------------------------------
@@ -774,3 +776,39 @@ def test_pybullet_names_by_prefix(tmp_path):
         assert code == 2 and err == f"btuf: error: unknown skill {typed!r}; did you mean {meant}?\n"
     code, _, err = run_btuf("add-condition", path, "Grasped")
     assert code == 2 and "did you mean ObjectGraspedWithGripper?" in err
+
+
+EXPERIMENT = ["pick_inspect_place", "pick_inspect_place_obstacle", "subtask1", "subtask1_fixed", "subtask2",
+              "subtask2_fixed", "subtask3", "subtask3_fixed"]
+
+
+def test_the_experiments_trees_are_rebuilt_from_their_logs(tmp_path):
+    """trees/Makefile's edits (without its PyBullet runs), then each tree from its `btuf log`
+    alone in a fresh folder: the same bytes (the slow test_experiment.py does it after the runs)."""
+    from pathlib import Path
+
+    pytest.importorskip("btuf_pybullet")
+    built = tmp_path / "trees"
+    built.mkdir()
+    shutil.copy(Path(__file__).resolve().parent.parent / "trees" / "Makefile", built / "Makefile")
+    proc = subprocess.run(["make", "-o", "pick_inspect_place.obstacle.trace.jsonl", f"BTUF={btuf_executable()}",
+                           *(f"{name}.toml" for name in EXPERIMENT)], cwd=built, capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    for name in EXPERIMENT:
+        fresh = tmp_path / f"fresh-{name}"
+        fresh.mkdir()
+        rebuilt = replay_log(built / f"{name}.toml", fresh, sources=built)
+        assert rebuilt.read_bytes() == (built / f"{name}.toml").read_bytes(), name
+
+
+def test_ids_of_an_undone_attach_are_not_reused(tmp_path):
+    """attach prints only its branch's id, but its copies' ids are spent too."""
+    tree, other = tmp_path / "t.toml", tmp_path / "o.toml"
+    for argv in (["new", tree], ["new", other], ["add-action", other, "Wait"]):
+        assert run_btuf(*argv)[0] == 0
+    assert run_btuf("attach", tree, other)[1] == "p1\n"
+    copied = set(store.load(tree).nodes) - {"R0", "S0", "F0", "S1", "I1", "I0"}
+    assert run_btuf("undo", tree)[0] == 0
+    assert run_btuf("add-action", tree, "Wait")[1] not in {f"{i}\n" for i in copied}
+    assert run_btuf("attach", tree, other)[1] == "p2\n"
+    assert not copied & set(store.load(tree).nodes)

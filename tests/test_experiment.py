@@ -172,3 +172,12 @@ def test_every_demo_tree_runs_in_bt_cpp_as_in_btuf(built, name):
             theirs = btcpp_replay(tree, script, ticks, registry=registry)
             assert ours.result == theirs.result == run["result"], trace_name
             assert theirs.leaf_ticks == ours.leaf_ticks, trace_name
+
+
+@pytest.mark.parametrize("name", list(DEMO_TRACES))
+def test_every_demo_tree_is_rebuilt_from_its_log(built, name, tmp_path):
+    """`btuf log` lines replay exactly: pasted into a fresh folder they build the same bytes."""
+    from btuf_testing import replay_log
+
+    rebuilt = replay_log(built / f"{name}.toml", tmp_path, sources=built)
+    assert rebuilt.read_bytes() == (built / f"{name}.toml").read_bytes()
