@@ -125,7 +125,7 @@ def _container(tree: Tree, into: str | None, leaf_kind: str) -> tuple[Node, int,
             return goal, 0, len(goal.children) - 1
         node = actions
     if node.is_leaf:
-        raise BtufError(f"{node.id} is a {node.kind}; --in needs a control node")
+        raise BtufError(f"{node.id} is {_describe(node)}; --in needs a control node")
     if node.kind == "decorator" and node.children:
         raise BtufError(f"decorator {node.id} already has its one child")
     if node.role in ("idle", "reset"):
@@ -342,4 +342,4 @@ def _behaviour_of(tree: Tree) -> list[str]:
 def _describe(node: Node) -> str:
     if node.role:
         return f"the {node.role} {node.kind}"
-    return f"a {node.kind}"
+    return f"{'an' if node.kind[0] in 'aeiou' else 'a'} {node.kind}"

@@ -91,7 +91,8 @@ def test_move_an_attached_branch_among_the_alternatives(built):
     (("a1", 5), "out of range: S1 takes positions 0 to 4"),
     (("a1", -1), "out of range"),
     (("a1", None, "a2"), "needs a control node"),
-    (("a1", None, "I1"), "I1 is a action; --in needs a control node"),
+    (("a1", None, "I1"), "I1 is the idle action; --in needs a control node"),
+    (("a1", None, "a2"), "a2 is an action; --in needs a control node"),
 ])
 def test_bad_moves(built, args, message):
     target, at, into = (*args, None, None)[:3]
