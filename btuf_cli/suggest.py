@@ -96,23 +96,20 @@ def _chain_before(tree: Tree, target: str, fact: str, skill: str, parent_id: str
 
 
 def _move_before(tree: Tree, target: str, skill: str, node_id: str, parent_id: str, index: int) -> tuple[str, str] | None:
-    """``(command, id)`` that moves an action ``skill`` which comes *after* ``node_id`` in
-    tick order to ``index`` of ``parent_id`` (just before it): the fix for a misordered
-    action, rather than a second copy. A chained branch whose actions hold it moves whole."""
-    order = {n.id: i for i, (n, _) in enumerate(tree.walk())}
-    later = [n for n in tree.nodes.values()
-             if n.kind == "action" and n.name == skill and order.get(n.id, -1) > order[node_id]]
-    if not later:
-        return None
-    moved = min(later, key=lambda n: order[n.id])
-    parents = tree.parents()
-    home = parents[moved.id]
-    branch = parents.get(home)
-    if (home != parent_id and tree.nodes[home].role == "actions" and branch is not None
-            and tree.nodes[branch].role == "chained" and node_id not in tree.subtree_ids(branch)):
-        moved, home = tree.nodes[branch], parents[branch]
-    words = ["btuf", "move", target, moved.id, *([] if home == parent_id else ["--in", parent_id]), "--at", str(index)]
-    return " ".join(shlex.quote(w) for w in words), moved.id
+    """``(command, id)`` that moves an action ``skill`` which comes later in the same list
+    as ``node_id`` (itself, or the chained branch that runs it) to ``index`` of that list,
+    just before it: the fix for a misordered action, rather than a second copy. One
+    elsewhere in the tree may be needed where it is, so it is not proposed."""
+    siblings = tree.nodes[parent_id].children
+    for child_id in siblings[siblings.index(node_id) + 1:]:
+        child = tree.nodes[child_id]
+        runs = [child] if child.kind == "action" else []
+        if child.role == "chained":
+            runs = [tree.nodes[c] for c in tree.nodes[child.children[-1]].children] if child.children else []
+        if any(n.kind == "action" and n.name == skill for n in runs):
+            words = ["btuf", "move", target, child_id, "--at", str(index)]
+            return " ".join(shlex.quote(w) for w in words), child_id
+    return None
 
 
 def _reset_params(tree: Tree, target: str, node, entry) -> list[tuple[str, str]]:

@@ -704,19 +704,28 @@ def test_a_misordered_action_is_moved_not_copied(fake_registry):
     assert _failed_run(fixed, fake_registry) is None
 
 
-def test_a_misordered_action_in_a_chained_branch_moves_with_its_branch(fake_registry):
+def test_a_misordered_chained_branch_moves_whole_and_an_action_elsewhere_stays(fake_registry):
     from btuf_cli import suggest
 
     tree = edits.new_guided("t")
     tree, _ = edits.add_leaf(tree, "action", "SetFact", {"fact": "Blocked", "ticks": 0})  # a1
-    tree, _ = edits.add_node(tree, "sequence")  # sq1
-    tree, _ = edits.add_leaf(tree, "action", "Reach", into="sq1")  # a2
+    tree, _ = edits.add_leaf(tree, "action", "Reach")  # a2
     tree, _ = edits.chain(tree, "Blocked", [("FreeArm", {})])  # bc1 c1 bs1 a3: after the reach
     failure = _failed_run(tree, fake_registry)
     assert failure.node == "a2" and failure.facts["Blocked"] is True
     commands = [c for c, _ in suggest.suggest(tree, "t.toml", fake_registry, "null", failure)]
-    assert commands[0] == "btuf move t.toml bc1 --in sq1 --at 0"
-    assert "btuf add-action t.toml RemoveObstacle --in sq1 --at 0" in commands  # not in the tree: added
+    assert commands[0] == "btuf move t.toml bc1 --at 1"
+    # The reach inside a branch of its own, FreeArm in the outer list after it: not moved
+    # into the branch (the outer list may need it there), the other forms instead.
+    nested = edits.new_guided("t")
+    nested, _ = edits.add_leaf(nested, "action", "SetFact", {"fact": "Blocked", "ticks": 0})  # a1
+    nested, _ = edits.add_node(nested, "sequence")  # sq1
+    nested, _ = edits.add_leaf(nested, "action", "Reach", into="sq1")  # a2
+    nested, _ = edits.add_leaf(nested, "action", "FreeArm")  # a3
+    failure = _failed_run(nested, fake_registry)
+    commands = [c for c, _ in suggest.suggest(nested, "t.toml", fake_registry, "null", failure)]
+    assert not any(c.startswith("btuf move") for c in commands)
+    assert "btuf add-action t.toml FreeArm --in sq1 --at 0" in commands
 
 
 def test_a_parameter_off_its_default_is_set_back_and_run_options_are_kept(tmp_path):
@@ -813,3 +822,25 @@ def test_ids_of_an_undone_attach_are_not_reused(tmp_path):
     assert run_btuf("add-action", tree, "Wait")[1] not in {f"{i}\n" for i in copied}
     assert run_btuf("attach", tree, other)[1] == "p2\n"
     assert not copied & set(store.load(tree).nodes)
+
+
+def test_an_imported_placeholder_is_replaced_by_a_real_skill(built):
+    import dataclasses
+
+    from btuf_cli.model import Node
+
+    holder = Node("a9", "action", "MoveBase", params={"goal": "kitchen"}, role="placeholder", label="MoveBase")
+    tree = built.with_nodes({"a9": holder, "S1": dataclasses.replace(built.nodes["S1"],
+                                                                    children=built.nodes["S1"].children + ("a9",))})
+    with pytest.raises(BtufError, match="placeholder for BehaviorTree.CPP's MoveBase; replace it"):
+        adapt.configure(tree, "a9", {"goal": "hall"})
+    done, _ = adapt.replace_leaf(tree, "a9", "Wait", {"ticks": 1})
+    assert done.nodes["a9"] == Node("a9", "action", "Wait", params={"ticks": 1})
+    validate(done)
+
+
+def test_into_a_guided_root_means_its_lists(built):
+    tree, _ = adapt.move(built, "sq1", into="R0", at=0)
+    assert children(tree, "S1")[0] == "sq1"
+    tree, _ = adapt.move(built, "c2", into="R0")
+    assert children(tree, "F0") == ["c1", "c2", "S1"]
