@@ -65,8 +65,8 @@ def run() -> list[dict]:
         for cmd, before in cases.values():  # warm caches (registry cache, page cache)
             _time(cmd, folder, before)
         times = {name: [] for name in cases}
-        for _ in range(ROUNDS):
-            for name, (cmd, before) in cases.items():
+        for round_ in range(ROUNDS):  # every other round backwards: no command always runs first
+            for name, (cmd, before) in (reversed(cases.items()) if round_ % 2 else cases.items()):
                 times[name].append(_time(cmd, folder, before))
     med = {name: statistics.median(values) for name, values in times.items()}
     ms = ", ".join(f"{name} {value * 1000:.1f} ms" for name, value in med.items())

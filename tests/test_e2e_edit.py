@@ -52,6 +52,19 @@ def test_script_of_edits_builds_the_tree(tmp_path, btuf):
     assert len(btuf("log", "pick.toml").stdout.splitlines()) == 12
 
 
+def test_the_scripts_trees_are_rebuilt_from_their_logs(tmp_path):
+    """`btuf log` lines, pasted into a fresh folder, build the same bytes (README: History)."""
+    from btuf_testing import replay_log
+
+    built = tmp_path / "built"
+    built.mkdir()
+    assert run_script(built).returncode == 0
+    for name in ("further.toml", "pick.toml"):
+        fresh = tmp_path / f"fresh-{name}"
+        fresh.mkdir()
+        assert replay_log(built / name, fresh, sources=built).read_bytes() == (built / name).read_bytes(), name
+
+
 def test_same_commands_give_byte_identical_files(tmp_path):
     one, two = tmp_path / "one", tmp_path / "two"
     one.mkdir(), two.mkdir()
