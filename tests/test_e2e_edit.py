@@ -52,6 +52,19 @@ def test_script_of_edits_builds_the_tree(tmp_path, btuf):
     assert len(btuf("log", "pick.toml").stdout.splitlines()) == 12
 
 
+def test_the_scripts_trees_are_rebuilt_from_their_logs(tmp_path):
+    """`btuf log` lines, pasted into a fresh folder, build the same bytes (README: History)."""
+    from btuf_testing import replay_log
+
+    built = tmp_path / "built"
+    built.mkdir()
+    assert run_script(built).returncode == 0
+    for name in ("further.toml", "pick.toml"):
+        fresh = tmp_path / f"fresh-{name}"
+        fresh.mkdir()
+        assert replay_log(built / name, fresh, sources=built).read_bytes() == (built / name).read_bytes(), name
+
+
 def test_same_commands_give_byte_identical_files(tmp_path):
     one, two = tmp_path / "one", tmp_path / "two"
     one.mkdir(), two.mkdir()
@@ -145,26 +158,48 @@ def test_python_m_and_no_traceback_on_usage_errors(tmp_path):
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "Missing argument" in proc.stderr
 
 
-@pytest.mark.parametrize("argv, printed", [(["add-action", "t.toml", "Wait"], "a1"),
-                                           (["set", "t.toml", "require-goal", "true"], "")])
+EDITS = [
+    (["add-action", "t.toml", "Wait"], "a2"),
+    (["move", "t.toml", "a1", "--in", "sq1"], ""),
+    (["set", "t.toml", "a1", "ticks=2"], ""),
+    (["set", "t.toml", "sq1", "--reactive", "--label", "L"], ""),
+    (["replace", "t.toml", "a1", "SetFact", "--param", "ticks=0"], ""),
+    (["undo", "t.toml"], ""),
+    (["set", "t.toml", "require-goal", "true"], ""),
+]
+
+
+@pytest.mark.parametrize("argv, printed", EDITS, ids=[" ".join(a[:1] + a[2:]) for a, _ in EDITS])
 def test_editing_imports_no_heavy_modules(tmp_path, argv, printed):
     import sys
 
     code = (
-        f"import sys, runpy; sys.argv={['btuf', *argv]!r};"
+        f"import sys, runpy; sys.argv=['btuf', *{argv!r}];"
         "from btuf_cli.cli import main\n"
         "try: main()\n"
         "except SystemExit: pass\n"
-        "print(' '.join(m for m in ('py_trees','pybullet','numpy','scipy','movement_primitives','pytransform3d',"
-        "'graphviz','pydantic','rich','defusedxml',"
-        "'xml.etree.ElementTree','pyexpat','behaviortreepy','btuf_cli.interchange') if m in sys.modules), file=sys.stderr)"
+        "print('loaded:', *(m for m in ('py_trees','pybullet','numpy','scipy','movement_primitives','pytransform3d','graphviz','pydantic','rich','defusedxml',"
+        "'xml.etree.ElementTree','pyexpat','behaviortreepy','btuf_cli.interchange','btuf_cli.pictures.render') "
+        "if m in sys.modules), file=sys.stderr)"
     )
-    subprocess.run([btuf_executable(), "new", "t.toml"], cwd=tmp_path, check=True)
-    before = (tmp_path / "t.toml").read_bytes()
+    for setup in (["new", "t.toml"], ["add-action", "t.toml", "Wait"], ["add-node", "t.toml", "sequence"]):
+        subprocess.run([btuf_executable(), *setup], cwd=tmp_path, check=True, capture_output=True)
     proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True)
-    assert (tmp_path / "t.toml").read_bytes() != before, proc.stderr  # the edit was made
     assert proc.stdout.strip() == printed
-    assert proc.stderr.strip().splitlines()[-1:] in ([], [""]), proc.stderr
+    assert proc.stderr.strip().splitlines()[-1:] == ["loaded:"], proc.stderr
+
+
+def test_redo_imports_no_heavy_modules(tmp_path):
+    import sys
+
+    for setup in (["new", "t.toml"], ["add-action", "t.toml", "Wait"], ["undo", "t.toml"]):
+        subprocess.run([btuf_executable(), *setup], cwd=tmp_path, check=True, capture_output=True)
+    code = ("import sys; sys.argv=['btuf', 'redo', 't.toml']\nfrom btuf_cli.cli import main\n"
+            "try: main()\nexcept SystemExit as exc: assert not exc.code, exc.code\n"
+            "print(' '.join(m for m in ('py_trees','pybullet','numpy','rich','btuf_cli.pictures.render') if m in sys.modules))")
+    proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == ""
 
 
 def test_one_shot_output_survives_the_quick_exit(tmp_path):

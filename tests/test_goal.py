@@ -243,7 +243,7 @@ def test_setting_is_an_undoable_edit_and_a_repeated_one_changes_nothing(tmp_path
 
 @pytest.mark.parametrize("args, message", [
     (("require-goal", "maybe"), "give true or false, not 'maybe'"),
-    (("goal", "on"), "unknown setting 'goal' (settings: require-goal)"),
+    (("goal", "on"), "set goal on: expected key=value, or a setting of the tree (require-goal) and true or false"),
 ])
 def test_bad_settings_are_one_line_and_change_nothing(tmp_path, args, message):
     tree = make_tree(tmp_path)

@@ -91,7 +91,7 @@ def test_a_condition_that_answers_running_fails_at_once_as_a_plugin_error(tmp_pa
     assert data["failed_node"] == "c1" and "returned RUNNING" in data["reason"]
     assert data["errors"] == [{"node": "c1", "message": "returned RUNNING, but a condition must return SUCCESS or "
                                                        "FAILURE in one tick (a plugin bug)"}]
-    assert data["suggestions"] == [f"btuf --debug run {path}"]
+    assert data["suggestions"] == [f"btuf --debug run {path} --simulator null --seed 0"]  # the run, again
 
 
 def test_a_behaviour_that_returns_no_status_is_listed_with_the_debug_hint(tmp_path):
@@ -101,7 +101,7 @@ def test_a_behaviour_that_returns_no_status_is_listed_with_the_debug_hint(tmp_pa
     assert result.exit_code == 1
     assert data["errors"] == [{"node": "a1", "message": "returned None, not a py_trees status (a plugin bug)"}]
     assert data["reason"] == "Forgetful returned None, not a py_trees status (a plugin bug)"
-    assert data["suggestions"] == [f"btuf --debug run {path}"]
+    assert data["suggestions"] == [f"btuf --debug run {path} --simulator null --seed 0"]  # the run, again
     debug = btuf("--debug", "run", path, *NULL)
     assert "test_plugin_bugs.Forgetful.update() returned None" in debug.stderr
     assert "test_plugin_bugs.py" in debug.stderr  # where the plugin's update is

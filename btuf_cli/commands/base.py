@@ -12,6 +12,7 @@ that need them, never at module level.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import os
 import sys
@@ -127,19 +128,28 @@ ParamOpt = typer.Option(None, "--param", "-p", help="key=value, repeatable; stor
 
 
 def invocation(ctx: typer.Context) -> str:
+    """The command line as the user gave it, canonically spelt, so that `btuf log` replays
+    it exactly: every argument, and every option that was given (0 and false included),
+    but no default the user did not type, and no --render (a picture, not the tree)."""
     import shlex
+
+    from typer._click.core import ParameterSource
 
     words = [ctx.command_path]
     for param in ctx.command.params:
         value = ctx.params.get(param.name)
-        if value in (None, False, (), []) or value == param.default or param.name == "render":
+        if param.name == "render" or value is None:
             continue
         if getattr(param, "param_type_name", "") == "argument":
-            words.append(shlex.quote(str(value)))
+            words += [shlex.quote(str(item)) for item in (value if isinstance(value, (list, tuple)) else [value])]
+            continue
+        if ctx.get_parameter_source(param.name) in (ParameterSource.DEFAULT, ParameterSource.DEFAULT_MAP):
             continue
         flag = param.opts[0]
-        if value is True:
-            words.append(flag)
+        if isinstance(value, bool) and getattr(param, "is_flag", False):
+            if not value and not param.secondary_opts:
+                continue  # a plain flag set to false is no flag at all
+            words.append(flag if value else param.secondary_opts[0])
         elif isinstance(value, (list, tuple)):
             for item in value:
                 words += [flag, shlex.quote(str(item))]
@@ -157,12 +167,14 @@ def edit(ctx: typer.Context, path: Path, change, render: Optional[Path]) -> None
     with changing(path) as tx:
         before = tx.read()
         tree = store.loads(before, str(path))
+        tree = dataclasses.replace(tree, spent=history.spent(tx.entries))  # ids are never reused
         new_tree, created = change(tree)
         if new_tree is tree:  # nothing to change (a setting that already has its value)
             tell(f"{path}: unchanged")
             return
         after, doc = store.serialize(new_tree)
-        entry = history.edit_entry(invocation(ctx), created, before, after)
+        moved_on = {k: n for k, n in new_tree.counters.items() if n > tree.counters.get(k, 0)}
+        entry = history.edit_entry(invocation(ctx), created, before, after, moved_on)
         tx.commit(after, entry, before, deliver=lambda: _deliver(created))
     cache.keep_parsed_tree(after, doc)  # so the next command on a large tree skips parsing
     tell(f"{path}: {ctx.info_name} done" + (f" ({', '.join(created)})" if created else ""))
@@ -240,6 +252,25 @@ def create(ctx: typer.Context, tree: Path, text: str, force: bool, copied_from: 
         if copied_from:
             entry["from"] = copied_from
         tx.commit(text, entry, current)
+
+
+def step_back(ctx: typer.Context, tree: Path, force: bool, render: Optional[Path], step, done: str) -> None:
+    """Undo or redo (``step``: history.undo or history.redo): restore an earlier text of the
+    tree through the write protocol, once it parses as a tree."""
+    from btuf_cli.document.transaction import changing
+
+    check_render_target(render, tree)
+    with changing(tree) as tx:
+        current = tx.read()
+        text, entry = step(tx.path, current, force, tx.entries)
+        try:
+            restored = store.loads(text, "the earlier version")
+        except BtufError as exc:
+            raise BtufError(f"{history.path_for(tree)} is damaged: {exc}; nothing was {done}") from None
+        tx.commit(text, {**entry, "command": invocation(ctx)}, current)
+    tell(f"{tree}: {done}")
+    if render or os.environ.get("BTUF_RENDER"):
+        maybe_render(restored, render)
 
 
 # --- running one command line -------------------------------------------------

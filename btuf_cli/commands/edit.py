@@ -5,7 +5,6 @@ write protocol by ``base.edit``."""
 from __future__ import annotations
 
 import dataclasses
-import os
 from pathlib import Path
 from typing import List, Optional
 
@@ -13,7 +12,7 @@ import typer
 
 from btuf_cli.commands.base import (
     AtOpt, InOpt, ParamOpt, RenderOpt, TreeArg, checked_leaf, check_render_target, command, complete, create, edit,
-    maybe_render, parse_params, tell,
+    maybe_render, parse_params, step_back, tell,
 )
 from btuf_cli.document import edits, history, store
 from btuf_cli.errors import BtufError
@@ -149,22 +148,10 @@ def attach(
 
 @command("undo")
 def undo(
+    ctx: typer.Context,
     tree: Path = TreeArg,
     force: bool = typer.Option(False, "--force", help="Undo even if the file was changed outside btuf."),
     render: Optional[Path] = RenderOpt,
 ):
     """Revert the last edit (repeatable, back to the tree's creation); the file is restored byte for byte."""
-    from btuf_cli.document.transaction import changing
-
-    check_render_target(render, tree)
-    with changing(tree) as tx:
-        current = tx.read()
-        before, entry = history.undo(tx.path, current, force)
-        try:
-            restored = store.loads(before, "the earlier version")
-        except BtufError as exc:
-            raise BtufError(f"{history.path_for(tree)} is damaged: {exc}; nothing was undone") from None
-        tx.commit(before, entry, current)
-    tell(f"{tree}: undone")
-    if render or os.environ.get("BTUF_RENDER"):
-        maybe_render(restored, render)
+    step_back(ctx, tree, force, render, history.undo, "undone")

@@ -31,7 +31,7 @@ def log(
     tree: Path = TreeArg,
     as_json: bool = typer.Option(False, "--json", help="One JSON object per line."),
 ):
-    """List the edits, undos and runs recorded for the tree."""
+    """List the edits, undos, redos and runs recorded for the tree (each change's command line replays it)."""
     store.read_text(tree)  # a clear error for a missing tree
     from btuf_cli.commands.view import printable
 
@@ -49,6 +49,10 @@ def log(
             fields = (item.get("time", ""), "run", f"{item.get('result', '')}{goal} ({detail})")
         else:
             fields = (item.get("time", ""), item.get("op"), item.get("command", ""))
+            if "undid_command" in item:  # what it took back, after the command that replays it
+                fields += (f"undid {item.get('undid', -1) + 1}: {item['undid_command']}",)
+            elif "redid_command" in item:
+                fields += (f"redid {item.get('redid', -1) + 1}: {item['redid_command']}",)
         print(f"{number}\t" + "\t".join(printable(str(f)) for f in fields))
 
 

@@ -45,11 +45,12 @@ class _Ids:
 
     def __init__(self, tree: Tree):
         self.counters = dict(tree.counters)
+        self.spent = tree.spent  # what the history handed out before undos took it back
         self.taken = set(tree.nodes)
 
     def new(self, key: str) -> str:
         prefix = PREFIX[key]
-        number = self.counters.get(prefix, 0)
+        number = max(self.counters.get(prefix, 0), self.spent.get(prefix, 0))
         while True:
             number += 1
             if number >= INT64_MAX:
@@ -74,7 +75,21 @@ def resolve(tree: Tree, target: str) -> Node:
     if len(matches) > 1:
         ids = ", ".join(sorted(n.id for n in matches))
         raise BtufError(f"{target!r} appears {len(matches)} times ({ids}); give an id")
-    raise BtufError(f"no node {target!r} in this tree (see `btuf show` for ids)")
+    raise BtufError(f"no node {target!r} in this tree{_did_you_mean(tree, bare)} (see `btuf show` for ids)")
+
+
+def _did_you_mean(tree: Tree, typed: str) -> str:
+    """The leaves whose names are close to a TARGET that matched none, as ids to give."""
+    from btuf_cli.document.names import closest
+
+    leaves: dict[str, list[str]] = {}
+    for node in tree.nodes.values():
+        if node.is_leaf:
+            leaves.setdefault(node.name, []).append(node.id)
+    names = closest(typed, sorted(leaves))
+    if not names:
+        return ""
+    return "; did you mean " + ", ".join(f"{', '.join(sorted(leaves[n]))} ({n})" for n in names) + "?"
 
 
 def _goal_and_actions(tree: Tree, node: Node) -> tuple[Node, Node] | None:
@@ -110,7 +125,7 @@ def _container(tree: Tree, into: str | None, leaf_kind: str) -> tuple[Node, int,
             return goal, 0, len(goal.children) - 1
         node = actions
     if node.is_leaf:
-        raise BtufError(f"{node.id} is a {node.kind}; --in needs a control node")
+        raise BtufError(f"{node.id} is {_describe(node)}; --in needs a control node")
     if node.kind == "decorator" and node.children:
         raise BtufError(f"decorator {node.id} already has its one child")
     if node.role in ("idle", "reset"):
@@ -327,4 +342,4 @@ def _behaviour_of(tree: Tree) -> list[str]:
 def _describe(node: Node) -> str:
     if node.role:
         return f"the {node.role} {node.kind}"
-    return f"a {node.kind}"
+    return f"{'an' if node.kind[0] in 'aeiou' else 'a'} {node.kind}"

@@ -155,6 +155,9 @@ class Tree:
     #: Whether `btuf run` exits 1 when the tree succeeds but its goal does not hold
     #: (None: not set, the file has no such key).
     require_goal: bool | None = None
+    #: Not stored in the file: the highest number of each id prefix the tree's history has
+    #: handed out (``history.spent``), so that ids which undo took away are not reused.
+    spent: Mapping[str, int] = field(default_factory=dict, compare=False, repr=False)
 
     @property
     def guided(self) -> bool:

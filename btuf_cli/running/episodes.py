@@ -42,6 +42,7 @@ class Spec:
     video: str | None = None  # --video: a .mp4/.gif file, or with several episodes a folder (video.py)
     video_fps: float = 10.0
     video_camera: str = "wide"
+    run_options: tuple = ()  # the run's options as words, kept in the `btuf run` commands it suggests
 
 
 #: Simulators kept alive between runs (``btuf session``: one world and its window), by
@@ -228,7 +229,8 @@ def episode(spec: Spec, seed: int, registry, sim, plan, live=None, index: int | 
                 failure = goal.failure
                 data["failed_node"], data["reason"] = failure.node, failure.reason
             data["broken_promises"] = promised.broken if promised is not None else []
-            advice = suggest.suggest(tree, spec.tree_where, registry, spec.simulator, failure)
+            advice = suggest.suggest(tree, spec.tree_where, registry, spec.simulator, failure,
+                                     (*spec.run_options, "--seed", str(seed)))
             data["suggestions"] = [command for command, _ in advice]
             data["hints"] = [why for _, why in advice]
             data["facts"] = dict(result.failure.facts) if result.failure else {}

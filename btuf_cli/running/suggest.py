@@ -80,9 +80,49 @@ def _chain_before(tree: Tree, target: str, fact: str, skill: str, parent_id: str
     return " ".join(shlex.quote(w) for w in words)
 
 
-def suggest(tree: Tree, target: str, registry, simulator: str, failure) -> list[tuple[str, str]]:
+def _move_before(tree: Tree, target: str, skill: str, node_id: str, parent_id: str, index: int) -> tuple[str, str] | None:
+    """``(command, id)`` that moves an action ``skill`` which comes later in the same list
+    as ``node_id`` (itself, or the chained branch that runs it) to ``index`` of that list,
+    just before it: the fix for a misordered action, rather than a second copy. One
+    elsewhere in the tree may be needed where it is, so it is not proposed."""
+    siblings = tree.nodes[parent_id].children
+    for child_id in siblings[siblings.index(node_id) + 1:]:
+        child = tree.nodes[child_id]
+        runs = [child] if child.kind == "action" else []
+        if child.role == "chained":
+            runs = [tree.nodes[c] for c in tree.nodes[child.children[-1]].children] if child.children else []
+        if any(n.kind == "action" and n.name == skill for n in runs):
+            words = ["btuf", "move", target, child_id, "--at", str(index)]
+            return " ".join(shlex.quote(w) for w in words), child_id
+    return None
+
+
+def _reset_params(tree: Tree, target: str, node, entry) -> list[tuple[str, str]]:
+    """``btuf set … --unset KEY`` for each parameter a failed action ran with that is not
+    its skill's default: a wrong parameter is fixed where it is, not by a new node."""
+    declared = {p["name"]: p for p in (entry.params if entry else [])}
+    out = []
+    for key in sorted(node.params):
+        if key in declared and node.params[key] != declared[key].get("default"):
+            default = declared[key].get("default")
+            command = " ".join(shlex.quote(w) for w in ("btuf", "set", target, node.id, "--unset", key))
+            out.append((command, f"{node.id} ran with {key}={node.params[key]!r}, not its default {default!r}; "
+                                 f"if that is why it failed, set it back (or `btuf set {shlex.quote(target)} {node.id} "
+                                 f"{key}=VALUE`)"))
+    return out
+
+
+def _run_again(target: str, run_options, *words: str) -> str:
+    """A `btuf run` command for the same tree with the run's own options (simulator,
+    scene, seed …), so that it reproduces that run."""
+    return " ".join(shlex.quote(w) for w in ("btuf", *words, target, *run_options))
+
+
+def suggest(tree: Tree, target: str, registry, simulator: str, failure, run_options=()) -> list[tuple[str, str]]:
     """``[(command, why), …]`` for a failed run (or a success whose goal does not hold);
-    empty when there is nothing concrete to say."""
+    empty when there is nothing concrete to say.
+    ``run_options`` are the run's own words (``--simulator null --seed 3`` …), kept in
+    the `btuf run` commands it suggests."""
     if failure is None:
         return []
     quote = shlex.quote
@@ -107,6 +147,11 @@ def suggest(tree: Tree, target: str, registry, simulator: str, failure) -> list[
             need = f"{node.name} needs {'not ' if negated else ''}{fact}, which {state} when it failed"
             check = None if negated else _condition(registry, simulator, fact)
             for skill in _achievers(registry, simulator, requirement, exclude=node.name):
+                moved = _move_before(tree, target, skill, node.id, *where) if where is not None else None
+                if moved is not None:
+                    out.append((moved[0], f"{need}; {skill} ({moved[1]}) achieves {requirement} but runs after "
+                                          f"{node.name}: move it before"))
+                    continue
                 if where is not None and check is not None:
                     # The thesis's way (3.2.4): a condition-action pair before the action,
                     # so the skill runs only when the precondition does not hold.
@@ -121,9 +166,10 @@ def suggest(tree: Tree, target: str, registry, simulator: str, failure) -> list[
                                f"--action {quote(skill)} --action {quote(this)}")
                     out.append((command, f"{need}; backward chaining: when {posts[0]}? does not hold, "
                                          f"run {skill} and then {node.name}"))
-    if failure.kind == "error" and node is not None and not out:
-        out.append((f"btuf --debug run {quote(target)}", f"{node.display_name} raised an exception or returned "
-                    "no valid status; --debug prints where"))
+        if not out and failure.kind == "error":
+            out.append((_run_again(target, run_options, "--debug", "run"),
+                        f"{node.display_name} raised an exception or returned no valid status; --debug prints where"))
+        out += _reset_params(tree, target, node, entry)
     elif failure.kind in ("goal", "condition") and node is not None and node.kind == "condition":
         achievers = _achievers(registry, simulator, node.name)
         goal = tree.nodes.get(failure.goal) if failure.goal else None
@@ -159,6 +205,24 @@ def suggest(tree: Tree, target: str, registry, simulator: str, failure) -> list[
         out.append((f"btuf add-action {quote(target)} SKILL", "the tree has no actions yet (see `btuf skills`)"))
     elif failure.kind == "limit" and failure.reason.startswith("stopped"):
         flag = "--max-ticks" if "--max-ticks" in failure.reason else "--timeout"
-        out.append((f"btuf run {quote(target)} {flag} N",
+        kept = _without(run_options, flag)
+        out.append((_run_again(target, kept, "run") + f" {flag} N",
                     f"the run hit its {flag} limit; give it longer if the running action was making progress"))
+    if failure.kind == "error" and node is not None and not out:  # a condition or control node that raised
+        out.append((_run_again(target, run_options, "--debug", "run"),
+                    f"{node.display_name} raised an exception or returned no valid status; --debug prints where"))
     return out
+
+
+def _without(words, flag: str) -> list[str]:
+    """Command-line words without ``flag`` and its value."""
+    words, kept = list(words), []
+    skip = False
+    for word in words:
+        if skip:
+            skip = False
+        elif word == flag:
+            skip = True
+        else:
+            kept.append(word)
+    return kept
