@@ -208,8 +208,7 @@ def suggest(tree: Tree, target: str, registry, simulator: str, failure, run_opti
 
 def _without(words, flag: str) -> list[str]:
     """Command-line words without ``flag`` and its value."""
-    words, kept = list(words), []
-    skip = False
+    kept, skip = [], False
     for word in words:
         if skip:
             skip = False
