@@ -11,7 +11,7 @@ from typing import Any, Callable, Mapping, Sequence
 from .edits import _container, _describe, _goal_and_actions, _insert, _position, parse_policy, resolve
 from .errors import BtufError
 from .model import (
-    PLACEHOLDER, STRUCTURAL_ROLES, Node, Tree, check_decorator_options, check_text, check_value, split_name,
+    DECORATORS, PLACEHOLDER, STRUCTURAL_ROLES, Node, Tree, check_decorator_options, check_text, check_value, split_name,
 )
 from .params import parse_value
 
@@ -88,7 +88,7 @@ def configure(tree: Tree, target: str, pairs: Mapping[str, str], unset: Sequence
     if not (pairs or unset or flags):
         raise BtufError("nothing to set: give KEY=VALUE, --unset KEY, or an option such as --label")
     if target.strip() == TREE_TARGET:
-        return _configure_tree(tree, {**_typed(pairs, flags)}, unset), []
+        return _configure_tree(tree, _typed(pairs, flags), unset), []
     node = resolve(tree, target)
     if node.is_leaf:
         if flags:
@@ -104,9 +104,8 @@ def configure(tree: Tree, target: str, pairs: Mapping[str, str], unset: Sequence
 
 
 def node_settings(node: Node) -> tuple[str, ...]:
+    """What ``set`` may change on a control node (a decorator: its label and options)."""
     if node.kind == "decorator":
-        from .model import DECORATORS
-
         return ("label",) + DECORATORS.get(node.name, ())
     return CONTROL_SETTINGS[node.kind]
 

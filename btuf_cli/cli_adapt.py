@@ -11,7 +11,7 @@ from typing import List, Optional
 import typer
 
 from . import adapt, history
-from .cli import AtOpt, ParamOpt, RenderOpt, TreeArg, _checked_leaf, _complete, _edit, _parse_params, _state
+from .cli import ParamOpt, RenderOpt, TreeArg, _checked_leaf, _complete, _edit, _parse_params, _state
 from .cli import command, step_back
 from .errors import BtufError
 

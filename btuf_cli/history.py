@@ -6,7 +6,9 @@ Entries that change the tree (``new``, ``edit``, ``undo``, ``redo``) carry the
 fingerprints (length and CRC-32) of the file before (``prior``) and after (``after``)
 the change; edits, undos and redos also carry what taking them back needs: the
 previous file's text (``before``), or for large trees a diff against the new text
-(``before_diff``), so a history grows with the changes, not with the tree. The history and the file move together through
+(``before_diff``), so a history grows with the changes, not with the tree. An undo
+takes back the last edit or redo in effect, a redo the last undo; a new edit drops
+what could be redone (``stacks``). The history and the file move together through
 ``transaction.py``; ``recover`` and ``entries`` settle what a crashed writer left:
 
 - a last line cut off by a crash is dropped (its change never reached the file);

@@ -1,6 +1,6 @@
 """btuf's one write protocol: a tree file and its history move together.
 
-Every command that changes a tree (edits, undo, ``new``) goes through ``changing``:
+Every command that changes a tree (edits, undo, redo, ``new``) goes through ``changing``:
 
 1. **lock** ``.TREE.lock`` (flock, never through a symbolic link; the kernel drops it
    when a process dies, so a killed command leaves no stale lock);
