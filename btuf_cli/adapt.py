@@ -19,8 +19,6 @@ from .params import parse_value
 TREE_TARGET = "tree"
 #: Settings of control nodes, by kind (decorators: their options too).
 CONTROL_SETTINGS = {"sequence": ("label", "memory"), "fallback": ("label", "memory"), "parallel": ("label", "policy")}
-#: Settings of the tree itself (``btuf set TREE tree KEY=VALUE``).
-TREE_SETTINGS = ("name",)
 
 
 # --- move ---------------------------------------------------------------------
@@ -186,16 +184,26 @@ def _default_label(tree: Tree, node: Node) -> str | None:
     return None  # an attached branch keeps the name it was given
 
 
+def _renamed(tree: Tree, name) -> Tree:
+    if not isinstance(name, str) or not name.strip():
+        raise BtufError("the tree's name must be some text")
+    return replace(tree, name=check_text(name, "name"))
+
+
+#: Settings of the tree itself (``btuf set TREE tree KEY=VALUE``): key → how a tree takes
+#: its typed value.
+TREE_SETTINGS: dict[str, Callable[[Tree, Any], Tree]] = {"name": _renamed}
+
+
 def _configure_tree(tree: Tree, settings: dict, unset: Sequence[str]) -> Tree:
     for key in (*settings, *unset):
         if key not in TREE_SETTINGS:
             raise BtufError(f"the tree's settings are {', '.join(TREE_SETTINGS)}, not {key!r}")
     if unset:
         raise BtufError(f"the tree's {unset[0]} cannot be unset; give {unset[0]}=VALUE")
-    name = settings["name"]
-    if not isinstance(name, str) or not name.strip():
-        raise BtufError("the tree's name must be some text")
-    return replace(tree, name=check_text(name, "name"))
+    for key, value in settings.items():
+        tree = TREE_SETTINGS[key](tree, value)
+    return tree
 
 
 # --- replace ------------------------------------------------------------------

@@ -51,9 +51,9 @@ def set_cmd(
     render: Optional[Path] = RenderOpt,
 ):
     """Change a node's parameters (checked against its skill) or settings, or the tree's name (target `tree`)."""
-    from .params import split
+    from .params import SETTING, split
 
-    pairs = split(assignments, "set")
+    pairs = split(assignments, "set", SETTING)
     keys = list(unset or [])
     for key in keys:
         if keys.count(key) > 1:

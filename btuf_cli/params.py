@@ -8,6 +8,8 @@ import re
 from .errors import BtufError
 
 _KEY = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+#: Keys of ``btuf set``: parameters, and settings whose names have hyphens.
+SETTING = re.compile(r"^[A-Za-z_][A-Za-z0-9_-]*$")
 _INT = re.compile(r"^[+-]?\d+$")
 _FLOAT = re.compile(r"^[+-]?(\d+\.\d*|\.\d+|\d+)([eE][+-]?\d+)?$")
 
@@ -26,14 +28,15 @@ def parse_value(text: str):
     return text
 
 
-def split(pairs: list[str] | None, what: str = "--param") -> dict[str, str]:
+def split(pairs: list[str] | None, what: str = "--param", keys: re.Pattern = _KEY) -> dict[str, str]:
     """``["speed=0.5"]`` → ``{"speed": "0.5"}``: the keys checked, the values as typed."""
     result: dict[str, str] = {}
     for pair in pairs or []:
         key, sep, value = pair.partition("=")
         key = key.strip()
-        if not sep or not _KEY.match(key):
-            raise BtufError(f"{what} {pair!r}: expected key=value with key made of letters, digits and _")
+        if not sep or not keys.match(key):
+            made = "letters, digits and _" + (" or -" if keys is SETTING else "")
+            raise BtufError(f"{what} {pair!r}: expected key=value with key made of {made}")
         if key in result:
             raise BtufError(f"{what} {key!r} given twice")
         result[key] = value.strip()
