@@ -14,7 +14,6 @@ from btuf_cli.document import adapt
 from btuf_cli.document import history
 from btuf_cli.commands.base import AtOpt, ParamOpt, RenderOpt, TreeArg, checked_leaf, complete, edit, parse_params, state
 from btuf_cli.commands.base import command, step_back
-
 from btuf_cli.errors import BtufError
 
 TargetArg = typer.Argument(..., help="Id (or unique name) of the node.", metavar="TARGET")
@@ -54,7 +53,7 @@ def set_cmd(
 ):
     """Change a node's parameters (checked against its skill) or settings, or the tree's own
     (target `tree`: name=…, require-goal=true|false; also `btuf set TREE require-goal true`)."""
-    from btuf_cli.document.params import split
+    from btuf_cli.document.params import SETTING, split
     from btuf_cli.document.settings import SETTINGS
 
     if assignments and len(assignments) == 1 and "=" not in assignments[0]:
@@ -62,7 +61,7 @@ def set_cmd(
             raise BtufError(f"set {target} {assignments[0]}: expected key=value, or a setting of the tree "
                             f"({', '.join(SETTINGS)}) and true or false")
         target, assignments = "tree", [f"{target}={assignments[0]}"]  # `btuf set TREE require-goal true`
-    pairs = split(assignments, "set")
+    pairs = split(assignments, "set", SETTING)
     keys = list(unset or [])
     for key in keys:
         if keys.count(key) > 1:

@@ -19,8 +19,6 @@ from btuf_cli.document.params import parse_value
 TREE_TARGET = "tree"
 #: Settings of control nodes, by kind (decorators: their options too).
 CONTROL_SETTINGS = {"sequence": ("label", "memory"), "fallback": ("label", "memory"), "parallel": ("label", "policy")}
-#: Settings of the tree itself (``btuf set TREE tree KEY=VALUE``).
-TREE_SETTINGS = ("name",)
 
 
 # --- move ---------------------------------------------------------------------
@@ -88,7 +86,7 @@ def configure(tree: Tree, target: str, pairs: Mapping[str, str], unset: Sequence
     if not (pairs or unset or flags):
         raise BtufError("nothing to set: give KEY=VALUE, --unset KEY, or an option such as --label")
     if target.strip() == TREE_TARGET:
-        return _configure_tree(tree, {**_typed(pairs, flags)}, unset), []
+        return _configure_tree(tree, _typed(pairs, flags), unset), []
     node = resolve(tree, target)
     if node.is_leaf:
         if flags:
@@ -104,6 +102,7 @@ def configure(tree: Tree, target: str, pairs: Mapping[str, str], unset: Sequence
 
 
 def node_settings(node: Node) -> tuple[str, ...]:
+    """What ``set`` may change on a control node (a decorator: its label and options)."""
     if node.kind == "decorator":
         from btuf_cli.document.model import DECORATORS
 
@@ -187,6 +186,17 @@ def _default_label(tree: Tree, node: Node) -> str | None:
     return None  # an attached branch keeps the name it was given
 
 
+def _renamed(tree: Tree, name) -> Tree:
+    if not isinstance(name, str) or not name.strip():
+        raise BtufError("the tree's name must be some text")
+    return replace(tree, name=check_text(name, "name"))
+
+
+#: Settings of the tree itself (``btuf set TREE tree KEY=VALUE``): key → how a tree takes
+#: its typed value.
+TREE_SETTINGS: dict[str, Callable[[Tree, Any], Tree]] = {"name": _renamed}
+
+
 def _configure_tree(tree: Tree, settings: dict, unset: Sequence[str]) -> Tree:
     """The tree's own settings: its ``name``, and the switches stored in the file
     (``settings.SETTINGS``: ``require-goal``), which ``--unset`` turns off. A change to
@@ -200,11 +210,9 @@ def _configure_tree(tree: Tree, settings: dict, unset: Sequence[str]) -> Tree:
     if "name" in unset:
         raise BtufError("the tree's name cannot be unset; give name=VALUE")
     changed = tree
-    if "name" in settings:
-        name = settings["name"]
-        if not isinstance(name, str) or not name.strip():
-            raise BtufError("the tree's name must be some text")
-        changed = replace(changed, name=check_text(name, "name"))
+    for key, take in TREE_SETTINGS.items():
+        if key in settings:
+            changed = take(changed, settings[key])
     for key in switches.SETTINGS:
         if key in settings:
             value = settings[key]
