@@ -134,8 +134,9 @@ def _snapshot(sim, folder: Path | None, name: str, warned: list) -> None:
 
 
 def episode(spec: Spec, seed: int, registry, sim, plan, live=None, index: int | None = None,
-            should_stop=None) -> dict:
-    """Reset the world with ``seed``, build the tree and run it ``spec.repeat`` times."""
+            should_stop=None, overrides: dict | None = None) -> dict:
+    """Reset the world with ``seed`` (and the scene ``overrides`` of --vary/--disturb),
+    build the tree and run it ``spec.repeat`` times."""
     import py_trees
 
     from btuf_cli.running import compile as compiler
@@ -153,7 +154,7 @@ def episode(spec: Spec, seed: int, registry, sim, plan, live=None, index: int | 
     if saved is not None:
         worlds.restore(sim, saved, spec.scene, spec.world["where"])  # the world as the last run left it
     else:
-        worlds.start(sim, spec.scene, seed)
+        worlds.start(sim, spec.scene, seed, overrides)
     compiled = compiler.build(plan, sim)
     _snapshot(sim, folder, "start.png", warned)
     took_failure = []
@@ -226,7 +227,7 @@ def episode(spec: Spec, seed: int, registry, sim, plan, live=None, index: int | 
             break
     _snapshot(sim, folder, "end.png", warned)
     summary = combine(runs) if spec.repeat > 1 else dict(runs[0])
-    summary = {"seed": seed, **summary}
+    summary = {"seed": seed, **({"vary": overrides} if overrides else {}), **summary}
     if callable(getattr(sim, "state", None)):  # optional: the world as the run left it
         try:
             summary["world"] = sim.state()
@@ -288,38 +289,52 @@ def combine(runs: list[dict]) -> dict:
 _WORKER: dict = {}
 
 
-def _worker_init(spec_dict: dict, stop) -> None:
-    # Each worker builds its own registry and world once and reuses them for its episodes.
-    _WORKER["spec"] = Spec(**spec_dict)
+def worker_init(specs: list[dict], stop) -> None:
+    """Start a worker: it builds its registry and world once, at its first episode, and
+    reuses them for every episode (of any of the trees ``specs`` describe)."""
+    _WORKER.clear()
+    _WORKER["specs"] = [Spec(**spec) for spec in specs]
     _WORKER["stop"] = stop
 
 
-def _worker_episode(seed: int, index: int) -> dict:
+def worker_episode(task: tuple) -> dict:
+    """One episode in a worker: ``task`` is (spec index, seed, episode index, scene overrides)."""
     from btuf_cli.running import compile as compiler
     from btuf_cli.document import store
     from btuf_cli.plugins.registry import load_registry
 
-    spec: Spec = _WORKER["spec"]
+    which, seed, index, overrides = task
+    spec: Spec = _WORKER["specs"][which]
     stop = _WORKER["stop"]
     if stop.is_set():
         return {"seed": seed, "skipped": True}
     try:
         if "registry" not in _WORKER:
             registry = load_registry(spec.no_plugins)
-            tree = store.loads(spec.tree_text, spec.tree_where)
-            _WORKER["registry"] = registry
-            _WORKER["plan"] = compiler.plan(tree, registry, spec.simulator)
+            _WORKER["registry"], _WORKER["plans"] = registry, {}
             _WORKER["sim"] = sim = make_world(registry, spec.simulator, False, spec.sim_options)
             from multiprocessing.util import Finalize
 
             Finalize(None, close_world, (sim,), exitpriority=10)  # when the worker exits
-        return episode(spec, seed, _WORKER["registry"], _WORKER["sim"], _WORKER["plan"], index=index,
-                       should_stop=stop.is_set)
+        plans = _WORKER["plans"]
+        if which not in plans:
+            tree = store.loads(spec.tree_text, spec.tree_where)
+            plans[which] = compiler.plan(tree, _WORKER["registry"], spec.simulator)
+        return episode(spec, seed, _WORKER["registry"], _WORKER["sim"], plans[which], index=index,
+                       should_stop=stop.is_set, overrides=overrides)
     except BtufError as exc:
         return {"seed": seed, "error": str(exc), "code": exc.code, "traceback": exc.details}
     except Exception as exc:  # noqa: BLE001
         return {"seed": seed, "error": f"internal error: {type(exc).__name__}: {exc}", "code": INTERNAL,
                 "traceback": traceback.format_exc()}
+
+
+def worker_close() -> None:
+    """Close the world a worker started in this process (the in-process executor)."""
+    sim = _WORKER.pop("sim", None)
+    if sim is not None:
+        close_world(sim)
+    _WORKER.clear()
 
 
 class WorkerDied(SimulatorError):
@@ -331,10 +346,18 @@ class WorkerDied(SimulatorError):
         self.results = results
 
 
-def run_parallel(spec: Spec, seeds: list[int], jobs: int, on_done=None) -> tuple[list[dict], bool]:
-    """Episodes in ``jobs`` worker processes (spawned: no state is shared with this one).
+def run_parallel(spec: Spec, seeds: list[int], jobs: int, on_done=None,
+                 overrides: list[dict | None] | None = None) -> tuple[list[dict], bool]:
+    """Episodes of one tree in ``jobs`` worker processes (``run_tasks``), in seed order."""
+    tasks = [(0, seed, i, overrides[i] if overrides else None) for i, seed in enumerate(seeds)]
+    return run_tasks([spec], tasks, jobs, None if on_done is None else lambda data, _n: on_done(data))
 
-    Returns the results in seed order and whether the run was interrupted (Ctrl-C): then
+
+def run_tasks(specs: list[Spec], tasks: list[tuple], jobs: int, on_done=None) -> tuple[list[dict], bool]:
+    """Episodes in ``jobs`` worker processes (spawned: no state is shared with this one);
+    ``tasks`` as ``worker_episode`` takes them; ``on_done(result, task number)`` as each ends.
+
+    Returns the results in task order and whether the run was interrupted (Ctrl-C): then
     pending episodes are cancelled, running ones are stopped (SIGINT) and what they
     report is kept.
     """
@@ -353,9 +376,9 @@ def run_parallel(spec: Spec, seeds: list[int], jobs: int, on_done=None) -> tuple
     # the pool's bookkeeping could otherwise hang the pool.
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
-        pool = ProcessPoolExecutor(max_workers=jobs, mp_context=context, initializer=_worker_init,
-                                   initargs=(asdict(spec), stop))
-        futures = {pool.submit(_worker_episode, seed, i): seed for i, seed in enumerate(seeds)}
+        pool = ProcessPoolExecutor(max_workers=jobs, mp_context=context, initializer=worker_init,
+                                   initargs=([asdict(spec) for spec in specs], stop))
+        futures = {pool.submit(worker_episode, task): n for n, task in enumerate(tasks)}
     finally:
         signal.signal(signal.SIGINT, previous)
     try:
@@ -366,30 +389,32 @@ def run_parallel(spec: Spec, seeds: list[int], jobs: int, on_done=None) -> tuple
                                 data.get("traceback"))
             results[futures[future]] = data
             if on_done is not None:
-                on_done(data)
+                on_done(data, futures[future])
             if data.get("stopped") == "interrupted":
                 raise KeyboardInterrupt
     except BrokenProcessPool:
         stop.set()
-        done = [results[seed] for seed in seeds if seed in results]
+        done = [results[n] for n in range(len(tasks)) if n in results]
         raise WorkerDied(
             f"a worker process died (killed by the system? out of memory?) after {len(done)} of "
-            f"{len(seeds)} episodes; the finished ones are in the trace", done
+            f"{len(tasks)} episodes; the finished ones are in the trace", done
         ) from None
     except KeyboardInterrupt:
         interrupted = True
         stop.set()  # running episodes end as interrupted within 64 ticks (engine.run's should_stop)
         for future in futures:
             future.cancel()
-        for future, seed in futures.items():
-            if future.cancelled() or seed in results:
+        for future, n in futures.items():
+            if future.cancelled() or n in results:
                 continue
             try:
                 data = future.result(timeout=30)
             except BaseException:  # noqa: BLE001 - a worker killed by the interrupt
                 continue
             if "error" not in data and not data.get("skipped"):
-                results[seed] = data
+                results[n] = data
+                if on_done is not None:
+                    on_done(data, n)
     except BaseException:
         stop.set()
         for future in futures:
@@ -397,4 +422,4 @@ def run_parallel(spec: Spec, seeds: list[int], jobs: int, on_done=None) -> tuple
         raise
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
-    return [results[seed] for seed in seeds if seed in results], interrupted
+    return [results[n] for n in range(len(tasks)) if n in results], interrupted

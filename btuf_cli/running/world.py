@@ -159,15 +159,16 @@ def restore(sim, doc: dict, scene_path: str | None, where: str) -> None:
         Blackboard.set(key, value)
 
 
-def start(sim, scene_path: str | None, seed: int) -> None:
-    """A new world: the scene as ``reset`` builds it, with a cleared blackboard."""
+def start(sim, scene_path: str | None, seed: int, overrides: dict | None = None) -> None:
+    """A new world: the scene as ``reset`` builds it (with ``overrides``, only passed when
+    there are some: simulators need not take them), with a cleared blackboard."""
     from py_trees.blackboard import Blackboard
 
     from btuf_cli.errors import SimulatorError
 
     Blackboard.clear()
     try:
-        sim.reset(scene_path, seed)
+        sim.reset(scene_path, seed, overrides) if overrides else sim.reset(scene_path, seed)
     except BtufError:
         raise
     except Exception as exc:  # noqa: BLE001

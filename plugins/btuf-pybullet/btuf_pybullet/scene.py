@@ -25,6 +25,7 @@ _SCHEMA: dict[str, dict[str, tuple]] = {
         "format": ("int", None, (1, 1)),
         "name": ("str", None, None),
         "description": ("str", "", None),
+        "disturb": ("strlist", [], None),  # disturbances during every run (DISTURBANCES)
     },
     "physics": {
         "rate_hz": ("int", 240, (60, 2000)),
@@ -123,6 +124,10 @@ def _check(where: str, kind: str, value, bounds):
         if not bounds[0] <= value <= bounds[1]:
             raise _Invalid(f"{where} = {value} is out of range [{bounds[0]:g}, {bounds[1]:g}]")
         return float(value)
+    if kind == "strlist":
+        if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+            raise _Invalid(f"{where} must be a list of strings")
+        return [parse_disturbance(v) for v in value]
     n = _SIZES[kind]
     if not isinstance(value, list) or len(value) != n or not all(_number(v) for v in value):
         raise _Invalid(f"{where} must be a list of {n} numbers")
@@ -170,8 +175,9 @@ def _looks_like_urdf(path: str) -> bool:
     return b"<robot" in head
 
 
-def load_scene(path: str) -> SimpleNamespace:
-    """Parse and validate ``path``; return sections as namespaces with defaults filled."""
+def load_scene(path: str, overrides: dict | None = None) -> SimpleNamespace:
+    """Parse and validate ``path``; return sections as namespaces with defaults filled,
+    and ``overrides`` put in (``apply_overrides``)."""
     try:
         with open(path, "rb") as handle:
             doc = tomllib.load(handle)
@@ -238,4 +244,93 @@ def load_scene(path: str) -> SimpleNamespace:
         if not _looks_like_urdf(resolved):
             _fail(path, f"{section}.urdf = {urdf!r} is not a URDF file (no <robot> element)")
         getattr(scene, section).urdf_path = resolved
+    return apply_overrides(scene, overrides)
+
+
+# --- what a run may vary (btuf run/sweep --vary, --grid) and disturb (--disturb) -----
+
+#: Scene fields that ``--vary``/``--grid`` may set, as {path: (section, key, help)}; the
+#: bounds are the schema's. ``object.position.x``/``.y`` replace the scene's random offset
+#: of the cube from ``object.xy`` (so the other draws of the seed stay as they were).
+VARIABLES: dict[str, tuple[str, str, str]] = {
+    "object.mass": ("object", "mass", "the cube's mass, kg"),
+    "object.friction": ("object", "friction", "the cube's lateral friction"),
+    "object.position.x": ("object.randomize", "x", "the cube's x offset from object.xy, m"),
+    "object.position.y": ("object.randomize", "y", "the cube's y offset from object.xy, m"),
+    "object.yaw": ("object.randomize", "yaw", "the cube's yaw offset from object.yaw, rad"),
+    "obstacle.probability": ("obstacle", "probability", "the chance that the obstacle is there"),
+    "obstacle.mass": ("obstacle", "mass", "the obstacle's mass, kg"),
+    "obstacle.friction": ("obstacle", "friction", "the obstacle's lateral friction"),
+    "table.friction": ("table", "friction", "the table top's lateral friction"),
+    "robot.grip_force": ("robot", "grip_force", "newtons per finger"),
+    "physics.gravity": ("physics", "gravity", "m/s^2"),
+}
+
+#: The forms of a disturbance (``--disturb`` or the scene's ``disturb`` list). WHEN is a
+#: simulated time in seconds (``2.5``) or the moment an action starts, optionally later
+#: by some seconds (``LiftObjectFromTableWithArm+0.3``).
+DISTURBANCES = (
+    "obstacle.appear@WHEN (the scene's obstacle appears, if the seed draws one)",
+    "object.impulse=IX,IY,IZ@WHEN (an impulse on the cube, N*s)",
+    "object.move=X,Y,Z@WHEN / obstacle.move=X,Y,Z@WHEN (the operator puts a body there, m)",
+)
+_DISTURB_TARGETS = {"obstacle.appear": 0, "object.impulse": 3, "object.move": 3, "obstacle.move": 3}
+
+
+def bounds(path: str) -> tuple[float, float]:
+    """The schema's (low, high) for a variable field."""
+    section, key, _ = VARIABLES[path]
+    return _SCHEMA[section][key][2]
+
+
+def parse_disturbance(text: str) -> SimpleNamespace:
+    """``what[=numbers]@when`` as (what, values, at time | None, after action | None, delay)."""
+    import re
+
+    forms = "; forms: " + "; ".join(DISTURBANCES)
+    match = re.fullmatch(r"\s*([a-z.]+)(?:=([^@]*))?@\s*([A-Za-z_][A-Za-z0-9_]*)?\s*(?:\+?\s*([0-9.eE+-]+))?\s*",
+                         text)
+    if not match or match.group(1) not in _DISTURB_TARGETS:
+        raise _Invalid(f"disturbance {text!r} is not understood{forms}")
+    what, raw, action, number = match.groups()
+    count = _DISTURB_TARGETS[what]
+    try:
+        values = [float(v) for v in raw.split(",")] if raw else []
+        when = float(number) if number else 0.0
+    except ValueError:
+        raise _Invalid(f"disturbance {text!r}: numbers expected{forms}") from None
+    if len(values) != count or not all(math.isfinite(v) and abs(v) <= 5.0 for v in values):
+        raise _Invalid(f"disturbance {text!r}: {what} takes {count or 'no'} value(s)"
+                       f"{' (each within 5)' if count else ''}{forms}")
+    if action is None and number is None:
+        raise _Invalid(f"disturbance {text!r}: say when, after @ (seconds, or an action's name){forms}")
+    if not (math.isfinite(when) and 0.0 <= when <= 3600.0):
+        raise _Invalid(f"disturbance {text!r}: the time must be between 0 and 3600 s")
+    return SimpleNamespace(what=what, values=values, at=None if action else when, action=action,
+                           delay=when if action else 0.0, text=text.strip())
+
+
+def apply_overrides(scene: SimpleNamespace, overrides: dict | None) -> SimpleNamespace:
+    """The scene with ``overrides`` ({variable path: number, "disturb": [text, ...]}) put in;
+    BtufError naming the valid paths for anything else. Changes ``scene`` in place."""
+    name = os.path.basename(scene.path)
+    for path, value in (overrides or {}).items():
+        if path == "disturb":
+            try:
+                scene.disturb = list(scene.disturb) + [parse_disturbance(t) for t in value]
+            except _Invalid as exc:
+                _fail(scene.path, str(exc))
+            continue
+        if path not in VARIABLES:
+            raise BtufError(f"{name}: {path!r} cannot be varied; variable fields: {', '.join(VARIABLES)}")
+        section, key, _ = VARIABLES[path]
+        low, high = bounds(path)
+        if not _number(value) or not (math.isfinite(value) and low <= value <= high):
+            raise BtufError(f"{name}: {path} = {value!r} is out of range [{low:g}, {high:g}]")
+        table = scene
+        for part in section.split("."):
+            table = getattr(table, part, None)
+            if table is None:
+                raise BtufError(f"{name}: {path}: the scene has no [{section.split('.')[0]}]")
+        setattr(table, key, [float(value)] * 2 if _SCHEMA[section][key][0] == "range" else float(value))
     return scene

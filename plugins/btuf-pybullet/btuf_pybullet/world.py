@@ -19,7 +19,7 @@ from btuf_cli.api import BtufError, SimulatorError
 from . import board, geom, png
 from .quiet_pybullet import p
 from .robot import Panda
-from .scene import load_scene
+from .scene import DISTURBANCES, VARIABLES, bounds, load_scene
 
 
 GUARD_SLACK = 0.02  # m added to every prefilter box (see Guard)
@@ -100,6 +100,12 @@ class Guard:
         return near
 
 
+def _fits(scene):
+    if scene.obstacle is None and any(d.what.startswith("obstacle.") for d in scene.disturb):
+        raise BtufError(f"{os.path.basename(scene.path)}: the scene has no obstacle to disturb")
+    return scene
+
+
 class World:
     """A PyBullet world with the thesis's Panda, table, object and optional obstacle.
 
@@ -123,6 +129,16 @@ class World:
     :class:`~btuf_pybullet.skill_base.MotionSkill` drives it.
     """
 
+    #: what ``btuf run/sweep --vary`` may set: {path: (low, high, help)} (btuf_cli.api)
+    variables = {path: (*bounds(path), why) for path, (_s, _k, why) in VARIABLES.items()}
+    #: the forms of ``--disturb`` (btuf_cli.api)
+    disturbances = DISTURBANCES
+
+    @staticmethod
+    def check_overrides(scene_path: str, overrides: dict) -> None:
+        """Raise BtufError when ``overrides`` do not fit the scene (before any world starts)."""
+        _fits(load_scene(scene_path, overrides))
+
     def __init__(self, gui: bool = False, **options):
         if options:
             raise BtufError(f"pybullet simulator: unknown option(s) {', '.join(sorted(options))} "
@@ -144,11 +160,13 @@ class World:
         self.static_bodies = frozenset()
         self.contacts: dict[tuple[int, int], float] = {}
         self.removed: set[str] = set()
+        self.pending: list = []
 
     # -- building ---------------------------------------------------------
-    def reset(self, scene_path: str, seed: int) -> None:
-        """Build the world from a scene file; the seed draws every random offset."""
-        scene = load_scene(scene_path)  # a bad file leaves the current world as it was
+    def reset(self, scene_path: str, seed: int, overrides: dict | None = None) -> None:
+        """Build the world from a scene file; the seed draws every random offset;
+        ``overrides`` change scene fields and add disturbances (``scene.apply_overrides``)."""
+        scene = _fits(load_scene(scene_path, overrides))  # a bad file leaves the current world as it was
         self._require_connected()
         self.robot = None  # until the new world is complete, step() refuses
         try:
@@ -187,6 +205,10 @@ class World:
 
         self.object_size = scene.object.size
         self.object = self._load_object(scene, rng)
+        self.pending = list(scene.disturb)  # disturbances still to come
+        self.disturbed: list[dict] = []  # those that happened: what, when
+        self.started: dict[str, float] = {}  # when each action first took the arm
+        self.hidden_obstacle = None
         self.obstacle = self._load_obstacle(scene, rng)
         self.obstacle_size = list(scene.obstacle.size) if self.obstacle is not None else None
         self.static_bodies = frozenset((self.plane, self.pedestal, self.table))  # never move
@@ -245,7 +267,43 @@ class World:
         obj = self.object_pose()[0]
         x = obj[0] - self.object_size / 2 - draws[1] - ob.size[0] / 2
         pos = [x, obj[1] + draws[2], self.table_top + ob.size[2] / 2 + 0.0005]
+        if any(d.what == "obstacle.appear" for d in self.pending):  # built when it appears
+            self.hidden_obstacle = (ob.size, pos, draws[3], ob.mass, ob.friction, ob.color)
+            return None
         return self._box(ob.size, pos, draws[3], ob.mass, ob.friction, ob.color)
+
+    # -- disturbances (scene ``disturb``, ``btuf run --disturb``) -----------
+    def _disturb(self) -> None:
+        """Before a tick's physics: let the disturbances that are due happen, physically."""
+        skill = self.active_skill
+        if skill is not None:
+            self.started.setdefault(type(skill).__name__, self.time)
+        due = [d for d in self.pending if (self.time >= d.at - 1e-9 if d.action is None else
+                                           d.action in self.started
+                                           and self.time >= self.started[d.action] + d.delay - 1e-9)]
+        for d in due:
+            self.pending.remove(d)
+            body = self.object if d.what.startswith("object.") else self.obstacle
+            if d.what == "obstacle.appear":
+                if self.hidden_obstacle is None:
+                    continue  # the seed drew no obstacle
+                self.obstacle = self._box(*self.hidden_obstacle)
+                self.hidden_obstacle = None
+                self.obstacle_size = list(self.scene.obstacle.size)
+                self.names[self.obstacle] = "obstacle"
+                self.start["obstacle"] = self.object_pose(self.obstacle)[0]
+            elif body is None:
+                continue
+            elif d.what.endswith(".impulse"):  # one physics step of force J/dt at the centre of mass
+                dt = self.tick_period / self.steps_per_tick
+                pos, _ = self.object_pose(body)
+                p.applyExternalForce(body, -1, [v / dt for v in d.values], pos, p.WORLD_FRAME,
+                                     physicsClientId=self.client)
+            else:  # moved by the operator
+                _, orn = self.object_pose(body)
+                p.resetBasePositionAndOrientation(body, d.values, orn, physicsClientId=self.client)
+                p.resetBaseVelocity(body, [0, 0, 0], [0, 0, 0], physicsClientId=self.client)
+            self.disturbed.append({"what": d.text, "time": round(self.time, 6)})
 
     # -- running ----------------------------------------------------------
     def step(self) -> None:
@@ -260,6 +318,8 @@ class World:
         if guard is not None and self.guard_trip is None:  # right after reset: ask all, per step
             near = guard.static_near(robot, c) if self.steps else guard.static
         watch = guard is not None and bool(near or guard.moving)
+        if self.pending:
+            self._disturb()
         for _ in range(self.steps_per_tick):
             step(physicsClientId=c)
             self.steps += 1
@@ -375,6 +435,8 @@ class World:
                 "moved": round(geom.norm([a - b for a, b in zip(now, self.start[name])]), 4),
                 "on_table": abs(now[2] - self.start[name][2]) < 0.01,
             }
+        if self.disturbed:
+            result["disturbances"] = list(self.disturbed)
         return result
 
     # -- world files (btuf run --world, btuf world) -----------------------

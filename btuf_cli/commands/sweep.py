@@ -1,0 +1,174 @@
+"""The `sweep` command: how robust is each tree? Every tree runs over the same episodes
+(same seeds, same variations, same disturbances), the results go into a results file
+as they finish, and a report with confidence intervals and a picture comes out.
+
+Only cheap modules at module level: the simulator, py_trees and matplotlib are
+imported inside the command.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+from btuf_cli.commands.base import command, state
+from btuf_cli.errors import BtufError
+
+EXECUTORS = ("local", "ray")
+
+
+@command("sweep")
+def sweep_cmd(
+    trees: List[Path] = typer.Argument(..., help="The tree files to compare; none is changed.", metavar="TREE..."),
+    scene: Optional[str] = typer.Option(None, "--scene", help="A registered scene or a scene file."),
+    simulator: str = typer.Option("pybullet", "--simulator", help="The simulator."),
+    episodes: int = typer.Option(..., "--episodes", help="Episodes per tree (and per grid cell): seeds SEED…SEED+N-1."),
+    seed: int = typer.Option(0, "--seed", help="The first episode's seed."),
+    vary: Optional[List[str]] = typer.Option(
+        None, "--vary", help="PATH=VALUE or PATH=LOW..HIGH (drawn per episode from its seed); repeatable."),
+    grid: Optional[List[str]] = typer.Option(None, "--grid", help="PATH=V1,V2,…: every value, a grid axis (at most two)."),
+    disturb: Optional[List[str]] = typer.Option(
+        None, "--disturb", help="A disturbance during every episode, e.g. obstacle.appear@ReachObjectWithArm."),
+    output: Path = typer.Option(..., "--output", "-o", help="The report (JSON)."),
+    results: Optional[Path] = typer.Option(
+        None, "--results", help="The results file (JSON Lines; default: REPORT's name with .results.jsonl)."),
+    picture: Optional[Path] = typer.Option(None, "--picture", help="The picture (PNG; default: REPORT's name with .png)."),
+    resume: bool = typer.Option(False, "--resume", help="Continue the sweep its results file holds."),
+    jobs: int = typer.Option(1, "--jobs", "-j", help="Worker processes (or Ray actors); same results as --jobs 1."),
+    executor: str = typer.Option("local", "--executor", help="local (this machine) or ray (a Ray cluster)."),
+    address: Optional[str] = typer.Option(None, "--address", help="With --executor ray: the cluster (default: start a local one)."),
+    max_ticks: Optional[int] = typer.Option(None, "--max-ticks", help="Stop (and fail) an episode after N ticks."),
+    timeout: float = typer.Option(600.0, "--timeout", help="Stop (and fail) an episode after this many SIMULATED seconds."),
+    as_json: bool = typer.Option(False, "--json", help="Print the report on stdout too."),
+):
+    """Run every TREE over the same varied episodes; write the report (success rate with
+    95% interval per tree and grid cell, most common failure, means) and its picture."""
+    import gc
+
+    gc.enable()
+    from btuf_cli.commands.run import _capped_jobs, _simulator_output_to_stderr
+    from btuf_cli.document import store
+    from btuf_cli.running.episodes import Spec, make_world, resolve_scene
+    from btuf_cli.plugins.registry import load_registry, warn_broken
+    from btuf_cli.sweeps import executor as executors
+    from btuf_cli.sweeps import report as reports
+    from btuf_cli.sweeps import results as stored
+    from btuf_cli.sweeps import variation as variations
+
+    if episodes < 1:
+        raise BtufError("--episodes must be at least 1")
+    if jobs < 1:
+        raise BtufError("--jobs must be at least 1")
+    if executor not in EXECUTORS:
+        raise BtufError(f"--executor must be one of {', '.join(EXECUTORS)}")
+    if address is not None and executor != "ray":
+        raise BtufError("--address is for --executor ray")
+    if max_ticks is not None and max_ticks < 1:
+        raise BtufError("--max-ticks must be at least 1")
+    if not 0 < timeout < float("inf"):
+        raise BtufError("--timeout must be a positive, finite number of simulated seconds")
+    if executor == "ray":
+        executors.ray_module()  # exit 2 with the install command, before any work
+    results = results or output.with_name(output.stem + ".results.jsonl")
+    picture = picture or output.with_name(output.stem + ".png")
+    outputs = [(output, "the report"), (results, "the results"), (picture, "the picture")]
+    if len({Path(p).resolve() for p, _ in outputs}) < 3:
+        raise BtufError("the report, the results file and the picture must be three different files")
+    texts, names = [], []
+    for tree in trees:
+        for path, what in outputs:
+            store.refuse_overwrite(path, tree, what)
+        texts.append(store.read_text(tree))
+        store.loads(texts[-1], str(tree))
+        names.append(str(tree))
+    if len(set(names)) < len(names):
+        raise BtufError("a tree is given twice")
+
+    registry = load_registry(state["no_plugins"])
+    warn_broken(registry)
+    if simulator not in registry.entries["simulators"]:
+        make_world(registry, simulator, False)  # raises the explained error
+    scene_name, scene_path = resolve_scene(registry, simulator, scene)
+    variables, _ = variations.simulator_offers(registry, simulator)
+    variation = variations.parse(vary, grid, disturb, variables, simulator)
+    variations.check(variation, registry, simulator, scene_path)
+    from btuf_cli.running import compile as compiler
+    from btuf_cli.document.cache import fingerprint
+
+    for text, name in zip(texts, names):
+        compiler.plan(store.loads(text, name), registry, simulator)  # unknown leaves: exit 2 now
+
+    specs = [Spec(tree_text=text, tree_where=name, simulator=simulator, scene=scene_path, max_ticks=max_ticks,
+                  timeout=timeout, no_plugins=state["no_plugins"]) for text, name in zip(texts, names)]
+    cells = variation.cells() or [{}]
+    meta = {"simulator": simulator, "scene": scene_name, "seed": seed, "episodes": episodes,
+            "variation": variation.as_dict(), "max_ticks": max_ticks, "timeout": timeout}
+    header = {"btuf_sweep": stored.FORMAT, **meta,
+              "trees": [{"tree": n, "fingerprint": fingerprint(t)} for n, t in zip(names, texts)]}
+    header = json.loads(json.dumps(header))  # as the file will hold it (tuples become lists)
+    # episode-major order: an interrupted sweep holds paired results of every tree
+    plan = [(t, c, e) for c in range(len(cells)) for e in range(episodes) for t in range(len(trees))]
+
+    with store.locked(store.target(results)):  # one sweep at a time writes a results file
+        found, records, keep = stored.read(results)
+        if found is not None and not resume:
+            raise BtufError(f"{results}: holds an earlier sweep; add --resume to continue it, or remove it")
+        if found is not None and found != header:
+            raise BtufError(f"{results}: holds a different sweep (other trees, scene, seeds or variation); "
+                            "give another --results or remove it")
+        done = {(r["tree"], r["cell"], r["episode"]) for r in records}
+        todo = [key for key in plan if key not in done]
+        tasks = [(t, seed + e, e, variation.overrides(seed + e, cells[c])) for t, c, e in todo]
+        if resume and records:
+            print(f"btuf: resuming: {len(done)} of {len(plan)} episodes done, {len(todo)} to run", file=sys.stderr)
+        appender = stored.Appender(results, header, keep)
+        console = None
+        if sys.stderr.isatty():
+            from rich.console import Console
+
+            console = Console(stderr=True, highlight=False)
+        from btuf_cli.commands.run import _progress
+
+        progress = _progress(console, len(todo))
+
+        def on_done(data: dict, n: int) -> None:
+            if data.get("stopped") == "interrupted" or data.get("skipped"):
+                return  # stopped halfway: run again on --resume
+            t, c, e = todo[n]
+            vary_values = {k: v for k, v in (data.get("vary") or {}).items() if k != "disturb"}
+            record = {"tree": t, "cell": c, "episode": e, "seed": data["seed"], "vary": vary_values,
+                      **{k: data.get(k) for k in ("result", "ticks", "sim_time", "failed_node", "reason",
+                                                  "goal_met", "world")}}
+            appender.add(record)
+            records.append(record)
+            progress.done_one(data)
+
+        count = len(todo)
+        workers = _capped_jobs(jobs, max(count, 1)) if executor == "local" else jobs
+        try:
+            with _simulator_output_to_stderr(), progress:
+                interrupted = executors.run(specs, tasks, workers, on_done, executor, address)
+        except KeyboardInterrupt:
+            interrupted = True
+        finally:
+            appender.close()
+    report = reports.build(records, names, cells, len(plan), meta)
+    report["results"], report["picture"] = str(results), str(picture)
+    for line in reports.lines(report):
+        print(line, file=sys.stderr)
+    if interrupted:
+        print(f"btuf: interrupted: {len(records)} of {len(plan)} episodes are in {results}; "
+              "run the same command with --resume to finish", file=sys.stderr)
+        raise typer.Exit(130)
+    from btuf_cli.sweeps.plot import picture as draw
+
+    text = json.dumps(report, ensure_ascii=False, indent=2, sort_keys=True) + "\n"
+    store.write_atomic(output, text)
+    store.write_atomic(picture, draw(report, records))
+    print(f"btuf: wrote {output} and {picture}", file=sys.stderr)
+    if as_json:
+        print(text, end="")

@@ -1,0 +1,135 @@
+"""Where a sweep's episodes run: in this process (``--jobs 1``), in worker processes
+(``--jobs N``) or as Ray actors (``--executor ray``). Every worker builds its registry
+and world once and runs many episodes in it (``episodes.worker_init``/``worker_episode``:
+the same code everywhere), so every executor gives the same results for the same tasks.
+"""
+
+from __future__ import annotations
+
+import threading
+
+from btuf_cli.errors import INTERNAL, BtufError
+
+RAY_INSTALL = "pip install 'btuf-cli[ray]'"
+
+
+def run(specs: list, tasks: list[tuple], jobs: int, on_done, executor: str = "local",
+        address: str | None = None) -> bool:
+    """Run ``tasks`` (``worker_episode``'s), calling ``on_done(result, task number)`` as
+    each ends; returns whether Ctrl-C stopped it."""
+    if not tasks:
+        return False
+    if executor == "ray":
+        return _ray(specs, tasks, jobs, on_done, address)
+    if jobs > 1:
+        from btuf_cli.running.episodes import run_tasks
+
+        return run_tasks(specs, tasks, jobs, on_done)[1]
+    return _here(specs, tasks, on_done)
+
+
+def _checked(data: dict) -> dict:
+    if "error" in data:
+        raise BtufError(f"episode with seed {data['seed']}: {data['error']}", data.get("code", INTERNAL),
+                        data.get("traceback"))
+    return data
+
+
+def _here(specs, tasks, on_done) -> bool:
+    from dataclasses import asdict
+
+    from btuf_cli.running import episodes
+
+    episodes.worker_init([asdict(s) for s in specs], threading.Event())
+    try:
+        for n, task in enumerate(tasks):
+            data = _checked(episodes.worker_episode(task))
+            on_done(data, n)
+            if data.get("stopped") == "interrupted":
+                return True
+    except KeyboardInterrupt:
+        return True
+    finally:
+        episodes.worker_close()
+    return False
+
+
+def ray_module():
+    """Ray, or exit 2 with the install command."""
+    try:
+        import ray
+    except ImportError:
+        raise BtufError(f"--executor ray needs Ray, which is not installed: {RAY_INSTALL}") from None
+    return ray
+
+
+class _Never:
+    """A stop flag no one sets (Ray actors are stopped by ending them)."""
+
+    @staticmethod
+    def is_set() -> bool:
+        return False
+
+
+class RayWorker:
+    """A Ray actor: one world, many episodes."""
+
+    def __init__(self, specs: list[dict]):
+        from btuf_cli.running import episodes
+
+        episodes.worker_init(specs, _Never())
+
+    def episode(self, n: int, task: tuple) -> tuple[int, dict]:
+        from btuf_cli.running import episodes
+
+        return n, episodes.worker_episode(task)
+
+
+def _ray(specs, tasks, jobs, on_done, address) -> bool:
+    import os
+    import sys
+    from dataclasses import asdict
+
+    ray = ray_module()
+    local = address is None
+    try:
+        ray.init(address=address, num_cpus=jobs if local else None, include_dashboard=False,
+                 log_to_driver=False, logging_level="ERROR", configure_logging=True)
+    except Exception as exc:  # noqa: BLE001 - a cluster that is not there is bad input
+        raise BtufError(f"--executor ray: cannot start or reach Ray{'' if local else ' at ' + address}: "
+                        f"{type(exc).__name__}: {exc}") from None
+    interrupted = False
+    try:
+        remote = ray.remote(num_cpus=1)(RayWorker)
+        plain = [asdict(s) for s in specs]
+        actors = [remote.remote(plain) for _ in range(min(jobs, len(tasks)))]
+        queue = list(enumerate(tasks))
+        running = {}
+        for actor in actors:
+            if queue:
+                n, task = queue.pop(0)
+                running[actor.episode.remote(n, task)] = actor
+        while running:
+            ready, _ = ray.wait(list(running), num_returns=1)
+            actor = running.pop(ready[0])
+            n, data = ray.get(ready[0])
+            on_done(_checked(data), n)
+            if queue:
+                m, task = queue.pop(0)
+                running[actor.episode.remote(m, task)] = actor
+    except KeyboardInterrupt:
+        interrupted = True
+    except ray.exceptions.RayError as exc:
+        from btuf_cli.errors import SimulatorError
+
+        raise SimulatorError(f"a Ray worker failed: {type(exc).__name__}: {str(exc).splitlines()[0]}") from None
+    finally:
+        sys.stdout.flush()
+        with open(os.devnull, "w") as quiet:
+            saved = sys.stderr
+            sys.stderr = quiet
+            try:
+                ray.shutdown()
+            finally:
+                sys.stderr = saved
+    return interrupted

@@ -1,0 +1,94 @@
+"""The sweep's picture (matplotlib, imported here only): success rate against the varied
+parameter, one line per tree, with 95% intervals; a heat map per tree for two grid axes;
+bars per tree when nothing varies along an axis."""
+
+from __future__ import annotations
+
+import io
+
+from btuf_cli.sweeps.report import stats
+
+BINS = 8
+
+
+def _axis(report: dict, records: list[dict]):
+    """(parameter, [(x, records of the point)]) along the first grid axis, else the first range."""
+    grid = report["variation"]["grid"]
+    if grid:
+        path = next(iter(grid))
+        cells = report.get("cells") or [{"values": {path: grid[path][0]}}]
+        points = []
+        for x in grid[path]:
+            ids = {c for c, cell in enumerate(cells) if cell["values"][path] == x}
+            points.append((x, [r for r in records if r["cell"] in ids]))
+        return path, points
+    ranges = {p: v for p, v in report["variation"]["vary"].items() if isinstance(v, list)}
+    if not ranges:
+        return None, [(0, records)]
+    path = next(iter(ranges))
+    low, high = ranges[path]
+    width = (high - low) / BINS or 1.0
+    points = []
+    for b in range(BINS):
+        inside = [r for r in records if min(int((r["vary"][path] - low) / width), BINS - 1) == b]
+        if inside:
+            points.append((low + (b + 0.5) * width, inside))
+    return path, points
+
+
+def picture(report: dict, records: list[dict]) -> bytes:
+    """The PNG's bytes (the same bytes for the same report)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    matplotlib.rcParams["svg.hashsalt"] = "btuf"
+    trees = report["trees"]
+    grid = report["variation"]["grid"]
+    if len(grid) == 2:
+        (px, xs), (py, ys) = grid.items()
+        fig, axes = plt.subplots(1, len(trees), figsize=(4.2 * len(trees) + 1, 3.8), squeeze=False)
+        for i, tree in enumerate(trees):
+            ax = axes[0][i]
+            rate = [[0.0] * len(xs) for _ in ys]
+            for c, cell in enumerate(report["cells"]):
+                s = cell["trees"][i]
+                rate[ys.index(cell["values"][py])][xs.index(cell["values"][px])] = s["success_rate"] or 0.0
+            image = ax.imshow(rate, origin="lower", vmin=0, vmax=1, cmap="RdYlGn", aspect="auto")
+            for yi in range(len(ys)):
+                for xi in range(len(xs)):
+                    ax.text(xi, yi, f"{rate[yi][xi]:.0%}", ha="center", va="center", fontsize=9)
+            ax.set_xticks(range(len(xs)), [f"{v:g}" for v in xs])
+            ax.set_yticks(range(len(ys)), [f"{v:g}" for v in ys])
+            ax.set_xlabel(px)
+            ax.set_ylabel(py)
+            ax.set_title(tree, fontsize=9)
+        fig.colorbar(image, ax=axes[0].tolist(), label="success rate")
+    else:
+        fig, ax = plt.subplots(figsize=(6.4, 4.2))
+        path = None
+        for i, tree in enumerate(trees):
+            path, points = _axis(report, [r for r in records if r["tree"] == i])
+            xs = [x for x, _ in points]
+            ss = [stats(group) for _, group in points]
+            ys = [s["success_rate"] for s in ss]
+            err = [[y - s["ci95"][0] for y, s in zip(ys, ss)], [s["ci95"][1] - y for y, s in zip(ys, ss)]]
+            if path is None:
+                ax.bar([i], ys, yerr=err, capsize=6, label=tree)
+            else:
+                ax.errorbar(xs, ys, yerr=err, marker="o", capsize=4, label=tree)
+        ax.set_ylim(-0.03, 1.03)
+        ax.set_ylabel("success rate (95% interval)")
+        if path is None:
+            ax.set_xticks(range(len(trees)), trees, fontsize=8)
+        else:
+            ax.set_xlabel(path)
+        ax.legend(fontsize=8, loc="best")
+        ax.grid(alpha=0.3)
+    fig.suptitle(f"{report['scene']}: {report['episodes']} episodes per tree"
+                 + (" and cell" if report.get("cells") else ""), fontsize=10)
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=100, metadata={"Software": None})
+    plt.close(fig)
+    return buffer.getvalue()

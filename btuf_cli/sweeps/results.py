@@ -1,0 +1,75 @@
+"""A sweep's results file: JSON Lines, one line per finished episode, after a header line
+that says which sweep it belongs to.
+
+Append-only under the file's lock (``store.locked``: one sweep writes it at a time, and
+the kernel drops the lock of a killed one); each line is written in one ``write`` and
+synced, so a crash (kill -9, power loss) leaves at most a torn last line, which reading
+ignores and the next append cuts off. ``--resume`` reads what is there and runs the rest.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+from btuf_cli.document import store
+from btuf_cli.errors import BtufError
+
+FORMAT = 1
+
+
+def read(path: Path) -> tuple[dict | None, list[dict], int]:
+    """(header, records, length of the intact part in bytes); (None, [], 0) for no file."""
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        return None, [], 0
+    except OSError as exc:
+        raise store.os_error(path, exc, "read the results file") from None
+    header, records, good = None, [], 0
+    for line in data.splitlines(keepends=True):
+        if not line.endswith(b"\n"):
+            break  # torn by a crash
+        try:
+            item = json.loads(line)
+        except (ValueError, UnicodeDecodeError):
+            break
+        if header is None:
+            if not isinstance(item, dict) or item.get("btuf_sweep") != FORMAT:
+                raise BtufError(f"{path}: not a btuf sweep results file")
+            header = item
+        else:
+            records.append(item)
+        good += len(line)
+    return header, records, good
+
+
+class Appender:
+    """Appends records to an open results file (inside ``store.locked``)."""
+
+    def __init__(self, path: Path, header: dict, keep: int):
+        """Start after the first ``keep`` intact bytes (cutting off a torn line), writing
+        ``header`` first when the file is new."""
+        self.path = path
+        try:
+            self.fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, store.new_file_mode())
+            os.ftruncate(self.fd, keep)
+            os.lseek(self.fd, keep, os.SEEK_SET)
+        except OSError as exc:
+            raise store.os_error(path, exc, "write the results file") from None
+        if keep == 0:
+            self.add(header)
+
+    def add(self, record: dict) -> None:
+        line = (json.dumps(record, ensure_ascii=False, sort_keys=True, separators=(",", ":")) + "\n").encode()
+        try:
+            view = memoryview(line)
+            while view:
+                view = view[os.write(self.fd, view):]
+            os.fsync(self.fd)
+        except OSError as exc:
+            raise store.os_error(self.path, exc, "write the results file") from None
+
+    def close(self) -> None:
+        os.close(self.fd)
