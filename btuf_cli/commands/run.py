@@ -62,18 +62,29 @@ def run_cmd(
     world: Optional[Path] = typer.Option(
         None, "--world", help="Continue in the world FILE holds (a missing FILE starts one) and save it back."
     ),
+    vary: Optional[List[str]] = typer.Option(
+        None, "--vary", help="A scene field: PATH=VALUE or PATH=LOW..HIGH (drawn per episode from its seed); repeatable."
+    ),
+    grid: Optional[List[str]] = typer.Option(
+        None, "--grid", help="PATH=V1,V2,…: the episodes once for every value (at most two axes)."
+    ),
+    disturb: Optional[List[str]] = typer.Option(
+        None, "--disturb", help="A disturbance during the run, e.g. object.impulse=0,0.3,0@LiftObjectFromTableWithArm."
+    ),
 ):
     """Run the tree in a simulator until its root succeeds or fails; exit 0 on success, 1 on failure
     (or, with --require-goal, when the goal does not hold after the run)."""
     options = dict(tree=tree, scene=scene, simulator=simulator, seed=seed, gui=gui, repeat=repeat, episodes=episodes,
                    jobs=jobs, max_ticks=max_ticks, timeout=timeout, as_json=as_json, trace=trace, snapshot=snapshot,
-                   btlog=btlog, require_goal=require_goal, check_promises=check_promises, sim_option=sim_option)
+                   btlog=btlog, require_goal=require_goal, check_promises=check_promises, sim_option=sim_option,
+                   varied=(vary, grid, disturb))
     if world is None:
         return _run(**options, world=None, given=set())
     from btuf_cli.document import store
 
-    if episodes is not None or jobs > 1:
-        raise BtufError("--world cannot be combined with --episodes or --jobs (a world file holds one world)")
+    if episodes is not None or jobs > 1 or vary or grid or disturb:
+        raise BtufError("--world cannot be combined with --episodes, --jobs, --vary, --grid or --disturb "
+                        "(a world file holds one world)")
     store.refuse_overwrite(world, tree, "the world")
     given = {name for name in ("scene", "simulator", "seed") if ctx.get_parameter_source(name).name != "DEFAULT"}
     with store.locked(store.target(world)):  # one run at a time continues a world
@@ -81,7 +92,7 @@ def run_cmd(
 
 
 def _run(tree, scene, simulator, seed, gui, repeat, episodes, jobs, max_ticks, timeout, as_json, trace, snapshot,
-         btlog, require_goal, check_promises, sim_option, world, given):
+         btlog, require_goal, check_promises, sim_option, world, given, varied=(None, None, None)):
     """`run` itself; with ``world``, its lock is held and ``given`` names the options the user set."""
     import gc
 
@@ -154,8 +165,19 @@ def _run(tree, scene, simulator, seed, gui, repeat, episodes, jobs, max_ticks, t
 
     plan = compiler.plan(document, registry, simulator)
     _warn_check(document, registry, simulator, scene_name, str(tree))
-    count = episodes or 1
-    seeds = [seed + i for i in range(count)]
+    from btuf_cli.sweeps import variation as variations
+
+    variation = variations.Variation()
+    if any(varied):
+        variables, _ = variations.simulator_offers(registry, simulator)
+        variation = variations.parse(*varied, variables, simulator)
+        variations.check(variation, registry, simulator, scene_path)
+        if variation.grid and repeat > 1:
+            raise BtufError("--grid and --repeat cannot be combined (a grid is many fresh worlds)")
+    cells = variation.cells() or [{}]
+    seeds = [seed + i for _ in cells for i in range(episodes or 1)]
+    overrides = [variation.overrides(s, cell) for cell in cells for s in seeds[:episodes or 1]]
+    count = len(seeds)
     spec = Spec(
         tree_text=text,
         tree_where=str(tree),
@@ -186,7 +208,7 @@ def _run(tree, scene, simulator, seed, gui, repeat, episodes, jobs, max_ticks, t
     try:
         with _simulator_output_to_stderr():
             results, interrupted = _simulate(spec, seeds, jobs, count, registry, simulator, gui, plan, console,
-                                             document.name, results)
+                                             document.name, results, overrides)
     except KeyboardInterrupt:
         interrupted = True
     except SimulatorError as exc:
@@ -241,7 +263,7 @@ def _warn_check(document, registry, simulator: str, scene: str | None, target: s
             print(f"btuf: warning: check: {finding.line()[len('error '):]}", file=sys.stderr)
 
 
-def _simulate(spec, seeds, jobs, count, registry, simulator, gui, plan, console, title, results):
+def _simulate(spec, seeds, jobs, count, registry, simulator, gui, plan, console, title, results, overrides):
     """Run every episode (in worker processes with --jobs), appending to ``results``
     (so a trace of finished episodes survives an error); returns (results, interrupted)."""
     from btuf_cli.running.episodes import close_world, episode, kept, make_world, run_parallel
@@ -250,7 +272,8 @@ def _simulate(spec, seeds, jobs, count, registry, simulator, gui, plan, console,
     if count > 1 and jobs > 1:
         progress = _progress(console, count)
         with progress:
-            results, interrupted = run_parallel(spec, seeds, min(jobs, count), on_done=progress.done_one)
+            results, interrupted = run_parallel(spec, seeds, min(jobs, count), on_done=progress.done_one,
+                                                overrides=overrides)
     else:
         sim = make_world(registry, simulator, gui, spec.sim_options)
         try:
@@ -261,7 +284,8 @@ def _simulate(spec, seeds, jobs, count, registry, simulator, gui, plan, console,
             view = _view(console, count, title)
             with view:
                 for index, episode_seed in enumerate(seeds):
-                    data = episode(spec, episode_seed, registry, sim, plan, view, index if count > 1 else None)
+                    data = episode(spec, episode_seed, registry, sim, plan, view, index if count > 1 else None,
+                                   overrides=overrides[index])
                     results.append(data)
                     if count > 1:
                         view.done_one(data)
