@@ -161,10 +161,6 @@ def _run(tree, scene, simulator, seed, gui, repeat, episodes, jobs, max_ticks, t
     if saved is not None:
         worlds.fits(saved, str(world), simulator, scene_name, scene_path)
 
-    from btuf_cli.running import compile as compiler
-
-    plan = compiler.plan(document, registry, simulator)
-    _warn_check(document, registry, simulator, scene_name, str(tree))
     from btuf_cli.sweeps import variation as variations
 
     variation = variations.Variation()
@@ -174,6 +170,11 @@ def _run(tree, scene, simulator, seed, gui, repeat, episodes, jobs, max_ticks, t
         variations.check(variation, registry, simulator, scene_path)
         if variation.grid and repeat > 1:
             raise BtufError("--grid and --repeat cannot be combined (a grid is many fresh worlds)")
+
+    from btuf_cli.running import compile as compiler
+
+    plan = compiler.plan(document, registry, simulator)
+    _warn_check(document, registry, simulator, scene_name, str(tree))
     cells = variation.cells() or [{}]
     seeds = [seed + i for _ in cells for i in range(episodes or 1)]
     overrides = [variation.overrides(s, cell) for cell in cells for s in seeds[:episodes or 1]]

@@ -1,0 +1,198 @@
+"""btuf sweep and run --vary/--grid/--disturb without physics: the variation, the
+results file, the report, and the one-line errors (exit 2) for bad input."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import pytest
+
+from btuf_cli.errors import BtufError
+from btuf_cli.sweeps import report, results, variation
+from btuf_testing import run_btuf
+
+VARIABLES = {"object.mass": (0.001, 5.0, "kg"), "obstacle.probability": (0.0, 1.0, ""),
+             "object.position.x": (-0.5, 0.5, "m")}
+
+
+def parse(vary=(), grid=(), disturb=()):
+    return variation.parse(list(vary), list(grid), list(disturb), VARIABLES, "pybullet")
+
+
+def test_values_ranges_and_grids_are_parsed():
+    v = parse(["object.mass=0.2", "object.position.x=-0.06..0.06"], ["obstacle.probability=0,0.5,1"])
+    assert v.fixed == (("object.mass", 0.2),)
+    assert v.ranges == (("object.position.x", -0.06, 0.06),)
+    assert v.cells() == [{"obstacle.probability": p} for p in (0.0, 0.5, 1.0)]
+    assert v.as_dict()["vary"] == {"object.mass": 0.2, "object.position.x": [-0.06, 0.06]}
+
+
+@pytest.mark.parametrize("vary, grid, words", [
+    (["object.mas=0.2"], [], "unknown scene field 'object.mas'; variable fields: object.mass, "),
+    (["object.mass"], [], "expected PATH=VALUE or PATH=LOW..HIGH"),
+    (["object.mass=heavy"], [], "'heavy' is not a number"),
+    (["object.mass=0.5..0.1"], [], "the low end is above the high end"),
+    (["object.mass=9"], [], "out of range [0.001, 5]"),
+    (["object.mass=0.1,0.2"], [], "use --grid object.mass=0.1,0.2"),
+    (["object.mass=0.1"], ["object.mass=0.2,0.3"], "given twice"),
+    ([], ["object.mass=0.1,0.1"], "a value is given twice"),
+    ([], ["object.mass=nan"], "not a finite number"),
+    ([], ["object.mass=1,2", "obstacle.probability=0,1", "object.position.x=0,0.1"], "at most two axes"),
+])
+def test_bad_specs_say_what_is_wrong(vary, grid, words):
+    with pytest.raises(BtufError) as caught:
+        parse(vary, grid)
+    assert words in str(caught.value) and caught.value.code == 2
+
+
+def test_a_simulator_without_variable_fields_refuses_vary():
+    with pytest.raises(BtufError, match="cannot vary scene fields"):
+        variation.parse(["object.mass=1"], [], [], None, "null")
+
+
+def test_a_range_is_drawn_per_seed_the_same_everywhere():
+    v = parse(["object.mass=0.05..0.5", "obstacle.probability=0.5"], ["object.position.x=0,0.1"])
+    first = [v.overrides(seed, cell) for cell in v.cells() for seed in range(20)]
+    assert first == [v.overrides(seed, cell) for cell in v.cells() for seed in range(20)]
+    masses = [o["object.mass"] for o in first[:20]]
+    assert all(0.05 <= m <= 0.5 for m in masses) and len(set(masses)) == 20
+    assert masses == [o["object.mass"] for o in first[20:]]  # the same draw in every cell (paired)
+    assert {o["object.position.x"] for o in first} == {0.0, 0.1}
+    assert v.overrides(3, {}) | {} == {"object.mass": masses[3], "obstacle.probability": 0.5}
+    assert variation.Variation().overrides(0, {}) is None
+
+
+def test_wilson_interval_matches_the_formula_at_known_points():
+    assert report.wilson(0, 10) == pytest.approx((0.0, 0.27753), abs=1e-5)
+    assert report.wilson(5, 10) == pytest.approx((0.23659, 0.76341), abs=1e-5)
+    assert report.wilson(100, 100) == pytest.approx((0.96301, 1.0), abs=1e-5)
+    assert report.wilson(0, 0) == (0.0, 1.0)
+
+
+def record(tree, episode, ok, node=None, reason=None, cell=0, ticks=10):
+    return {"tree": tree, "cell": cell, "episode": episode, "seed": episode, "vary": {},
+            "result": "SUCCESS" if ok else "FAILURE", "ticks": ticks, "sim_time": ticks / 30,
+            "failed_node": node, "reason": reason, "goal_met": ok or None, "world": {}}
+
+
+def test_report_per_tree_paired_and_common_failure():
+    recs = [record(0, e, e % 2 == 0, "a2", "blocked" if e != 3 else "other") for e in range(6)]
+    recs += [record(1, e, True, ticks=20) for e in range(6)]
+    built = report.build(list(reversed(recs)), ["plain", "chained"], [{}], 12, {"scene": "s", "episodes": 6})
+    assert built == report.build(recs, ["plain", "chained"], [{}], 12, {"scene": "s", "episodes": 6})
+    plain, chained = built["summary"]
+    assert (plain["successes"], plain["episodes"], plain["success_rate"]) == (3, 6, 0.5)
+    assert plain["common_failure"] == {"node": "a2", "reason": "blocked", "count": 3}
+    assert chained["mean_ticks"] == 20 and chained["common_failure"] is None
+    assert built["paired"] == [{"a": "plain", "b": "chained", "episodes": 6, "both": 3, "only_a": 0, "only_b": 3,
+                                "neither": 0}]
+    assert built["complete"] and "cells" not in built
+
+
+def test_report_per_grid_cell():
+    recs = [record(0, e, c == 1, "a1", "x", cell=c) for c in (0, 1) for e in range(3)]
+    built = report.build(recs, ["t"], [{"object.mass": 0.1}, {"object.mass": 0.5}], 8, {})
+    assert [c["trees"][0]["success_rate"] for c in built["cells"]] == [0.0, 1.0]
+    assert not built["complete"] and built["finished_episodes"] == 6
+
+
+def test_results_file_survives_a_torn_last_line(tmp_path):
+    path = tmp_path / "r.jsonl"
+    header = {"btuf_sweep": results.FORMAT, "trees": []}
+    out = results.Appender(path, header, 0)
+    out.add(record(0, 0, True))
+    out.close()
+    with open(path, "ab") as handle:
+        handle.write(b'{"tree": 0, "cell"')  # a crash in the middle of a line
+    found, recs, keep = results.read(path)
+    assert found == header and len(recs) == 1 and keep < path.stat().st_size
+    out = results.Appender(path, header, keep)
+    out.add(record(0, 1, False))
+    out.close()
+    assert [r["episode"] for r in results.read(path)[1]] == [0, 1]
+    assert path.read_bytes().count(b"\n") == 3
+
+
+def test_results_file_of_something_else_is_refused(tmp_path):
+    path = tmp_path / "r.jsonl"
+    path.write_text('{"a": 1}\n')
+    with pytest.raises(BtufError, match="not a btuf sweep results file"):
+        results.read(path)
+
+
+# --- through the command line (exit 2 before any episode runs) ---------------------
+
+@pytest.fixture
+def tree(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert run_btuf("new", "t.toml")[0] == 0
+    assert run_btuf("add-action", "t.toml", "ReachObjectWithArm")[0] == 0
+    return tmp_path / "t.toml"
+
+
+def unchanged(tree):
+    before = tree.read_bytes(), (tree.parent / ".t.toml.history").read_bytes()
+    return lambda: (tree.read_bytes(), (tree.parent / ".t.toml.history").read_bytes()) == before
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--vary", "object.weight=1"], "unknown scene field 'object.weight'; variable fields: object.mass, object.friction"),
+    (["--grid", "object.mass=1,,2"], "is not a number"),
+    (["--vary", "obstacle.probability=0.5", "--scene", "pick_place"], "the scene has no [obstacle]"),
+    (["--disturb", "object.kick@3"], "disturbance 'object.kick@3' is not understood; forms: obstacle.appear@WHEN"),
+    (["--disturb", "object.impulse=1,2@3"], "object.impulse takes 3 value(s)"),
+    (["--disturb", "obstacle.appear@", "--scene", "pick_place_obstacle"], "say when"),
+    (["--disturb", "obstacle.appear@1", "--scene", "pick_place"], "the scene has no obstacle to disturb"),
+])
+@pytest.mark.parametrize("command", ["run", "sweep"])
+def test_bad_variation_is_one_line_and_exit_2(tree, args, words, command):
+    same = unchanged(tree)
+    extra = ["--episodes", "2"] + (["-o", "r.json"] if command == "sweep" else [])
+    code, out, err = run_btuf(command, tree, *extra, *args)
+    assert code == 2 and out == "" and err.count("\n") == 1 and err.startswith("btuf: error: ")
+    assert words in err, err
+    assert same() and not (tree.parent / "r.results.jsonl").exists()
+
+
+def test_executor_ray_without_ray_says_how_to_install(tree, monkeypatch):
+    monkeypatch.setitem(sys.modules, "ray", None)  # as if it were not installed
+    code, _, err = run_btuf("sweep", tree, "--episodes", "1", "-o", "r.json", "--executor", "ray")
+    assert code == 2 and "pip install 'btuf-cli[ray]'" in err and err.count("\n") == 1
+
+
+def test_results_of_an_earlier_or_other_sweep_are_not_overwritten(tree):
+    base = ["sweep", tree, "--episodes", "1", "-o", "r.json", "--scene", "pick_place"]
+    (tree.parent / "r.results.jsonl").write_text(json.dumps({"btuf_sweep": 1, "other": True}) + "\n")
+    kept = (tree.parent / "r.results.jsonl").read_bytes()
+    code, _, err = run_btuf(*base)
+    assert code == 2 and "add --resume to continue it" in err
+    code, _, err = run_btuf(*base, "--resume")
+    assert code == 2 and "holds a different sweep" in err
+    assert (tree.parent / "r.results.jsonl").read_bytes() == kept
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--episodes", "0"], "--episodes must be at least 1"),
+    (["--episodes", "1", "--executor", "spark"], "--executor must be one of local, ray"),
+    (["--episodes", "1", "--address", "x:1"], "--address is for --executor ray"),
+    (["--episodes", "1", "--results", "r.json"], "three different files"),
+])
+def test_bad_sweep_options(tree, args, words):
+    code, _, err = run_btuf("sweep", tree, "-o", "r.json", *args)
+    assert code == 2 and words in err
+
+
+def test_the_sweep_never_writes_over_a_tree(tree):
+    code, _, err = run_btuf("sweep", tree, "--episodes", "1", "-o", "x.json", "--picture", tree)
+    assert code == 2 and "is the tree" in err
+
+
+def test_commands_import_no_sweep_machinery():
+    import subprocess
+
+    code = ("import sys, btuf_cli.cli\n"
+            "print(' '.join(m for m in ('matplotlib', 'ray', 'btuf_cli.sweeps.variation', 'btuf_cli.sweeps.plot')"
+            " if m in sys.modules))")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.returncode == 0 and proc.stdout.strip() == "", proc.stdout + proc.stderr
