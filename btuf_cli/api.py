@@ -173,6 +173,17 @@ class SimulatorInterface:
     ``time``         simulated seconds since the last ``reset``.
     ``reset(scene, seed)``  build the world from a scene file path (``str``) and a seed;
                      raise ``BtufError`` (exit 2) for a bad scene file.
+    ``reset(scene, seed, overrides)``  the same with scene fields changed (optional: btuf
+                     passes ``overrides`` only when ``--vary``/``--grid``/``--disturb`` give
+                     some): ``{path: number, "disturb": [text, ...]}``, e.g.
+                     ``{"object.mass": 0.3, "disturb": ["obstacle.appear@2.5"]}``.
+    ``variables``    (optional, a class attribute, read without starting the world) the scene
+                     fields ``--vary``/``--grid`` may set: ``{path: (low, high, help)}``;
+                     without it those options are exit 2.
+    ``check_overrides(scene, overrides)``  (optional, a static method) raise ``BtufError``
+                     when overrides or disturbances do not fit the scene, before any world
+                     starts; without it ``--disturb`` is exit 2.
+    ``disturbances`` (optional) the forms of ``--disturb`` it takes, for help and messages.
     ``step()``       advance the world by one ``tick_period``; skills never step it.
     ``snapshot(path)``  write a PNG picture of the scene (optional).
     ``state()``      a small JSON-able dict of the world as a run left it (optional;

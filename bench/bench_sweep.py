@@ -1,0 +1,122 @@
+"""btuf sweep: how it scales and what it costs beyond the episodes themselves.
+
+Rows, each a ratio of two runs in this command, on the thesis's phase-3 tree (built
+here with btuf's edit commands) in ``pick_place_obstacle``, 20 episodes:
+
+- ``--jobs 2`` speed-up: wall time of ``btuf sweep --jobs 1`` over ``--jobs 2`` (whole
+  commands, start-up included); goal >= 1.8x on two idle cores.
+- Ray speed-up (when Ray is installed): ``--jobs 1`` over ``--executor ray --jobs 2``
+  (a local cluster started by the command); goal >= 1.6x.
+- per-episode overhead: the sweep in this process (``--jobs 1``: variation, the results
+  file synced per episode, progress, report, picture) against the same 20 episodes run
+  bare through btuf's episode code in one world (``episodes.worker_episode``); the
+  difference per episode over the bare episode's time; goal <= 5%.
+
+``python bench/run.py sweep`` or ``python bench/bench_sweep.py [--episodes 20]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import importlib.util
+import io
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "tests"))
+EPISODES = 20
+
+
+def _btuf() -> str:
+    candidate = Path(sys.executable).with_name("btuf")
+    return str(candidate) if candidate.exists() else "btuf"
+
+
+def _tree(folder: Path) -> Path:
+    from sweepkit import build_trees
+
+    return build_trees(folder)[1]
+
+
+def _sweep_args(tree: Path, name: str, episodes: int, *extra) -> list[str]:
+    return ["sweep", str(tree), "--scene", "pick_place_obstacle", "--episodes", str(episodes),
+            "-o", str(tree.parent / f"{name}.json"), *extra]
+
+
+def _timed_command(tree, name, episodes, *extra) -> float:
+    t0 = time.perf_counter()
+    subprocess.run([_btuf(), *_sweep_args(tree, name, episodes, *extra)], check=True, cwd=tree.parent,
+                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    return time.perf_counter() - t0
+
+
+def _bare(tree: Path, episodes: int) -> float:
+    """The same episodes through btuf's episode code, in one world, with nothing around them."""
+    from dataclasses import asdict
+    import threading
+
+    from btuf_cli.document import store
+    from btuf_cli.plugins.registry import load_registry
+    from btuf_cli.running import episodes as runner
+    from btuf_cli.running.episodes import Spec, resolve_scene
+
+    registry = load_registry()
+    _, scene = resolve_scene(registry, "pybullet", "pick_place_obstacle")
+    spec = Spec(tree_text=store.read_text(tree), tree_where=str(tree), simulator="pybullet", scene=scene,
+                timeout=600.0)
+    t0 = time.perf_counter()
+    runner.worker_init([asdict(spec)], threading.Event())
+    try:
+        for e in range(episodes):
+            runner.worker_episode((0, e, e, None))
+    finally:
+        runner.worker_close()
+    return time.perf_counter() - t0
+
+
+def _in_process(tree: Path, episodes: int) -> float:
+    from btuf_cli import cli
+
+    t0 = time.perf_counter()
+    with contextlib.redirect_stderr(io.StringIO()):
+        code = cli.run(_sweep_args(tree, "inproc", episodes))
+    assert code == 0, code
+    return time.perf_counter() - t0
+
+
+def run(episodes: int = EPISODES) -> list[dict]:
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="btuf-bench-sweep-") as folder:
+        os.environ.setdefault("BTUF_CACHE_DIR", os.path.join(folder, "cache"))
+        tree = _tree(Path(folder))
+        one = _timed_command(tree, "one", episodes, "--jobs", "1")
+        two = _timed_command(tree, "two", episodes, "--jobs", "2")
+        rows.append({"name": f"sweep --jobs 2 vs --jobs 1 ({episodes} episodes)", "ratio": one / two, "goal": 1.8,
+                     "higher_is_better": True, "detail": f"--jobs 1 {one:.1f} s, --jobs 2 {two:.1f} s wall"})
+        if importlib.util.find_spec("ray") is not None:
+            ray = _timed_command(tree, "ray", episodes, "--executor", "ray", "--jobs", "2")
+            rows.append({"name": f"sweep --executor ray --jobs 2 vs --jobs 1 ({episodes} episodes)",
+                         "ratio": one / ray, "goal": 1.6, "higher_is_better": True,
+                         "detail": f"--jobs 1 {one:.1f} s, ray {ray:.1f} s wall (local cluster start included)"})
+        bare = _bare(tree, episodes)
+        swept = _in_process(tree, episodes)
+        per = bare / episodes
+        extra = (swept - bare) / episodes
+        rows.append({"name": "sweep overhead per episode", "ratio": extra / per, "goal": 0.05,
+                     "detail": f"bare {per * 1000:.0f} ms an episode, the sweep adds {extra * 1000:.1f} ms "
+                               f"({episodes} episodes: {bare:.2f} s bare, {swept:.2f} s swept)"})
+    return rows
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--episodes", type=int, default=EPISODES)
+    for row in run(parser.parse_args().episodes):
+        print(f"{row['name']}: {row['ratio']:.3f}x (goal {'>=' if row.get('higher_is_better') else '<='} "
+              f"{row['goal']})  {row['detail']}")
