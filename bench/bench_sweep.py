@@ -8,9 +8,13 @@ here with btuf's edit commands) in ``pick_place_obstacle``, 20 episodes:
 - Ray speed-up (when Ray is installed): ``--jobs 1`` over ``--executor ray --jobs 2``
   (a local cluster started by the command); goal >= 1.6x.
 - per-episode overhead: the sweep in this process (``--jobs 1``: variation, the results
-  file synced per episode, progress, report, picture) against the same 20 episodes run
-  bare through btuf's episode code in one world (``episodes.worker_episode``); the
-  difference per episode over the bare episode's time; goal <= 5%.
+  file synced per episode, progress) against the same episodes run bare through btuf's
+  episode code in one world (``episodes.worker_episode``), both for 20 and for 5
+  episodes: the marginal cost of one more episode swept, over one more bare episode,
+  minus one; goal <= 5%. What a sweep costs once (registry, checks, the report, the
+  picture and matplotlib's import) is the second row, in episodes.
+
+Every row prints the load average: on a machine others use, the speed-ups mean little.
 
 ``python bench/run.py sweep`` or ``python bench/bench_sweep.py [--episodes 20]``.
 """
@@ -104,13 +108,21 @@ def run(episodes: int = EPISODES) -> list[dict]:
             rows.append({"name": f"sweep --executor ray --jobs 2 vs --jobs 1 ({episodes} episodes)",
                          "ratio": one / ray, "goal": 1.6, "higher_is_better": True,
                          "detail": f"--jobs 1 {one:.1f} s, ray {ray:.1f} s wall (local cluster start included)"})
-        bare = _bare(tree, episodes)
-        swept = _in_process(tree, episodes)
-        per = bare / episodes
-        extra = (swept - bare) / episodes
-        rows.append({"name": "sweep overhead per episode", "ratio": extra / per, "goal": 0.05,
-                     "detail": f"bare {per * 1000:.0f} ms an episode, the sweep adds {extra * 1000:.1f} ms "
-                               f"({episodes} episodes: {bare:.2f} s bare, {swept:.2f} s swept)"})
+        few = max(1, episodes // 4)
+        bare_few, swept_few = _bare(tree, few), _in_process(tree, few)
+        bare, swept = _bare(tree, episodes), _in_process(tree, episodes)
+        per = (bare - bare_few) / (episodes - few)
+        per_swept = (swept - swept_few) / (episodes - few)
+        fixed = swept - bare - (per_swept - per) * episodes
+        rows.append({"name": "sweep overhead per episode", "ratio": per_swept / per - 1, "goal": 0.05,
+                     "detail": f"an episode {per * 1000:.0f} ms bare, {per_swept * 1000:.0f} ms swept "
+                               f"({few} and {episodes} episodes: bare {bare_few:.2f}/{bare:.2f} s, swept "
+                               f"{swept_few:.2f}/{swept:.2f} s)"})
+        rows.append({"name": "sweep cost once, in episodes", "ratio": fixed / per, "goal": 2.0,
+                     "detail": f"{fixed:.2f} s: registry, checks, report, picture (matplotlib's import)"})
+        load = "load average %.1f %.1f %.1f" % os.getloadavg()
+        for row in rows:
+            row["detail"] += f"; {load}"
     return rows
 
 

@@ -48,7 +48,8 @@ def picture(report: dict, records: list[dict]) -> bytes:
     grid = report["variation"]["grid"]
     if len(grid) == 2:
         (px, xs), (py, ys) = grid.items()
-        fig, axes = plt.subplots(1, len(trees), figsize=(4.2 * len(trees) + 1, 3.8), squeeze=False)
+        fig, axes = plt.subplots(1, len(trees), figsize=(4.2 * len(trees) + 1, 4.0), squeeze=False,
+                                 layout="constrained")
         for i, tree in enumerate(trees):
             ax = axes[0][i]
             rate = [[0.0] * len(xs) for _ in ys]
@@ -66,7 +67,7 @@ def picture(report: dict, records: list[dict]) -> bytes:
             ax.set_title(tree, fontsize=9)
         fig.colorbar(image, ax=axes[0].tolist(), label="success rate")
     else:
-        fig, ax = plt.subplots(figsize=(6.4, 4.2))
+        fig, ax = plt.subplots(figsize=(6.4, 4.2), layout="constrained")
         path = None
         for i, tree in enumerate(trees):
             path, points = _axis(report, [r for r in records if r["tree"] == i])
@@ -86,8 +87,9 @@ def picture(report: dict, records: list[dict]) -> bytes:
             ax.set_xlabel(path)
         ax.legend(fontsize=8, loc="best")
         ax.grid(alpha=0.3)
+    fixed = [f"{p}={v:g}" for p, v in report["variation"]["vary"].items() if not isinstance(v, list)]
     fig.suptitle(f"{report['scene']}: {report['episodes']} episodes per tree"
-                 + (" and cell" if report.get("cells") else ""), fontsize=10)
+                 + (" and cell" if report.get("cells") else "") + "".join(f", {f}" for f in fixed), fontsize=10)
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=100, metadata={"Software": None})
     plt.close(fig)
