@@ -85,7 +85,7 @@ def picture(report: dict, records: list[dict]) -> bytes:
             ax.set_xticks(range(len(trees)), trees, fontsize=8)
         else:
             ax.set_xlabel(path)
-        ax.legend(fontsize=8, loc="best")
+        ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=min(len(trees), 3), frameon=False)
         ax.grid(alpha=0.3)
     fixed = [f"{p}={v:g}" for p, v in report["variation"]["vary"].items() if not isinstance(v, list)]
     fig.suptitle(f"{report['scene']}: {report['episodes']} episodes per tree"
