@@ -116,3 +116,20 @@ def test_disturbances_act_physically_in_a_run(folder):
     assert appeared["failed_node"] == "a2" and "obstacle" in appeared["reason"]
     assert appeared["world"]["disturbances"] == [
         {"what": "obstacle.appear@FreeArmFromUnderneathTable+1", "time": pytest.approx(1.0, abs=0.05)}]
+
+
+def test_ctrl_c_keeps_the_finished_episodes_and_writes_no_report(folder):
+    args = [btuf_executable(), "sweep", "pick_inspect_place.toml", "--scene", "pick_place_obstacle",
+            "--episodes", "20", "-o", "stopped.json", "--jobs", "2"]
+    proc = subprocess.Popen(args, cwd=folder, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    results = folder / "stopped.results.jsonl"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and not (results.exists() and results.read_bytes().count(b"\n") >= 2):
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C reaches the whole process group
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    done = results.read_bytes().count(b"\n") - 1
+    assert 1 <= done < 20 and f"interrupted: {done} of 20 episodes are in" in err and "--resume" in err
+    assert out == "" and not (folder / "stopped.json").exists()
