@@ -11,7 +11,10 @@ here with btuf's edit commands) in ``pick_place_obstacle``, 20 episodes:
   file synced per episode, progress) against the same episodes run bare through btuf's
   episode code in one world (``episodes.worker_episode``), both for 20 and for 5
   episodes: the marginal cost of one more episode swept, over one more bare episode,
-  minus one; goal <= 5%. What a sweep costs once (registry, checks, the report, the
+  minus one; goal <= 5%. These two rows count this process's CPU time (both run here,
+  in one thread), which other users of the machine disturb far less than wall time.
+  One episode of each runs first, so that imports are paid before any timing.
+  What a sweep costs once (registry, checks, the report, the
   picture and matplotlib's import) is the second row, in episodes.
 
 Every row prints the load average: on a machine others use, the speed-ups mean little.
@@ -74,41 +77,44 @@ def _bare(tree: Path, episodes: int) -> float:
     _, scene = resolve_scene(registry, "pybullet", "pick_place_obstacle")
     spec = Spec(tree_text=store.read_text(tree), tree_where=str(tree), simulator="pybullet", scene=scene,
                 timeout=600.0)
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     runner.worker_init([asdict(spec)], threading.Event())
     try:
         for e in range(episodes):
             runner.worker_episode((0, e, e, None))
     finally:
         runner.worker_close()
-    return time.perf_counter() - t0
+    return time.process_time() - t0
 
 
 def _in_process(tree: Path, episodes: int) -> float:
     from btuf_cli import cli
 
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     with contextlib.redirect_stderr(io.StringIO()):
-        code = cli.run(_sweep_args(tree, "inproc", episodes))
+        code = cli.run(_sweep_args(tree, f"inproc{episodes}", episodes))
     assert code == 0, code
-    return time.perf_counter() - t0
+    return time.process_time() - t0
 
 
-def run(episodes: int = EPISODES) -> list[dict]:
+def run(episodes: int = EPISODES, speedups: bool = True) -> list[dict]:
     rows = []
     with tempfile.TemporaryDirectory(prefix="btuf-bench-sweep-") as folder:
         os.environ.setdefault("BTUF_CACHE_DIR", os.path.join(folder, "cache"))
         tree = _tree(Path(folder))
-        one = _timed_command(tree, "one", episodes, "--jobs", "1")
-        two = _timed_command(tree, "two", episodes, "--jobs", "2")
-        rows.append({"name": f"sweep --jobs 2 vs --jobs 1 ({episodes} episodes)", "ratio": one / two, "goal": 1.8,
-                     "higher_is_better": True, "detail": f"--jobs 1 {one:.1f} s, --jobs 2 {two:.1f} s wall"})
-        if importlib.util.find_spec("ray") is not None:
+        if speedups:
+            one = _timed_command(tree, "one", episodes, "--jobs", "1")
+            two = _timed_command(tree, "two", episodes, "--jobs", "2")
+            rows.append({"name": f"sweep --jobs 2 vs --jobs 1 ({episodes} episodes)", "ratio": one / two,
+                         "goal": 1.8, "higher_is_better": True,
+                         "detail": f"--jobs 1 {one:.1f} s, --jobs 2 {two:.1f} s wall"})
+        if speedups and importlib.util.find_spec("ray") is not None:
             ray = _timed_command(tree, "ray", episodes, "--executor", "ray", "--jobs", "2")
             rows.append({"name": f"sweep --executor ray --jobs 2 vs --jobs 1 ({episodes} episodes)",
                          "ratio": one / ray, "goal": 1.6, "higher_is_better": True,
                          "detail": f"--jobs 1 {one:.1f} s, ray {ray:.1f} s wall (local cluster start included)"})
         few = max(1, episodes // 4)
+        _bare(tree, 1), _in_process(tree, 1)  # imports (matplotlib, PyBullet) paid before timing
         bare_few, swept_few = _bare(tree, few), _in_process(tree, few)
         bare, swept = _bare(tree, episodes), _in_process(tree, episodes)
         per = (bare - bare_few) / (episodes - few)
@@ -119,7 +125,7 @@ def run(episodes: int = EPISODES) -> list[dict]:
                                f"({few} and {episodes} episodes: bare {bare_few:.2f}/{bare:.2f} s, swept "
                                f"{swept_few:.2f}/{swept:.2f} s)"})
         rows.append({"name": "sweep cost once, in episodes", "ratio": fixed / per, "goal": 2.0,
-                     "detail": f"{fixed:.2f} s: registry, checks, report, picture (matplotlib's import)"})
+                     "detail": f"{fixed:.2f} s CPU: registry, checks, report, picture"})
         load = "load average %.1f %.1f %.1f" % os.getloadavg()
         for row in rows:
             row["detail"] += f"; {load}"
@@ -129,6 +135,8 @@ def run(episodes: int = EPISODES) -> list[dict]:
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=EPISODES)
-    for row in run(parser.parse_args().episodes):
+    parser.add_argument("--overhead-only", action="store_true", help="skip the speed-up rows")
+    options = parser.parse_args()
+    for row in run(options.episodes, not options.overhead_only):
         print(f"{row['name']}: {row['ratio']:.3f}x (goal {'>=' if row.get('higher_is_better') else '<='} "
               f"{row['goal']})  {row['detail']}")
