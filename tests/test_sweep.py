@@ -155,6 +155,11 @@ def test_bad_variation_is_one_line_and_exit_2(tree, args, words, command):
     assert same() and not (tree.parent / "r.results.jsonl").exists()
 
 
+def test_run_refuses_a_grid_with_snapshots(tree):
+    code, _, err = run_btuf("run", tree, "--episodes", "1", "--grid", "object.mass=0.1,0.2", "--snapshot", "pics")
+    assert code == 2 and "--grid and --snapshot cannot be combined" in err and not (tree.parent / "pics").exists()
+
+
 def test_executor_ray_without_ray_says_how_to_install(tree, monkeypatch):
     monkeypatch.setitem(sys.modules, "ray", None)  # as if it were not installed
     code, _, err = run_btuf("sweep", tree, "--episodes", "1", "-o", "r.json", "--executor", "ray")

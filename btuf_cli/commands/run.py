@@ -170,6 +170,8 @@ def _run(tree, scene, simulator, seed, gui, repeat, episodes, jobs, max_ticks, t
         variations.check(variation, registry, simulator, scene_path)
         if variation.grid and repeat > 1:
             raise BtufError("--grid and --repeat cannot be combined (a grid is many fresh worlds)")
+        if variation.grid and snapshot is not None:
+            raise BtufError("--grid and --snapshot cannot be combined (the cells' pictures of a seed would share a folder)")
 
     from btuf_cli.running import compile as compiler
 
