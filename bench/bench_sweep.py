@@ -7,15 +7,13 @@ here with btuf's edit commands) in ``pick_place_obstacle``, 20 episodes:
   commands, start-up included); goal >= 1.8x on two idle cores.
 - Ray speed-up (when Ray is installed): ``--jobs 1`` over ``--executor ray --jobs 2``
   (a local cluster started by the command); goal >= 1.6x.
-- per-episode overhead: the sweep in this process (``--jobs 1``: variation, the results
-  file synced per episode, progress) against the same episodes run bare through btuf's
-  episode code in one world (``episodes.worker_episode``), both for 20 and for 5
-  episodes: the marginal cost of one more episode swept, over one more bare episode,
-  minus one; goal <= 5%. These two rows count this process's CPU time (both run here,
-  in one thread), which other users of the machine disturb far less than wall time.
-  One episode of each runs first, so that imports are paid before any timing.
-  What a sweep costs once (registry, checks, the report, the
-  picture and matplotlib's import) is the second row, in episodes.
+- per-episode overhead: a sweep in this process (``--jobs 1``), timed from inside: the
+  time its episode loop spends outside the episodes (drawing the variation, appending
+  and syncing the results line, progress) per episode, over the time inside an episode
+  (``episodes.worker_episode``, the code every executor runs); goal <= 5%. Both are
+  measured in the same run, so the machine's drift cancels. As a cross-check, the same
+  episodes run bare (without the sweep around them) give the episode's time once more.
+- what a sweep costs once (registry, checks, the report, the picture), in episodes.
 
 Every row prints the load average: on a machine others use, the speed-ups mean little.
 
@@ -87,14 +85,39 @@ def _bare(tree: Path, episodes: int) -> float:
     return time.process_time() - t0
 
 
-def _in_process(tree: Path, episodes: int) -> float:
+def _in_process(tree: Path, episodes: int) -> tuple[float, float, float]:
+    """(whole command, the episode loop, inside the episodes) in seconds, for one sweep here."""
     from btuf_cli import cli
+    from btuf_cli.running import episodes as runner
+    from btuf_cli.sweeps import executor
 
-    t0 = time.process_time()
-    with contextlib.redirect_stderr(io.StringIO()):
-        code = cli.run(_sweep_args(tree, f"inproc{episodes}", episodes))
+    inside = [0.0]
+    loop = [0.0]
+    episode, run_loop = runner.worker_episode, executor.run
+
+    def timed_episode(task):
+        t = time.perf_counter()
+        try:
+            return episode(task)
+        finally:
+            inside[0] += time.perf_counter() - t
+
+    def timed_loop(*args, **kwargs):
+        t = time.perf_counter()
+        try:
+            return run_loop(*args, **kwargs)
+        finally:
+            loop[0] += time.perf_counter() - t
+
+    runner.worker_episode, executor.run = timed_episode, timed_loop
+    t0 = time.perf_counter()
+    try:
+        with contextlib.redirect_stderr(io.StringIO()):
+            code = cli.run(_sweep_args(tree, f"inproc{episodes}", episodes))
+    finally:
+        runner.worker_episode, executor.run = episode, run_loop
     assert code == 0, code
-    return time.process_time() - t0
+    return time.perf_counter() - t0, loop[0], inside[0]
 
 
 def run(episodes: int = EPISODES, speedups: bool = True) -> list[dict]:
@@ -113,19 +136,17 @@ def run(episodes: int = EPISODES, speedups: bool = True) -> list[dict]:
             rows.append({"name": f"sweep --executor ray --jobs 2 vs --jobs 1 ({episodes} episodes)",
                          "ratio": one / ray, "goal": 1.6, "higher_is_better": True,
                          "detail": f"--jobs 1 {one:.1f} s, ray {ray:.1f} s wall (local cluster start included)"})
-        few = max(1, episodes // 4)
-        _bare(tree, 1), _in_process(tree, 1)  # imports (matplotlib, PyBullet) paid before timing
-        bare_few, swept_few = _bare(tree, few), _in_process(tree, few)
-        bare, swept = _bare(tree, episodes), _in_process(tree, episodes)
-        per = (bare - bare_few) / (episodes - few)
-        per_swept = (swept - swept_few) / (episodes - few)
-        fixed = swept - bare - (per_swept - per) * episodes
-        rows.append({"name": "sweep overhead per episode", "ratio": per_swept / per - 1, "goal": 0.05,
-                     "detail": f"an episode {per * 1000:.0f} ms bare, {per_swept * 1000:.0f} ms swept "
-                               f"({few} and {episodes} episodes: bare {bare_few:.2f}/{bare:.2f} s, swept "
-                               f"{swept_few:.2f}/{swept:.2f} s)"})
+        _in_process(tree, 1)  # imports (matplotlib, PyBullet) paid before timing
+        whole, loop, inside = _in_process(tree, episodes)
+        per = inside / episodes
+        extra = (loop - inside) / episodes
+        bare = _bare(tree, episodes) / episodes
+        rows.append({"name": "sweep overhead per episode", "ratio": extra / per, "goal": 0.05,
+                     "detail": f"{extra * 1000:.1f} ms around each episode of {per * 1000:.0f} ms "
+                               f"(the same episodes bare: {bare * 1000:.0f} ms CPU)"})
+        fixed = whole - loop
         rows.append({"name": "sweep cost once, in episodes", "ratio": fixed / per, "goal": 2.0,
-                     "detail": f"{fixed:.2f} s CPU: registry, checks, report, picture"})
+                     "detail": f"{fixed:.2f} s: registry, checks, report, picture"})
         load = "load average %.1f %.1f %.1f" % os.getloadavg()
         for row in rows:
             row["detail"] += f"; {load}"
