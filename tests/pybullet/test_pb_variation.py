@@ -86,3 +86,12 @@ def test_an_impulse_knocks_the_cube_physically(world):
     moved = world.object_pose()[0]
     assert moved[1] - start[1] == pytest.approx(1.0 / (2 * 9.81), rel=0.2)
     assert abs(moved[0] - start[0]) < 0.005 and world.disturbed[0]["time"] == pytest.approx(0.1, abs=0.04)
+
+
+def test_the_operator_moves_the_cube(world):
+    world.reset(PICK_PLACE, 0, {"disturb": ["object.move=0.6,0.1,0.66@0.1"]})
+    for _ in range(20):
+        world.step()
+    x, y, z = world.object_pose()[0]
+    assert (x, y) == (pytest.approx(0.6, abs=0.005), pytest.approx(0.1, abs=0.005))
+    assert z == pytest.approx(world.table_top + world.object_size / 2, abs=0.003)  # dropped onto the table
