@@ -46,7 +46,7 @@ def test_example_plugin_install_use_uninstall(env):
     where = _check(run(python, "-c", "import btuf_cli; print(btuf_cli.__file__)"), "import btuf_cli").stdout
     assert Path(where.strip()).resolve().is_relative_to(env["site"].resolve()), where
     plugins = json.loads(_check(run(btuf, "plugins", "--json"), "btuf plugins").stdout)
-    assert [p["name"] for p in plugins] == ["builtin"], plugins
+    assert [p["name"] for p in plugins] == ["builtin", "learned"] and all(p["builtin"] for p in plugins), plugins
     _check(run(btuf, "new", other), "btuf new")
     _refused(run(btuf, "add-action", other, "Knock"), "Knock")  # fills the edit cache without it
     has_run = run(btuf, "run", "--help").returncode == 0
@@ -104,7 +104,7 @@ def test_example_plugin_install_use_uninstall(env):
         assert "Knock" not in _names(skills["actions"]) and "Knocked" not in _names(skills["conditions"])
         assert {"Wait", "Idler", "SetFact"} <= _names(skills["actions"]), skills
         plugins = json.loads(_check(run(btuf, *flags, "plugins", "--json", extra_env=extra), "plugins").stdout)
-        assert [p["name"] for p in plugins] == ["builtin"], plugins
+        assert [p["name"] for p in plugins] == ["builtin", "learned"] and all(p["builtin"] for p in plugins), plugins
         _refused(run(btuf, *flags, "add-action", other, "Knock", extra_env=extra), "Knock")
         _check(run(btuf, *flags, "add-action", other, "Wait", extra_env=extra), "add-action Wait")
 
@@ -112,7 +112,7 @@ def test_example_plugin_install_use_uninstall(env):
 
     # Gone again: unknown everywhere, with one clear line and exit 2.
     plugins = json.loads(_check(run(btuf, "plugins", "--json"), "btuf plugins").stdout)
-    assert [p["name"] for p in plugins] == ["builtin"], plugins
+    assert [p["name"] for p in plugins] == ["builtin", "learned"] and all(p["builtin"] for p in plugins), plugins
     skills = json.loads(_check(run(btuf, "skills", "--json"), "btuf skills").stdout)
     assert "Knock" not in _names(skills["actions"])
     _refused(run(btuf, "add-action", other, "Knock"), "Knock")
