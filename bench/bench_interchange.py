@@ -1,6 +1,6 @@
 """Export and import must cost about what an edit costs.
 
-Goal (issue: BT.CPP export and import): ``btuf export`` of a 1,000-node tree to BT.CPP XML,
+Goal: ``btuf export`` of a 1,000-node tree to BT.CPP XML,
 and ``btuf import`` of that XML back to a tree, each within 1.5x ``btuf add-action`` on the
 same tree. Measured interleaved in one run (edit, export, import, one round after another),
 median of N rounds, through real subprocesses of this interpreter.

@@ -177,7 +177,7 @@ DEMO_TRACES = {
 
 @pytest.mark.parametrize("name", DEMO_TRACES)
 def test_every_demo_tree_runs_in_bt_cpp_as_in_btuf(built, name):
-    """The semantic round trip (issue: BT.CPP export): each demo tree, exported, loads in
+    """The semantic round trip of a BT.CPP export: each demo tree, exported, loads in
     BehaviorTree.CPP itself with every leaf registered from the file's own TreeNodesModel, and
     ticked with leaves that replay its PyBullet run's statuses, ticks the same leaves in the
     same order to the same root result; the export also imports back to the same file."""
