@@ -79,3 +79,20 @@ def replay_log(tree: Path, folder: Path, sources: Path | None = None) -> Path:
     finally:
         os.chdir(cwd)
     return folder / tree.name
+
+
+def modules_loaded(argv, cwd, modules) -> tuple:
+    """Run ``btuf ARGV`` in a fresh interpreter, as the console script runs it; return the
+    finished process, which of ``modules`` it imported, and its stderr without that report.
+    One place for every test that keeps heavy imports off a command's path."""
+    import subprocess
+
+    code = (f"import sys; sys.argv = ['btuf', *{[str(a) for a in argv]!r}]\n"
+            "from btuf_cli.cli import run\ncode = run()\n"
+            f"print('loaded:', *(m for m in {tuple(modules)!r} if m in sys.modules), file=sys.stderr)\n"
+            "sys.exit(code)")
+    proc = subprocess.run([sys.executable, "-c", code], cwd=cwd, capture_output=True, text=True)
+    before, _, report = proc.stderr.rstrip("\n").rpartition("\n")
+    if not report.startswith("loaded:"):  # the command never got to the report: it crashed
+        raise AssertionError(f"btuf {' '.join(map(str, argv))} did not finish: {proc.stderr}")
+    return proc, report.split()[1:], before

@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import subprocess
-import sys
 import types
 
 import pytest
@@ -17,6 +15,7 @@ from btuf_cli import cli
 from btuf_cli.document import edits, history, store
 from btuf_cli.api import Condition, Param, Simulator, Skill, hookimpl
 from btuf_cli.plugins.registry import load_registry
+from btuf_testing import modules_loaded
 
 
 def plugin(name, skills=(), conditions=(), simulators=()):
@@ -431,15 +430,10 @@ def test_bad_check_tables_are_one_line_errors(table, message):
 
 def test_check_imports_nothing_heavy(tmp_path):
     store.write_atomic(tmp_path / "t.toml", store.dumps(guided("Wait")))
-    code = (
-        "import sys\nsys.argv = ['btuf', 'check', 't.toml', '--simulator', 'null']\n"
-        "from btuf_cli.cli import run\nrun()\n"
-        "print(' '.join(m for m in ('py_trees', 'pybullet', 'numpy', 'graphviz', 'rich', 'btuf_cli.running.compile') "
-        "if m in sys.modules))"
-    )
-    proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True)
+    proc, loaded, _ = modules_loaded(["check", "t.toml", "--simulator", "null"], tmp_path,
+                                     ("py_trees", "pybullet", "numpy", "graphviz", "rich", "btuf_cli.running.compile"))
     assert proc.returncode == 0, proc.stderr
-    assert proc.stdout.strip() == ""
+    assert loaded == []
 
 
 def test_settings_and_parameters_are_fixed_in_place_with_set(registry):

@@ -13,7 +13,7 @@ from concurrent.futures import ThreadPoolExecutor
 import pytest
 
 from btuf_cli.document import edits, store
-from btuf_testing import btuf_executable
+from btuf_testing import btuf_executable, modules_loaded
 
 SCRIPT = """
 set -e
@@ -171,35 +171,23 @@ EDITS = [
 
 @pytest.mark.parametrize("argv, printed", EDITS, ids=[" ".join(a[:1] + a[2:]) for a, _ in EDITS])
 def test_editing_imports_no_heavy_modules(tmp_path, argv, printed):
-    import sys
-
-    code = (
-        f"import sys, runpy; sys.argv=['btuf', *{argv!r}];"
-        "from btuf_cli.cli import main\n"
-        "try: main()\n"
-        "except SystemExit: pass\n"
-        "print('loaded:', *(m for m in ('py_trees','pybullet','numpy','scipy','movement_primitives','pytransform3d','graphviz','pydantic','rich','defusedxml',"
-        "'xml.etree.ElementTree','pyexpat','behaviortreepy','btuf_cli.interchange','btuf_cli.pictures.render') "
-        "if m in sys.modules), file=sys.stderr)"
-    )
     for setup in (["new", "t.toml"], ["add-action", "t.toml", "Wait"], ["add-node", "t.toml", "sequence"]):
         subprocess.run([btuf_executable(), *setup], cwd=tmp_path, check=True, capture_output=True)
-    proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True)
+    heavy = ("py_trees", "pybullet", "numpy", "scipy", "movement_primitives", "pytransform3d", "graphviz", "pydantic",
+             "rich", "defusedxml", "xml.etree.ElementTree", "pyexpat", "behaviortreepy", "btuf_cli.interchange",
+             "btuf_cli.pictures.render")
+    proc, loaded, _ = modules_loaded(argv, tmp_path, heavy)
     assert proc.stdout.strip() == printed
-    assert proc.stderr.strip().splitlines()[-1:] == ["loaded:"], proc.stderr
+    assert loaded == [], proc.stderr
 
 
 def test_redo_imports_no_heavy_modules(tmp_path):
-    import sys
-
     for setup in (["new", "t.toml"], ["add-action", "t.toml", "Wait"], ["undo", "t.toml"]):
         subprocess.run([btuf_executable(), *setup], cwd=tmp_path, check=True, capture_output=True)
-    code = ("import sys; sys.argv=['btuf', 'redo', 't.toml']\nfrom btuf_cli.cli import main\n"
-            "try: main()\nexcept SystemExit as exc: assert not exc.code, exc.code\n"
-            "print(' '.join(m for m in ('py_trees','pybullet','numpy','rich','btuf_cli.pictures.render') if m in sys.modules))")
-    proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True)
+    proc, loaded, _ = modules_loaded(["redo", "t.toml"], tmp_path,
+                                     ("py_trees", "pybullet", "numpy", "rich", "btuf_cli.pictures.render"))
     assert proc.returncode == 0, proc.stderr
-    assert proc.stdout.strip() == ""
+    assert loaded == []
 
 
 def test_one_shot_output_survives_the_quick_exit(tmp_path):
@@ -224,17 +212,8 @@ def test_one_shot_output_survives_the_quick_exit(tmp_path):
 @pytest.mark.parametrize("args", [("export", "t.toml", "-o", "t.xml"), ("import", "t.xml", "-o", "u.toml")])
 def test_export_and_import_load_no_simulator_and_no_bt_cpp(tmp_path, args):
     """XML goes through defusedxml; py_trees, simulators and BehaviorTree.CPP stay out."""
-    import sys
-
     subprocess.run([btuf_executable(), "new", "t.toml"], cwd=tmp_path, check=True)
     subprocess.run([btuf_executable(), "export", "t.toml", "-o", "t.xml"], cwd=tmp_path, check=True)
-    code = (
-        f"import sys; sys.argv=['btuf', *{list(args)!r}]\n"
-        "from btuf_cli.cli import main\n"
-        "try: main()\n"
-        "except SystemExit as exc: assert not exc.code, exc.code\n"
-        "print(' '.join(m for m in ('py_trees','pybullet','numpy','behaviortreepy','rich') if m in sys.modules))"
-    )
-    proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True)
+    proc, loaded, _ = modules_loaded(args, tmp_path, ("py_trees", "pybullet", "numpy", "behaviortreepy", "rich"))
     assert proc.returncode == 0, proc.stderr
-    assert proc.stdout.strip() == ""
+    assert loaded == []

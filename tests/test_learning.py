@@ -6,13 +6,12 @@ from __future__ import annotations
 import json
 import math
 import subprocess
-import sys
 
 import pytest
 
 from btuf_cli.errors import BtufError
 from btuf_cli.learning import demo, frames, skillfile
-from btuf_testing import btuf_executable
+from btuf_testing import btuf_executable, modules_loaded
 
 OBJECT = {"position": [0.48, 0.02, 0.65], "orientation": [0.0, 0.0, math.sin(0.1), math.cos(0.1)]}
 DOWN = [1.0, 0.0, 0.0, 0.0]  # the hand pointing down
@@ -208,8 +207,5 @@ def test_editing_with_learned_skills_imports_nothing_heavy(demos):
     assert btuf(demos, "new", "t.toml").returncode == 0
     heavy = ("numpy", "scipy", "movement_primitives", "pytransform3d", "py_trees", "pybullet", "matplotlib")
     for argv in (["add-action", "t.toml", "Reach"], ["skills"]):
-        code = (f"import sys; sys.argv={['btuf', *argv]!r}\n"
-                "from btuf_cli.cli import main\ntry: main()\nexcept SystemExit: pass\n"
-                f"print(' '.join(m for m in {heavy!r} if m in sys.modules), file=sys.stderr)")
-        proc = subprocess.run([sys.executable, "-c", code], cwd=demos, capture_output=True, text=True)
-        assert proc.stderr.strip().splitlines()[-1:] in ([], [""]), (argv, proc.stderr)
+        proc, loaded, _ = modules_loaded(argv, demos, heavy)
+        assert loaded == [], (argv, proc.stderr)

@@ -7,14 +7,13 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
 
 from btuf_cli.running import world as worlds
 from btuf_cli.plugins.builtin_behaviours import NullWorld
 from btuf_cli.cli import run as cli
-from btuf_testing import btuf_executable
+from btuf_testing import btuf_executable, modules_loaded
 
 NULL = ("--simulator", "null")
 
@@ -174,15 +173,8 @@ def test_ctrl_c_saves_the_world_as_the_interrupted_run_left_it(tmp_path):
 def test_world_show_imports_no_simulator(tmp_path, goal_tree):
     w = tmp_path / "w.json"
     assert cli(["run", str(goal_tree), *NULL, "--world", str(w)]) == 0
-    code = (
-        f"import sys; sys.argv=['btuf', 'world', 'show', {str(w)!r}]\n"
-        "from btuf_cli.cli import main\n"
-        "try: main()\n"
-        "except SystemExit as exc: assert not exc.code, exc.code\n"
-        "print(' '.join(m for m in ('py_trees','pybullet','numpy','rich') if m in sys.modules), file=sys.stderr)"
-    )
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
-    assert proc.returncode == 0 and proc.stderr.strip() == "", proc.stderr
+    proc, loaded, stderr = modules_loaded(["world", "show", w], None, ("py_trees", "pybullet", "numpy", "rich"))
+    assert proc.returncode == 0 and loaded == [] and stderr.strip() == "", proc.stderr
     assert proc.stdout.startswith(f"{w}: a null world")
 
 

@@ -27,23 +27,6 @@ def _writable(path: Path) -> None:
         raise BtufError(f"{path}: is a folder")
 
 
-def exported(document, registry):
-    """The BT.CPP export of a loaded tree (notes printed); BtufError when BT.CPP could not load it."""
-    from btuf_cli.interchange import btcpp_xml
-
-    return btcpp_xml.export(document, registry)
-
-
-def write_run_log(path: Path, document, registry, results: list) -> None:
-    """``btuf run --btlog``: the runs' traces as one Groot2 log."""
-    from btuf_cli.interchange import btlog
-
-    lines = [line for data in results for line in data.get("trace", ())]
-    unknown = btlog.write_log(path, exported(document, registry), btlog.changes(lines))
-    if unknown:  # cannot happen for a trace of this very tree; said rather than hidden
-        print(f"btuf: warning: {len(unknown)} node(s) of the trace are not in the log", file=sys.stderr)
-
-
 @command("export")
 def export_cmd(
     tree: Path = TreeArg,
@@ -74,7 +57,9 @@ def export_cmd(
         store.refuse_overwrite(output, tree, "the export")
         _writable(Path(output))
     loaded = store.load(tree)
-    result = exported(loaded, registry_cached(state["no_plugins"]))
+    from btuf_cli.interchange import btcpp_xml
+
+    result = btcpp_xml.export(loaded, registry_cached(state["no_plugins"]))
     _notes(result.notes)
     if trace is not None:
         _write_trace_log(loaded, tree, trace, Path(output), result)

@@ -319,7 +319,7 @@ def _warn_check(document, registry, simulator: str, scene: str | None, target: s
 def _simulate(spec, seeds, jobs, count, registry, simulator, gui, plan, console, title, results, overrides):
     """Run every episode (in worker processes with --jobs), appending to ``results``
     (so a trace of finished episodes survives an error); returns (results, interrupted)."""
-    from btuf_cli.running.episodes import close_world, episode, kept, make_world, run_parallel
+    from btuf_cli.running.episodes import episode, make_world, release, run_parallel
 
     interrupted = False
     if count > 1 and jobs > 1:
@@ -350,8 +350,7 @@ def _simulate(spec, seeds, jobs, count, registry, simulator, gui, plan, console,
                         interrupted = True
                         break
         finally:
-            if not kept(sim):  # a session keeps its simulator (and window) for the next run
-                close_world(sim)
+            release(sim)  # unless a session keeps it (and its window) for the next run
     return results, interrupted
 
 
@@ -485,9 +484,11 @@ def _capped_jobs(jobs: int, count: int) -> int:
 def _write_trace(path: Optional[Path], results: list[dict], btlog=None, document=None, registry=None) -> None:
     """Write the trace atomically (a reader never sees half of it), and the Groot2 log."""
     if btlog is not None:
-        from btuf_cli.commands.interchange import write_run_log
+        from btuf_cli.interchange.btlog import write_run
 
-        write_run_log(btlog, document, registry, results)
+        unknown = write_run(btlog, document, registry, results)
+        if unknown:  # cannot happen for a trace of this very tree; said rather than hidden
+            print(f"btuf: warning: {len(unknown)} node(s) of the trace are not in the log", file=sys.stderr)
     if path is None:
         return
     from btuf_cli.document import store

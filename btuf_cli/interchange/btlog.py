@@ -131,6 +131,15 @@ def checked_path(path) -> None:
         raise BtufError(f"{path}: a Groot2 log must end in .btlog")
 
 
+def write_run(path, document, registry, results: list) -> list[str]:
+    """``btuf run --btlog``: the runs' traces (``results`` of ``btuf run``) as one Groot2 log
+    of ``document``'s export; the node ids of the trace that the tree lacks."""
+    from btuf_cli.interchange import btcpp_xml
+
+    lines = [line for data in results for line in data.get("trace", ())]
+    return write_log(path, btcpp_xml.export(document, registry), changes(lines))
+
+
 def write_log(path, result: Export, steps) -> list[str]:
     """Write the log of ``steps`` (see ``records``) for ``result``; the node ids the tree lacks."""
     from btuf_cli.document.store import write_atomic
