@@ -4,7 +4,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 export PATH := $(abspath $(BIN)):$(PATH)
 
-.PHONY: demo test test-fast fuzz bench setup system-deps clean
+.PHONY: demo test test-fast acceptance fuzz bench docs docs-check setup system-deps clean
 
 $(BIN)/btuf: pyproject.toml plugins/btuf-pybullet/pyproject.toml
 	@echo "btuf setup: creating the virtual environment $(VENV)"
@@ -36,13 +36,17 @@ demo: setup
 	@$(MAKE) --no-print-directory -C trees
 	@echo "btuf demo: done; the trees, their pictures and their runs are in trees/"
 
-# The whole test suite, slow real-physics tests included.
+# The whole test suite, slow real-physics tests included; success rates over a few episodes.
 # Both cores (pytest-xdist); the slowest tests are listed at the end.
 test: setup
-	$(BIN)/python -m pytest -q -n 2 --durations=15
+	$(BIN)/python -m pytest -q -n 2 -m "not acceptance" --durations=15
 
 test-fast: setup
-	$(BIN)/python -m pytest -q -n 2 -m "not slow"
+	$(BIN)/python -m pytest -q -n 2 -m "not slow and not acceptance"
+
+# The success rates the documents state, each over its full count of episodes (minutes).
+acceptance: setup
+	$(BIN)/python -m pytest -q -n 2 -m acceptance --durations=15
 
 # The fuzzing suite with many more examples than `make test` runs (minutes).
 fuzz: setup
@@ -50,6 +54,14 @@ fuzz: setup
 
 bench: setup
 	$(BIN)/python bench/run.py
+
+# The documents' console output, numbers and pictures, made again from real runs (minutes:
+# make demo and the sweeps included). docs-check writes nothing and fails when they are stale.
+docs: setup
+	$(BIN)/python docs/generate.py
+
+docs-check: setup
+	$(BIN)/python docs/generate.py --check
 
 clean:
 	rm -rf $(VENV) build dist *.egg-info .pytest_cache

@@ -96,3 +96,13 @@ def modules_loaded(argv, cwd, modules) -> tuple:
     if not report.startswith("loaded:"):  # the command never got to the report: it crashed
         raise AssertionError(f"btuf {' '.join(map(str, argv))} did not finish: {proc.stderr}")
     return proc, report.split()[1:], before
+
+
+def episode_counts(full: int = 20, quick: int = 5) -> list:
+    """Parameters for a test that measures a rate over randomized episodes: a quick run of
+    ``quick`` episodes, which `make test` runs so the code path is always exercised, and the
+    full measurement of ``full`` episodes, marked ``acceptance`` (run by `make acceptance`)."""
+    import pytest
+
+    return [pytest.param(quick, id=f"{quick}-episodes"),
+            pytest.param(full, id=f"{full}-episodes", marks=pytest.mark.acceptance)]

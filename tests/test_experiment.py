@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from btuf_testing import PICK_INSPECT_PLACE, btuf_executable
+from btuf_testing import PICK_INSPECT_PLACE, btuf_executable, episode_counts
 
 pytestmark = pytest.mark.slow
 ROOT = Path(__file__).resolve().parent.parent
@@ -87,11 +87,12 @@ def test_phase2_tree_with_only_free_arm_succeeds_but_says_its_goal_does_not_hold
     assert data["broken_promises"] == []  # FreeArm did what it declares (!ArmBlockedByTable)
 
 
-def test_phase2_tree_over_20_randomized_episodes_every_goal_holds(built):
-    proc = btuf(built, "run", "pick_inspect_place.toml", "--scene", "pick_place", "--episodes", "20", "--seed", "100",
-                "--jobs", "2", "--json", "--require-goal")
+@pytest.mark.parametrize("episodes", episode_counts())
+def test_phase2_tree_over_randomized_episodes_every_goal_holds(built, episodes):
+    proc = btuf(built, "run", "pick_inspect_place.toml", "--scene", "pick_place", "--episodes", str(episodes),
+                "--seed", "100", "--jobs", "2", "--json", "--require-goal")
     data = json.loads(proc.stdout)
-    assert proc.returncode == 0 and data["episodes"] == 20, proc.stderr
+    assert proc.returncode == 0 and data["episodes"] == episodes, proc.stderr
     assert data["goal_rate"] == data["success_rate"] == 1.0, [(r["seed"], r["reason"]) for r in data["runs"]]
     assert data["broken_promises"] == []
 
@@ -117,11 +118,13 @@ def test_phase3_two_edits_and_success_on_both_scenes(built):
     assert report(built, "pick_inspect_place_obstacle.clear")["result"] == "SUCCESS"
 
 
+@pytest.mark.parametrize("episodes", episode_counts())
 @pytest.mark.parametrize("scene", ["pick_place", "pick_place_obstacle"])
-def test_phase3_tree_over_20_randomized_episodes(built, scene):
-    proc = btuf(built, "run", "pick_inspect_place_obstacle.toml", "--scene", scene, "--episodes", "20", "--seed", "100", "--jobs", "2", "--json")
+def test_phase3_tree_over_randomized_episodes(built, scene, episodes):
+    proc = btuf(built, "run", "pick_inspect_place_obstacle.toml", "--scene", scene, "--episodes", str(episodes),
+                "--seed", "100", "--jobs", "2", "--json")
     data = json.loads(proc.stdout)
-    assert data["episodes"] == 20 and len(data["runs"]) == 20
+    assert data["episodes"] == episodes and len(data["runs"]) == episodes
     assert data["success_rate"] >= 0.95, [(r["seed"], r["reason"]) for r in data["runs"] if r["result"] != "SUCCESS"]
     # Every success did the job: the goal and the chained ObstacleRemoved? hold after it.
     assert data["goals"] == data["successes"], [(r["seed"], r["reason"]) for r in data["runs"]]

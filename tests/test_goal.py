@@ -313,6 +313,24 @@ def test_stats_and_log_count_runs_whose_goal_held(tmp_path):
     assert "run\tSUCCESS, goal not held" in btuf("log", tree).stdout
 
 
+def test_stats_per_scene_counts_only_that_scenes_runs(tmp_path):
+    """The thesis's RC counts the runs that solved one task: `stats --scene` separates a tree's
+    runs on the obstacle scene from those on the clear one; a --repeat run is one run."""
+    from btuf_cli.document import store
+    from btuf_cli.document.metrics import metrics
+
+    tree = store.load(make_tree(tmp_path))
+    runs = [{"op": "run", "scene": "clear", "goal_met": True}, {"op": "run", "scene": "obstacle", "goal_met": False},
+            {"op": "run", "scene": "obstacle", "goal_met": True}, {"op": "edit"}]
+    assert (metrics(tree, runs)["rc"], metrics(tree, runs)["goal_held"]) == (3, 2)
+    assert (metrics(tree, runs, "obstacle")["rc"], metrics(tree, runs, "obstacle")["goal_held"]) == (2, 1)
+    assert metrics(tree, runs, "elsewhere")["rc"] == 0
+    path = make_tree(tmp_path, set_fact="done", name="repeat.toml")
+    btuf("run", path, *NULL, "--repeat", "2")
+    assert json.loads(btuf("stats", path, "--json").stdout)["rc"] == 1
+    assert json.loads(btuf("stats", path, "--json", "--scene", "pick_place").stdout)["rc"] == 0
+
+
 def test_render_trace_shows_the_goal_check(tmp_path):
     tree = make_tree(tmp_path)
     trace = tmp_path / "run.jsonl"

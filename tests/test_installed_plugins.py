@@ -11,7 +11,7 @@ import zipfile
 
 import pytest
 
-from btuf_testing import PICK_INSPECT_PLACE
+from btuf_testing import PICK_INSPECT_PLACE, episode_counts
 from venvkit import DEPENDENCIES, PLUGINS, btuf_source, build_wheel, check, fresh_env
 
 pytestmark = pytest.mark.slow
@@ -146,7 +146,8 @@ def test_a_second_reach_changes_nothing_for_the_experiments_trees(env):
     assert ran["result"] == "FAILURE" and ran["reason"] == "ReachObjectWithArm failed: the other plugin's reach", ran
 
 
-def test_a_skill_on_the_public_api_runs_in_the_phase2_tree_over_10_seeds(env):
+@pytest.mark.parametrize("episodes", episode_counts(full=10, quick=4))
+def test_a_skill_on_the_public_api_runs_in_the_phase2_tree_over_seeds(env, episodes):
     run, btuf, python = env["run"], env["btuf"], env["python"]
     check(run(python, "-m", "pip", "install", "--no-deps", "--no-index", env["wheels"]["push"]), "pip install")
     source = (PLUGINS / "btuf-example-pybullet" / "btuf_example_pybullet" / "behaviours.py").read_text()
@@ -154,9 +155,9 @@ def test_a_skill_on_the_public_api_runs_in_the_phase2_tree_over_10_seeds(env):
     assert imports == {"__future__", "math", "btuf_pybullet"} and "from btuf_pybullet import api" in source
     tree = phase2(env, "push.toml", ("add-action", "push.toml", "PushObjectSideways", "--at", "1"))
     assert 'name = "PushObjectSideways"\nplugin = "push"' in tree.read_text()
-    data = json.loads(check(run(btuf, "run", tree, "--scene", "pick_place", "--episodes", "10", "--jobs", "2",
-                                "--json"), "10 episodes").stdout)
-    assert data["successes"] == 10, [r["reason"] for r in data["runs"]]
+    data = json.loads(check(run(btuf, "run", tree, "--scene", "pick_place", "--episodes", str(episodes), "--jobs", "2",
+                                "--json"), f"{episodes} episodes").stdout)
+    assert data["successes"] == episodes, [r["reason"] for r in data["runs"]]
     for episode in data["runs"]:
         moved = episode["world"]["object"]
         assert moved["on_table"] and 0.06 < moved["moved"] < 0.11, episode  # pushed 8 cm, placed back there

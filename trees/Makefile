@@ -3,6 +3,7 @@
 #
 #   make            every tree, its picture, its run and the run's picture
 #   make -j4        the same in parallel (each tree has its own files)
+#   make metrics    the thesis's objective metrics of each tree, counted on its task's scene
 #   make clean      remove everything built here
 #
 # Each tree T gets: T.toml (built by the recipe), T.png (the tree), T.run.json (the run's
@@ -20,7 +21,7 @@ add-actions = for skill in $(1); do $(BTUF) add-action $@ $$skill || exit 1; don
 TREES = pick_inspect_place pick_inspect_place_obstacle \
         subtask1 subtask1_fixed subtask2 subtask2_fixed subtask3 subtask3_fixed
 
-.PHONY: all clean $(TREES)
+.PHONY: all clean metrics $(TREES)
 .DELETE_ON_ERROR:
 
 all: $(TREES)
@@ -113,6 +114,24 @@ SCENE_subtask2 = pick_place_obstacle
 # Subtask 3 is about consecutive runs: two in the same world.
 subtask3.trace.jsonl subtask3_fixed.trace.jsonl: %.trace.jsonl: %.toml
 	$(RUN) $< --scene pick_place --repeat 2 --trace $@ > $*.run.json
+
+# --- The thesis's objective metrics (Tables 4.3 and 4.4) -------------------------------
+# AC and TBTN from each tree's history; RC counts only the runs on the scene of the task the
+# tree solves (the Makefile also runs the phase-2 tree on the obstacle scene, to show its
+# failure, and the phase-3 tree on the clear one: those runs belong to no task's count).
+TASK_SCENE_pick_inspect_place = pick_place
+TASK_SCENE_pick_inspect_place_obstacle = pick_place_obstacle
+TASK_SCENE_subtask1_fixed = pick_place
+TASK_SCENE_subtask2_fixed = pick_place_obstacle
+TASK_SCENE_subtask3_fixed = pick_place
+SOLUTIONS = pick_inspect_place pick_inspect_place_obstacle subtask1_fixed subtask2_fixed subtask3_fixed
+
+%.metrics.json: %.toml %.trace.png
+	$(BTUF) stats $< --scene $(TASK_SCENE_$*) --json > $@
+
+metrics: $(SOLUTIONS:=.metrics.json)
+	@$(foreach t,$(SOLUTIONS),printf '%-28s on %-20s ' $(t) $(TASK_SCENE_$(t)); \
+	  $(BTUF) stats $(t).toml --scene $(TASK_SCENE_$(t)) | head -n 4 | tr '\n' ' '; echo;)
 
 clean:
 	rm -f *.toml .*.toml.history .*.toml.lock *.png *.jsonl *.json

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Optional
 
 import typer
 
@@ -60,11 +61,13 @@ def log(
 def stats(
     tree: Path = TreeArg,
     as_json: bool = typer.Option(False, "--json", help="JSON with tbtn, ac, rc, goal_held, depth, kinds."),
+    scene: Optional[str] = typer.Option(None, "--scene", help="Count only the runs on this scene (RC, goal-held), "
+                                        "as the scene's name or path was given to `run`."),
 ):
     """The thesis's objective metrics: TBTN (nodes), AC (edits), RC (runs), goal-held, depth, counts per kind."""
     from btuf_cli.document.metrics import metrics
 
-    numbers = metrics(store.load(tree), history.entries(store.target(tree)))
+    numbers = metrics(store.load(tree), history.entries(store.target(tree)), scene)
     if as_json:
         print_json(numbers, sort_keys=True)
     else:

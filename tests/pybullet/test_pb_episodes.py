@@ -11,12 +11,12 @@ import pytest
 
 import treekit
 from btuf_pybullet import geom
+from btuf_testing import episode_counts
 from treekit import OBSTACLE, PICK_PLACE
 
 pytestmark = pytest.mark.slow
 
-EPISODES = 20
-SEEDS = range(100, 100 + EPISODES)
+SEEDS = range(100, 120)
 CHAINED = [treekit.PICK_INSPECT_PLACE[0], treekit.CHAIN_OBSTACLE] + treekit.PICK_INSPECT_PLACE[1:]
 
 
@@ -30,15 +30,17 @@ def rate(results):
     return sum(r.ok for r in results) / len(results)
 
 
-def test_pick_inspect_place_succeeds_on_pick_place(world):
-    results = [episode(world, PICK_PLACE, s, treekit.PICK_INSPECT_PLACE) for s in SEEDS]
+@pytest.mark.parametrize("episodes", episode_counts())
+def test_pick_inspect_place_succeeds_on_pick_place(world, episodes):
+    results = [episode(world, PICK_PLACE, s, treekit.PICK_INSPECT_PLACE) for s in SEEDS[:episodes]]
     assert rate(results) >= 0.95, [r.failure for r in results if not r.ok]
     assert all(r.status.value == "SUCCESS" for r in results if r.ok)
 
 
-def test_the_obstacle_blocks_the_plain_tree_safely(world):
+@pytest.mark.parametrize("episodes", episode_counts())
+def test_the_obstacle_blocks_the_plain_tree_safely(world, episodes):
     failures = 0
-    for seed in SEEDS:
+    for seed in SEEDS[:episodes]:
         world.reset(OBSTACLE, seed)
         start = world.object_pose(world.obstacle)[0]
         root, behaviour = treekit.guided(world, treekit.PICK_INSPECT_PLACE)
@@ -52,12 +54,13 @@ def test_the_obstacle_blocks_the_plain_tree_safely(world):
             failures += 1
             assert result.failure.startswith("ReachObjectWithArm") and "obstacle" in result.failure
             assert result.status.value == "FAILURE"  # the reset Idler ran, and the run still reads as failed
-    assert failures / EPISODES >= 0.95
+    assert failures / episodes >= 0.95
 
 
+@pytest.mark.parametrize("episodes", episode_counts())
 @pytest.mark.parametrize("scene", [PICK_PLACE, OBSTACLE], ids=["pick_place", "pick_place_obstacle"])
-def test_the_chained_obstacle_branch_succeeds_on_both_scenes(world, scene):
-    results = [episode(world, scene, s, CHAINED) for s in SEEDS]
+def test_the_chained_obstacle_branch_succeeds_on_both_scenes(world, scene, episodes):
+    results = [episode(world, scene, s, CHAINED) for s in SEEDS[:episodes]]
     assert rate(results) >= 0.95, [r.failure for r in results if not r.ok]
 
 

@@ -1,0 +1,314 @@
+"""Regenerate what the documents show from real runs of btuf: console output, numbers in the
+text, and pictures. `make docs` writes them; `make docs-check` (and tests/test_docs.py) fail
+when a document differs from what btuf prints now, or was edited by hand.
+
+The markup is HTML comments, which Markdown viewers do not show:
+
+    <!-- docs: SESSION [lines=N] [slow] -->
+    ```console
+    $ btuf run trees/pick.toml
+    SUCCESS (787 ticks, 26.20 s simulated, 0.49 s wall)
+    ```
+
+A ``console`` block after a marker: every ``$ COMMAND`` line is run with bash in the
+session's folder, and the lines after it become what the command printed (stderr and
+stdout, as a terminal shows them; ``lines=N`` keeps the first N of each, then ``…``).
+A ``sh`` block after a marker is run as one script (``set -e``) and stays as written.
+A marker left open runs the lines up to ``-->`` without showing them (set-up, pictures):
+
+    <!-- docs: SESSION
+    btuf render trees/pick.toml -o "$DOCS/img/pick.png"
+    -->
+
+and ``<!-- docs: SESSION value COMMAND -->TEXT<!-- /docs -->`` makes TEXT what COMMAND
+prints (``field FILE KEY.KEY [FORMAT]`` prints a value of a JSON file).
+
+A session is an empty folder of its own: the blocks of one document that name it run
+there in document order, with btuf of this checkout first on PATH, ``$DOCS`` the docs
+folder and ``$REPO`` the repository. Output is the same on every run but for wall-clock
+times: where only those differ, the text already written is kept, so a regeneration
+changes nothing. ``slow`` sessions (sweeps of hundreds of episodes) take minutes;
+``--fast`` leaves them out and only checks that their text is the text last generated,
+whose fingerprints ``docs/generated.json`` keeps.
+"""
+
+from __future__ import annotations
+
+import argparse
+import difflib
+import hashlib
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+from dataclasses import dataclass, field as dataclass_field
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+DOCUMENTS = ["README.md", "docs/tutorial.md", "docs/teaching.md", "docs/robustness.md"]
+FINGERPRINTS = "docs/generated.json"
+
+MARKER = re.compile(r"^<!-- docs: (?P<head>[^>]*?) -->$")
+OPEN_MARKER = re.compile(r"^<!-- docs: (?P<head>\S+(?: \S+)*)$")
+VALUE = re.compile(r"<!-- docs: (?P<session>[\w-]+) value (?P<command>.*?) -->(?P<text>.*?)<!-- /docs -->")
+FENCE = re.compile(r"^```(?P<kind>\w*)$")
+
+#: What differs between two runs of the same commands: wall-clock durations and rates.
+WALL_CLOCK = [
+    re.compile(r"\d+(?:\.\d+)? s wall"),
+    re.compile(r"\d+(?:\.\d+)? episodes/s"),
+    re.compile(r"in \d+(?:\.\d+)? s\b"),
+    re.compile(r"\d+(?:\.\d+)? ms\b"),
+    re.compile(r"\d+:\d\d (?:elapsed|remaining)"),
+    re.compile(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d[+-]\d{4}"),  # `btuf log`: when each change was made
+]
+
+#: A shell function every session has: print a value of a JSON file, or of stdin for `-`
+#: (`field run.json ticks`, `btuf log t.toml --json | tail -n 1 | field - ticks "{:,}"`).
+FIELD = r'''field() { python3 -c '
+import json, sys
+value = json.load(sys.stdin if sys.argv[1] == "-" else open(sys.argv[1]))
+for key in sys.argv[2].split("."):
+    value = value[int(key) if isinstance(value, list) else key]
+print(sys.argv[3].format(value) if len(sys.argv) > 3 else value)
+' "$@"; }
+'''
+
+
+class DocsError(Exception):
+    """A block that could not be generated: a failing set-up command, a malformed marker."""
+
+
+def masked(text: str) -> str:
+    for pattern in WALL_CLOCK:
+        text = pattern.sub("<wall>", text)
+    return text
+
+
+def keep_wall_clock(old: str, new: str) -> str:
+    """``new``, but with the lines of ``old`` where the two differ only in wall-clock times."""
+    old_lines, new_lines = old.split("\n"), new.split("\n")
+    if len(old_lines) != len(new_lines):
+        return new
+    return "\n".join(o if masked(o) == masked(n) else n for o, n in zip(old_lines, new_lines))
+
+
+def fingerprint(text: str) -> str:
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+@dataclass
+class Session:
+    """An empty folder where one document's blocks of one name run, in order."""
+
+    name: str
+    root: Path
+    repo: Path
+    folder: Path = dataclass_field(init=False)
+    env: dict = dataclass_field(init=False)
+
+    def __post_init__(self):
+        self.folder = self.root / self.name
+        self.folder.mkdir(parents=True)
+        bin_dir = str(Path(sys.executable).parent)
+        self.env = dict(os.environ, PATH=f"{bin_dir}:{os.environ.get('PATH', '')}", DOCS=str(self.repo / "docs"), REPO=str(self.repo),
+                        BTUF_CACHE_DIR=str(self.root / f".cache-{self.name}"), NO_COLOR="1", COLUMNS="100",
+                        TERM="dumb", PYTHONUNBUFFERED="1", PYTHONHASHSEED="0")
+        for key in ("BTUF_RENDER", "BTUF_NO_PLUGINS", "BTUF_DEBUG", "BTUF_TRACE_HOOKS", "BTUF_SKILLS_PATH"):
+            self.env.pop(key, None)
+
+    def shell(self, script: str) -> tuple[int, str]:
+        proc = subprocess.run(["bash", "-c", FIELD + script], cwd=self.folder, env=self.env, text=True,
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+        out = proc.stdout.replace(f"{self.folder}/", "").replace(str(self.folder), ".")
+        return proc.returncode, "\n".join(line.rstrip() for line in out.splitlines())
+
+    def script(self, lines: list[str], where: str) -> None:
+        code, out = self.shell("set -e\n" + "\n".join(lines))
+        if code != 0:
+            raise DocsError(f"{where}: the commands failed (exit {code}):\n{out[-3000:]}")
+
+
+@dataclass
+class Region:
+    """Text the generator wrote: where it is, and whether a slow session made it."""
+
+    key: str
+    text: str
+    slow: bool
+
+
+class Generator:
+    def __init__(self, fast: bool, root: Path, repo: Path = REPO):
+        self.fast = fast
+        self.root = root
+        self.repo = repo
+        self.regions: list[Region] = []
+
+    def document(self, path: Path) -> str:
+        """The document with every generated part made again (or, in slow sessions under
+        --fast, kept)."""
+        lines = path.read_text().split("\n")
+        sessions: dict[str, Session] = {}
+        slow = self._slow_sessions(lines)
+        out: list[str] = []
+        counters: dict[str, int] = {}
+        i = 0
+        rel = path.relative_to(self.repo).as_posix()
+
+        def session(name: str) -> Session | None:
+            if self.fast and name in slow:
+                return None
+            if name not in sessions:
+                sessions[name] = Session(f"{path.stem}-{name}", self.root, self.repo)
+            return sessions[name]
+
+        def key(name: str) -> str:
+            counters[name] = counters.get(name, 0) + 1
+            return f"{rel}:{name}:{counters[name]}"
+
+        while i < len(lines):
+            line = lines[i]
+            where = f"{rel}:{i + 1}"
+            opened = OPEN_MARKER.match(line)
+            marker = MARKER.match(line)
+            if opened and "-->" not in line:
+                end = lines.index("-->", i)
+                name = opened["head"].split()[0]
+                body = lines[i + 1:end]
+                out.extend(lines[i:end + 1])
+                s = session(name)
+                if s:
+                    s.script(body, where)
+                i = end + 1
+                continue
+            if marker and " value " not in line:
+                head = marker["head"].split()
+                name, options = head[0], dict(o.partition("=")[::2] for o in head[1:])
+                fence = FENCE.match(lines[i + 1]) if i + 1 < len(lines) else None
+                if not fence or fence["kind"] not in ("console", "sh"):
+                    raise DocsError(f"{where}: a docs marker must come right before a ```console or ```sh block")
+                end = lines.index("```", i + 2)
+                block = lines[i + 2:end]
+                s = session(name)
+                if fence["kind"] == "sh":
+                    if s:
+                        s.script(block, where)
+                    out.extend(lines[i:end + 1])
+                else:
+                    text = "\n".join(block)
+                    made = self._console(s, block, options, where) if s else text
+                    made = keep_wall_clock(text, made)
+                    self.regions.append(Region(key(name), made, name in slow))
+                    out.extend(lines[i:i + 2] + ([made] if made else []) + ["```"])
+                i = end + 1
+                continue
+            out.append(VALUE.sub(lambda m: self._value(m, session(m["session"]), key(m["session"]),
+                                                       m["session"] in slow, where), line))
+            i += 1
+        return "\n".join(out)
+
+    @staticmethod
+    def _slow_sessions(lines: list[str]) -> set[str]:
+        names = set()
+        for line in lines:
+            m = MARKER.match(line) or OPEN_MARKER.match(line)
+            if m and "slow" in m["head"].split()[1:]:
+                names.add(m["head"].split()[0])
+        return names
+
+    @staticmethod
+    def _commands(block: list[str]) -> list[list[str]]:
+        """The block's commands, each as shown: a `$ ` line and its `> ` continuation lines."""
+        commands: list[list[str]] = []
+        for line in block:
+            if line.startswith("$ "):
+                commands.append([line])
+            elif line.startswith("> ") and commands and commands[-1][-1].endswith("\\"):
+                commands[-1].append(line)
+        return commands
+
+    def _console(self, s: Session, block: list[str], options: dict, where: str) -> str:
+        commands = self._commands(block)
+        if not commands:
+            raise DocsError(f"{where}: a console block needs `$ command` lines")
+        # lines=N keeps N lines of every command's output; lines=N,-,M one count per command (- all).
+        limits = (options.get("lines") or "-").split(",")
+        made: list[str] = []
+        for n, shown_command in enumerate(commands):
+            limit = limits[n] if len(limits) > 1 else limits[0]
+            code, out = s.shell("\n".join([shown_command[0][2:]] + [c[2:] for c in shown_command[1:]]))
+            shown = out.split("\n") if out else []
+            if limit != "-" and len(shown) > int(limit):
+                shown = shown[:int(limit)] + ["…"]
+            made.extend(shown_command + shown)
+        return "\n".join(made)
+
+    def _value(self, m: re.Match, s: Session | None, key: str, slow: bool, where: str) -> str:
+        text = m["text"]
+        if s is not None:
+            code, out = s.shell(m["command"])
+            if code != 0:
+                raise DocsError(f"{where}: `{m['command']}` failed (exit {code}): {out[-500:]}")
+            text = out.strip() if masked(out.strip()) != masked(text) else text
+        self.regions.append(Region(key, text, slow))
+        return f"<!-- docs: {m['session']} value {m['command']} -->{text}<!-- /docs -->"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--check", action="store_true", help="write nothing; exit 1 when a document is stale")
+    parser.add_argument("--fast", action="store_true", help="leave slow sessions out (their text is only "
+                        "checked against its fingerprints)")
+    parser.add_argument("--repo", type=Path, default=REPO, help="the repository whose documents to make")
+    parser.add_argument("documents", nargs="*", help="documents to regenerate (default: all)")
+    args = parser.parse_args(argv)
+    repo = args.repo.resolve()
+    fingerprints = repo / FINGERPRINTS
+    if args.fast and not args.check:
+        parser.error("--fast only checks: `make docs` regenerates every session")
+    paths = [repo / d for d in (args.documents or DOCUMENTS) if (repo / d).exists()]
+    recorded = json.loads(fingerprints.read_text()) if fingerprints.exists() else {}
+    root = Path(tempfile.mkdtemp(prefix="btuf-docs-"))
+    stale = []
+    try:
+        generator = Generator(args.fast, root, repo)
+        made = {}
+        for path in paths:
+            print(f"docs: {path.relative_to(repo)}", file=sys.stderr)
+            made[path] = generator.document(path)
+    except DocsError as exc:
+        print(f"docs: error: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        shutil.rmtree(root, ignore_errors=True)
+    prints = {r.key: fingerprint(r.text) for r in generator.regions}
+    for region in generator.regions:
+        if args.check:
+            if recorded.get(region.key) != prints[region.key]:
+                stale.append(f"{region.key}: not the text last generated (edited by hand? run `make docs`)")
+    for path, text in made.items():
+        old = path.read_text()
+        if text != old:
+            rel = str(path.relative_to(repo))
+            if args.check:
+                diff = difflib.unified_diff(old.splitlines(), text.splitlines(), rel, f"{rel} (now)", lineterm="", n=1)
+                stale.append("\n".join(diff))
+            else:
+                path.write_text(text)
+                print(f"docs: wrote {rel}", file=sys.stderr)
+    if args.check:
+        for line in stale:
+            print(line, file=sys.stderr)
+        return 1 if stale else 0
+    done = {str(path.relative_to(repo)) for path in paths}
+    kept = {key: value for key, value in recorded.items() if key.split(":")[0] not in done}
+    fingerprints.write_text(json.dumps(dict(sorted({**kept, **prints}.items())), indent=1) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
