@@ -29,6 +29,8 @@ def load(path: Path):
 
 
 def met(result: dict) -> bool:
+    if result["goal"] is None:  # a trial that informs a choice, with nothing to meet
+        return True
     if result.get("higher_is_better"):
         return result["ratio"] >= result["goal"]
     return result["ratio"] <= result["goal"]
@@ -46,9 +48,10 @@ def main(argv: list[str]) -> int:
             ok = met(result)
             failed += not ok
             sign = ">=" if result.get("higher_is_better") else "<="
+            goal = "a trial" if result["goal"] is None else f"goal {sign} {result['goal']}x"
             print(
                 f"{'ok  ' if ok else 'MISS'} {result['name']}: {result['ratio']:.2f}x "
-                f"(goal {sign} {result['goal']}x)  {result.get('detail', '')}",
+                f"({goal})  {result.get('detail', '')}",
                 flush=True,
             )
     return 1 if failed else 0
