@@ -153,6 +153,39 @@ class Wait(Segment):
         return True if world.time - self.t0 >= self.duration else RUNNING
 
 
+class Settle(Segment):
+    """Wait until a body lies still (it was knocked, or slid out of the fingers): a plan made
+    while it moves would aim where it no longer is. Fails after ``max_time``."""
+
+    def __init__(self, body, speed=0.02, max_time=3.0):
+        self.body, self.speed, self.max_time = body, speed, max_time
+
+    def start(self, world):
+        self.t0 = world.time
+
+    def update(self, world):
+        if world.body_speed(self.body) < self.speed:
+            return True
+        if world.time - self.t0 > self.max_time:
+            return f"it was still moving after {self.max_time:g} s"
+        return RUNNING
+
+
+class Then(Segment):
+    """The rest of a plan, made when this segment starts: ``make(world)`` returns segments
+    or a failure reason (for plans that need the world as it will be, not as it is)."""
+
+    def __init__(self, make):
+        self.make = make
+
+    def start(self, world):
+        made = self.make(world)
+        self.plan = made if isinstance(made, str) else Plan(made)
+
+    def update(self, world):
+        return self.plan if isinstance(self.plan, str) else self.plan.update(world)
+
+
 class Check(Segment):
     """Fail the plan with a reason unless ``test(world)`` returns None."""
 

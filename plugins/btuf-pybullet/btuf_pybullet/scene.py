@@ -272,9 +272,10 @@ VARIABLES: dict[str, tuple[str, str, str]] = {
 DISTURBANCES = (
     "obstacle.appear@WHEN (the scene's obstacle appears, if the seed draws one)",
     "object.impulse=IX,IY,IZ@WHEN (an impulse on the cube, N*s)",
+    "object.slip=SECONDS@WHEN (the cube loses its friction for that long, so a held cube slides out of the fingers)",
     "object.move=X,Y,Z@WHEN / obstacle.move=X,Y,Z@WHEN (the operator puts a body there, m)",
 )
-_DISTURB_TARGETS = {"obstacle.appear": 0, "object.impulse": 3, "object.move": 3, "obstacle.move": 3}
+_DISTURB_TARGETS = {"obstacle.appear": 0, "object.impulse": 3, "object.slip": 1, "object.move": 3, "obstacle.move": 3}
 
 
 def bounds(path: str) -> tuple[float, float]:
@@ -302,6 +303,8 @@ def parse_disturbance(text: str) -> SimpleNamespace:
     if len(values) != count or not all(math.isfinite(v) and abs(v) <= 5.0 for v in values):
         raise _Invalid(f"disturbance {text!r}: {what} takes {count or 'no'} value(s)"
                        f"{' (each within 5)' if count else ''}{forms}")
+    if what == "object.slip" and values[0] <= 0.0:
+        raise _Invalid(f"disturbance {text!r}: object.slip takes a duration above 0 s{forms}")
     if action is None and number is None:
         raise _Invalid(f"disturbance {text!r}: say when, after @ (seconds, or an action's name){forms}")
     if not (math.isfinite(when) and 0.0 <= when <= 3600.0):

@@ -11,13 +11,14 @@ from __future__ import annotations
 import math
 
 from . import board, geom, state
-from .motion import Check, Do, Grip, JointMove, LinearMove
+from .motion import Check, Do, Grip, JointMove, LinearMove, Settle, Then
 from .robot import FINGER_OPEN
 from .skill_base import NON_FINGER_LINKS, MotionSkill
 
 HOVER = 0.12        # m above the object's centre before the final descent
 IK_TOLERANCE = 0.005
 SWING_OUT = 1.6     # rad of joint 1 that takes the tucked arm out from under the table
+STILL = 0.02        # m/s: an object slower than this lies still
 
 
 def grasp_yaw(yaw: float) -> float:
@@ -96,6 +97,13 @@ class ReachObjectWithArm(MotionSkill):
         return state.object_reached(self.world) is None
 
     def plan(self):
+        w = self.world
+        if w.body_speed(w.object) > STILL:  # knocked, or sliding out of the fingers: aim where it comes to rest
+            return [Do(lambda world: world.robot.grip(FINGER_OPEN)), Settle(w.object), Then(lambda world: self.approach())]
+        return self.approach()
+
+    def approach(self):
+        """The reach from here to where the object is now (segments, or why not)."""
         w = self.world
         obj, orn_obj = w.object_pose()
         psi = grasp_yaw(geom.yaw_of(orn_obj))

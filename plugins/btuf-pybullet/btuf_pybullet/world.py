@@ -23,6 +23,7 @@ from .scene import DISTURBANCES, VARIABLES, bounds, load_scene
 
 
 GUARD_SLACK = 0.02  # m added to every prefilter box (see Guard)
+SLIP_FORCE = 0.1    # N per finger while the grip slackens (object.slip): far below the cube's weight
 
 
 def _grown(box, by):
@@ -161,6 +162,7 @@ class World:
         self.contacts: dict[tuple[int, int], float] = {}
         self.removed: set[str] = set()
         self.pending: list = []
+        self.slipping: list = []
 
     # -- building ---------------------------------------------------------
     def reset(self, scene_path: str, seed: int, overrides: dict | None = None) -> None:
@@ -206,6 +208,7 @@ class World:
         self.object_size = scene.object.size
         self.object = self._load_object(scene, rng)
         self.pending = list(scene.disturb)  # disturbances still to come
+        self.slipping: list = []  # object.slip: [until when, the grip force to give back]
         self.disturbed: list[dict] = []  # those that happened: what, when
         self.started: dict[str, float] = {}  # when each action first took the arm
         self.hidden_obstacle = None
@@ -278,6 +281,10 @@ class World:
         skill = self.active_skill
         if skill is not None:
             self.started.setdefault(type(skill).__name__, self.time)
+        if self.slipping and self.time >= self.slipping[0] - 1e-9:  # the grip comes back
+            self.robot.grip_force = self.slipping[1]
+            self.robot.grip(self.robot.finger_target)
+            self.slipping = []
         due = [d for d in self.pending if (self.time >= d.at - 1e-9 if d.action is None else
                                            d.action in self.started
                                            and self.time >= self.started[d.action] + d.delay - 1e-9)]
@@ -299,6 +306,14 @@ class World:
                 pos, _ = self.object_pose(body)
                 p.applyExternalForce(body, -1, [v / dt for v in d.values], pos, p.WORLD_FRAME,
                                      physicsClientId=self.client)
+            elif d.what == "object.slip":  # the fingers' force drops below what holds the cube's weight
+                until = self.time + d.values[0]
+                if self.slipping:
+                    self.slipping[0] = max(self.slipping[0], until)
+                else:
+                    self.slipping = [until, self.robot.grip_force]
+                self.robot.grip_force = SLIP_FORCE
+                self.robot.grip(self.robot.finger_target)
             else:  # moved by the operator
                 _, orn = self.object_pose(body)
                 p.resetBasePositionAndOrientation(body, d.values, orn, physicsClientId=self.client)
@@ -318,7 +333,7 @@ class World:
         if guard is not None and self.guard_trip is None:  # right after reset: ask all, per step
             near = guard.static_near(robot, c) if self.steps else guard.static
         watch = guard is not None and bool(near or guard.moving)
-        if self.pending:
+        if self.pending or self.slipping:
             self._disturb()
         for _ in range(self.steps_per_tick):
             step(physicsClientId=c)
