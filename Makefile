@@ -4,7 +4,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 export PATH := $(abspath $(BIN)):$(PATH)
 
-.PHONY: demo test test-fast fuzz bench setup system-deps clean
+.PHONY: demo test test-fast acceptance fuzz bench setup system-deps clean
 
 $(BIN)/btuf: pyproject.toml plugins/btuf-pybullet/pyproject.toml
 	@echo "btuf setup: creating the virtual environment $(VENV)"
@@ -39,7 +39,11 @@ demo: setup
 # The whole test suite, slow real-physics tests included.
 # Both cores (pytest-xdist); the slowest tests are listed at the end.
 test: setup
-	$(BIN)/python -m pytest -q -n 2 --durations=15
+	$(BIN)/python -m pytest -q -n 2 --durations=15 -m "not acceptance"
+
+# Acceptance rates over 20+ real episodes each (minutes); `make test` runs a few seeds of each.
+acceptance: setup
+	$(BIN)/python -m pytest -q -n 2 -m acceptance
 
 test-fast: setup
 	$(BIN)/python -m pytest -q -n 2 -m "not slow"

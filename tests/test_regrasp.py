@@ -1,0 +1,78 @@
+"""A cube knocked or slipping out of the gripper during the lift: the plain pick-inspect-place
+sequence fails, the backward-chained tree with a reactive ObjectGraspedWithGripper? branch
+(examples/regrasp.sh) grasps it again. Real PyBullet: the knock is an impulse, the slip a
+grip that slackens; nothing fakes a condition's answer."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from btuf_testing import btuf_executable
+
+ROOT = Path(__file__).resolve().parent.parent
+KNOCK = "object.impulse=0,0,-1.2@LiftObjectFromTableWithArm+0.3"
+SLIP = "object.slip=0.5@LiftObjectFromTableWithArm+0.5"
+PLAIN, REGRASP = "pick_inspect_place.toml", "pick_inspect_place_regrasp.toml"
+
+
+def test_slip_takes_a_positive_duration():
+    from btuf_pybullet.scene import _Invalid, parse_disturbance
+
+    slip = parse_disturbance("object.slip=0.5@LiftObjectFromTableWithArm+0.3")
+    assert (slip.values, slip.action, slip.delay) == ([0.5], "LiftObjectFromTableWithArm", 0.3)
+    for bad in ("object.slip=0@2", "object.slip@2", "object.slip=1,2@2"):
+        with pytest.raises(_Invalid):
+            parse_disturbance(bad)
+
+
+@pytest.fixture(scope="module")
+def folder(tmp_path_factory):
+    path = tmp_path_factory.mktemp("regrasp")
+    env = {**os.environ, "BTUF": btuf_executable()}
+    subprocess.run(["sh", str(ROOT / "examples" / "regrasp.sh"), str(path)], check=True, env=env)
+    return path
+
+
+def run(folder, tree, disturb, seed=0):
+    proc = subprocess.run([btuf_executable(), "run", tree, "--scene", "pick_place", "--seed", str(seed), "--json",
+                           "--disturb", disturb, "--trace", f"{tree}.trace.jsonl"],
+                          cwd=folder, capture_output=True, text=True)
+    trace = [json.loads(line) for line in (folder / f"{tree}.trace.jsonl").read_text().splitlines()]
+    return proc.returncode, json.loads(proc.stdout), trace
+
+
+def successes(trace, node):
+    return sum(1 for e in trace if e["node"] == node and e["new"] == "SUCCESS" and "check" not in e)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("disturb", [KNOCK, SLIP], ids=["knock", "slip"])
+def test_the_plain_tree_fails_and_the_chained_one_grasps_again(folder, disturb):
+    code, plain, _ = run(folder, PLAIN, disturb)
+    assert code == 1 and "not held" in plain["reason"], plain["reason"]
+    assert plain["world"]["disturbances"][0]["what"] == disturb
+    code, chained, trace = run(folder, REGRASP, disturb)
+    assert code == 0, chained["reason"]
+    # reached twice, and ObjectGraspedWithGripper? held twice (it pre-empts the grasp once the fingers press)
+    assert successes(trace, "a9") == 2 and successes(trace, "c3") == 2
+    lifts = [e for e in trace if e["node"] == "a7" and e["new"] == "RUNNING"]
+    assert len(lifts) >= 2 and successes(trace, "a7") >= 1  # the lift stopped, then ran again to its end    assert chained["world"]["object"]["on_table"]
+
+
+@pytest.mark.slow
+@pytest.mark.acceptance
+@pytest.mark.parametrize("disturb", [KNOCK, SLIP], ids=["knock", "slip"])
+def test_acceptance_over_20_episodes(folder, disturb):
+    name = "knock" if "impulse" in disturb else "slip"
+    proc = subprocess.run([btuf_executable(), "sweep", PLAIN, REGRASP, "--scene", "pick_place", "--episodes", "20",
+                           "--disturb", disturb, "--jobs", "2", "-o", f"{name}.json"],
+                          cwd=folder, capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    plain, chained = json.loads((folder / f"{name}.json").read_text())["summary"]
+    assert plain["successes"] <= 2, plain  # the cube left the fingers: no grasp condition, no recovery
+    assert chained["successes"] >= 16, chained  # >= 80 %: grasped again
