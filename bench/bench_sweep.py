@@ -6,7 +6,9 @@ here with btuf's edit commands) in ``pick_place_obstacle``, 20 episodes:
 - ``--jobs 2`` speed-up: wall time of ``btuf sweep --jobs 1`` over ``--jobs 2`` (whole
   commands, start-up included); goal >= 1.8x on two idle cores.
 - Ray speed-up (when Ray is installed): ``--jobs 1`` over ``--executor ray --jobs 2``
-  (a local cluster started by the command); goal >= 1.6x.
+  (a local cluster started by the command); goal >= 1.6x. And the same with Ray's start
+  apart: both commands once more over 2 episodes; the differences are what 18 episodes
+  cost, so their ratio is the per-episode throughput, and the rest is Ray's start.
 - per-episode overhead: a sweep in this process (``--jobs 1``), timed from inside: the
   time its episode loop spends outside the episodes (drawing the variation, appending
   and syncing the results line, progress) per episode, over the time inside an episode
@@ -36,6 +38,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tests"))
 EPISODES = 20
+FEW = 2  # episodes of the short runs that measure start-up (one per worker)
 
 
 def _btuf() -> str:
@@ -136,6 +139,17 @@ def run(episodes: int = EPISODES, speedups: bool = True) -> list[dict]:
             rows.append({"name": f"sweep --executor ray --jobs 2 vs --jobs 1 ({episodes} episodes)",
                          "ratio": one / ray, "goal": 1.6, "higher_is_better": True,
                          "detail": f"--jobs 1 {one:.1f} s, ray {ray:.1f} s wall (local cluster start included)"})
+            # Start-up apart: the same commands over FEW episodes; the difference is what the
+            # other episodes cost, so the ratio of the differences is the episodes' throughput.
+            ray_few = _timed_command(tree, "ray-few", FEW, "--executor", "ray", "--jobs", "2")
+            one_few = _timed_command(tree, "one-few", FEW, "--jobs", "1")
+            more = episodes - FEW
+            per_one, per_ray = (one - one_few) / more, (ray - ray_few) / more
+            start = ray_few - FEW / 2 * per_ray  # one episode per actor
+            rows.append({"name": f"sweep --executor ray --jobs 2 vs --jobs 1, per episode, Ray's start apart",
+                         "ratio": per_one / per_ray, "goal": 1.6, "higher_is_better": True,
+                         "detail": f"{per_one:.2f} s vs {per_ray:.2f} s an episode (from {FEW} and {episodes} "
+                                   f"episodes); Ray's start and its actors' {start:.1f} s once"})
         _in_process(tree, 1)  # imports (matplotlib, PyBullet) paid before timing
         whole, loop, inside = _in_process(tree, episodes)
         per = inside / episodes
