@@ -573,6 +573,26 @@ class World:
 
         return bodies(self)
 
+    def teleop_start(self) -> None:
+        """Start a teleoperation session (``btuf demo record``): the arm at its home pose,
+        the hand's target where the hand is."""
+        from .teleop import Teleop
+
+        self._teleop = Teleop(self)
+
+    def teleop(self, jog: dict, gripper: str | None = None) -> None:
+        """Before a tick: move the hand's target by ``jog`` (m/s along x, y, z; rad/s of yaw)
+        and open or close the gripper; inverse kinematics sets the joint targets."""
+        self._teleop.move(jog, gripper)
+
+    def teleop_keys(self) -> tuple[set, list]:
+        """The window's keyboard as btuf's key names: (held now, pressed since the last call)."""
+        return self._teleop.keys()
+
+    def teleop_text(self, lines: list[str], status: str) -> list[int]:
+        """Show the keys and the session's status in the window (nothing headless)."""
+        return self._teleop.text(lines, status) if self.gui else []
+
     def learned_skill(self, doc: dict, **params):
         """The behaviour that executes a learned-skill file's primitive in this world."""
         from .learned import LearnedSkill

@@ -1,0 +1,143 @@
+"""The teleoperation keys and the key script (``btuf demo record --keys FILE``).
+
+The keys are btuf's, the same for every simulator: a simulator's window maps its
+keyboard onto these names, and a key script names them, so a demonstration shown in the
+window can be written down and replayed headless. Pure Python.
+
+A key script is text, one key per line::
+
+    # TIME KEY [DURATION]     seconds since the session started (simulated time)
+    0.5   w   1.20            hold w (forward) from 0.5 s for 1.2 s
+    0.5   space               press space (start recording) at 0.5 s
+
+A motion key (w s a d r f z x) needs a DURATION: how long it is held; the other keys are
+pressed once and take none. Times never go back; ``#`` starts a comment. The session
+ends when ``enter`` (finish) is pressed, so every script presses it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from btuf_cli.errors import BtufError
+
+#: motion keys: name → (axis, sign, what it does); held, they move the hand
+MOTION = {
+    "w": ("x", +1, "hand forward (+x, away from the robot)"),
+    "s": ("x", -1, "hand back (-x)"),
+    "a": ("y", +1, "hand left (+y)"),
+    "d": ("y", -1, "hand right (-y)"),
+    "r": ("z", +1, "hand up (+z)"),
+    "f": ("z", -1, "hand down (-z)"),
+    "z": ("yaw", +1, "turn the hand left (+yaw)"),
+    "x": ("yaw", -1, "turn the hand right (-yaw)"),
+}
+#: press keys: name → (action, what it does)
+PRESS = {
+    "o": ("open", "open the gripper"),
+    "c": ("close", "close the gripper"),
+    "space": ("record", "start / stop recording (a new start discards the last recording)"),
+    "enter": ("finish", "finish: write the demonstration and quit"),
+}
+KEYS = tuple(MOTION) + tuple(PRESS)
+#: how fast a held key moves the hand: m/s along x, y, z; rad/s about the vertical
+SPEED = {"x": 0.1, "y": 0.1, "z": 0.1, "yaw": 0.5}
+EPSILON = 1e-9
+
+
+def help_lines() -> list[str]:
+    """What the window shows: one line per key."""
+    return [f"{k:>5}  {MOTION[k][2]}" for k in MOTION] + [f"{k:>5}  {PRESS[k][1]}" for k in PRESS]
+
+
+@dataclass(frozen=True)
+class Press:
+    time: float
+    key: str
+    duration: float = 0.0  # 0: a press, else how long the key is held (s)
+    line: int = 0
+
+
+def _number(text: str, what: str, at: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise BtufError(f"{at}: {what} {text!r} is not a number of seconds") from None
+    if not math.isfinite(value) or value < 0:
+        raise BtufError(f"{at}: {what} {text!r} must be a finite number of seconds, 0 or more")
+    return value
+
+
+def parse(text: str, where: str) -> tuple[Press, ...]:
+    """The presses of a key script; BtufError naming the line for anything wrong."""
+    presses: list[Press] = []
+    finish = None
+    for number, raw in enumerate(text.splitlines(), 1):
+        line = raw.split("#", 1)[0].strip()
+        if not line:
+            continue
+        at = f"{where} line {number}"
+        fields = line.split()
+        if len(fields) not in (2, 3):
+            raise BtufError(f"{at}: expected TIME KEY [DURATION], got {line!r}")
+        time = _number(fields[0], "the time", at)
+        key = fields[1].lower()
+        if key not in KEYS:
+            raise BtufError(f"{at}: unknown key {fields[1]!r} (keys: {' '.join(KEYS)})")
+        if key in MOTION:
+            if len(fields) != 3:
+                raise BtufError(f"{at}: {key} moves the hand while held: give its DURATION in seconds")
+            duration = _number(fields[2], "the duration", at)
+            if duration <= 0:
+                raise BtufError(f"{at}: the duration must be more than 0 s")
+        elif len(fields) == 3:
+            raise BtufError(f"{at}: {key} is pressed, not held: give no duration")
+        else:
+            duration = 0.0
+        if presses and time < presses[-1].time:
+            raise BtufError(f"{at}: time goes back ({time:g} s after {presses[-1].time:g} s)")
+        if finish is not None:
+            raise BtufError(f"{at}: comes after enter (finish) on line {finish.line}")
+        press = Press(time, key, duration, number)
+        if key == "enter":
+            finish = press
+        presses.append(press)
+    if finish is None:
+        raise BtufError(f"{where}: the key script never presses enter (finish)")
+    return tuple(presses)
+
+
+def read(path: Path) -> tuple[Press, ...]:
+    try:
+        data = Path(path).read_bytes()
+    except FileNotFoundError:
+        raise BtufError(f"{path}: no such key script") from None
+    except OSError as exc:
+        raise BtufError(f"{path}: cannot read it ({exc.strerror or exc})") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise BtufError(f"{path}: not a UTF-8 text file (a key script is text)") from None
+    return parse(text, str(path))
+
+
+class Script:
+    """A key script played back tick by tick: ``keys(t)`` is what a keyboard would report
+    before the tick at simulated time ``t`` (seconds since the session started)."""
+
+    def __init__(self, presses):
+        self.presses = tuple(presses)
+        self.next = 0  # the first press not yet reported
+
+    def keys(self, t: float) -> tuple[set, list]:
+        """(the keys held now, the keys pressed since the last call, in order)."""
+        held = {p.key for p in self.presses if p.duration and p.time <= t + EPSILON < p.time + p.duration}
+        pressed = []
+        while self.next < len(self.presses) and self.presses[self.next].time <= t + EPSILON:
+            press = self.presses[self.next]
+            if not press.duration:
+                pressed.append(press.key)
+            self.next += 1
+        return held, pressed
