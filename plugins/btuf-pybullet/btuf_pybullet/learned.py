@@ -18,6 +18,7 @@ from . import api
 SETTLE = 1.5       # s allowed after the primitive's time to settle on its goal
 TOLERANCE = 0.004  # m: the hand is on the goal
 MISS = 0.01        # m: after SETTLE a miss this small still counts
+ARM_LINKS = frozenset(range(0, 8))  # the arm up to the flange: the hand (8) and fingers are not among them
 
 #: The facts this world can check, by name (a predicate: None when the fact holds).
 PREDICATES = {
@@ -111,6 +112,11 @@ class LearnedSkill(api.MotionSkill):
         self.default_timeout = 2 * doc["primitive"]["execution_time"] + 10.0
         super().__init__(world, speed, timeout, name or doc["name"])
         self.doc = doc
+        if doc["frame"] == "object" and doc.get("body") == "obstacle":
+            # taught relative to the obstacle, it may push it: the hand and the fingers may
+            # touch it, the arm must keep off it as always
+            self.obstacle_guard = 0.003
+            self.obstacle_links = ARM_LINKS
 
     def precondition(self):
         if reference(self.world, self.doc) == "missing":
