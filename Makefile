@@ -4,7 +4,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 export PATH := $(abspath $(BIN)):$(PATH)
 
-.PHONY: demo test test-fast fuzz bench setup system-deps clean
+.PHONY: demo test test-fast acceptance fuzz bench setup system-deps clean
 
 $(BIN)/btuf: pyproject.toml plugins/btuf-pybullet/pyproject.toml
 	@echo "btuf setup: creating the virtual environment $(VENV)"
@@ -39,10 +39,14 @@ demo: setup
 # The whole test suite, slow real-physics tests included.
 # Both cores (pytest-xdist); the slowest tests are listed at the end.
 test: setup
-	$(BIN)/python -m pytest -q -n 2 --durations=15
+	$(BIN)/python -m pytest -q -n 2 -m "not acceptance" --durations=15
 
 test-fast: setup
-	$(BIN)/python -m pytest -q -n 2 -m "not slow"
+	$(BIN)/python -m pytest -q -n 2 -m "not slow and not acceptance"
+
+# Success rates over 20 seeded episodes (real PyBullet, minutes); make test runs few-seed versions.
+acceptance: setup
+	$(BIN)/python -m pytest -q -n 2 -m acceptance
 
 # The fuzzing suite with many more examples than `make test` runs (minutes).
 fuzz: setup

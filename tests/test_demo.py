@@ -116,13 +116,12 @@ def test_demo_show_draws_the_same_bytes_and_follows_the_moved_body(tmp_path, btu
     from btuf_cli.learning import plot
 
     demo_file(tmp_path / "d.jsonl")
-    for out in ("a.png", "b.png", "a.svg", "b.svg"):
-        btuf("demo", "show", "d.jsonl", "-o", out, check=0)
-    assert (tmp_path / "a.png").read_bytes() == (tmp_path / "b.png").read_bytes()
-    assert (tmp_path / "a.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    svg = (tmp_path / "a.svg").read_text()
-    assert svg == (tmp_path / "b.svg").read_text() and "<dc:date>" not in svg
+    btuf("demo", "show", "d.jsonl", "-o", "a.png", check=0)
     data = plot.curves(demo.read(tmp_path / "d.jsonl"))
+    png = plot.picture(data, "png", "d.jsonl", None)
+    assert png == (tmp_path / "a.png").read_bytes() and png[:8] == b"\x89PNG\r\n\x1a\n"
+    svg = plot.picture(data, "svg", "d.jsonl", None)
+    assert svg == plot.picture(data, "svg", "d.jsonl", None) and b"<dc:date>" not in svg
     end = data["demo"][1][-1]
     assert math.dist(data["reproduction"][1][-1], end) < 0.005  # reproduces the demonstration
     moved = data["generalisation"][1][-1]
