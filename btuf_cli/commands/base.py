@@ -12,6 +12,7 @@ that need them, never at module level.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
 import os
@@ -337,3 +338,19 @@ def _click_group(argv: List[str]):
 
 
 # Commands that live in their own modules register themselves on ``app`` (cheap imports only).
+
+
+@contextlib.contextmanager
+def simulator_output_to_stderr():
+    """Simulators written in C print on file descriptor 1 (PyBullet's window talks a lot);
+    stdout belongs to btuf's own output (--json), so point fd 1 at stderr meanwhile.
+    Worker processes started inside inherit it."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    os.dup2(2, 1)
+    try:
+        yield
+    finally:
+        sys.stdout.flush()
+        os.dup2(saved, 1)
+        os.close(saved)

@@ -14,7 +14,7 @@ from typing import Optional
 
 import typer
 
-from btuf_cli.commands.base import app, command, state
+from btuf_cli.commands.base import app, command, simulator_output_to_stderr, state
 from btuf_cli.errors import BtufError
 
 demo_app = typer.Typer(
@@ -60,15 +60,16 @@ def record_cmd(
     if simulator not in registry.entries["simulators"]:
         make_world(registry, simulator, False)  # raises the explained error
     name, scene_path = resolve_scene(registry, simulator, scene)
-    sim = make_world(registry, simulator, window)
-    try:
-        teleop.require(sim, simulator, keyboard=script is None)
-        sim.reset(scene_path, seed)
-        if window:
-            print("btuf: teleoperating in the window; its text lists the keys (enter: finish)", file=sys.stderr)
-        took = teleop.session(sim, script, pace=window)
-    finally:
-        release(sim)
+    with simulator_output_to_stderr():
+        sim = make_world(registry, simulator, window)
+        try:
+            teleop.require(sim, simulator, keyboard=script is None)
+            sim.reset(scene_path, seed)
+            if window:
+                print("btuf: teleoperating in the window; its text lists the keys (enter: finish)", file=sys.stderr)
+            took = teleop.session(sim, script, pace=window)
+        finally:
+            release(sim)
     samples = took["samples"]
     if not samples:
         raise BtufError(f"nothing was recorded (space starts and stops recording); no demonstration written to {path}")

@@ -6,7 +6,6 @@ are imported inside the command, so editing commands never pay for them.
 
 from __future__ import annotations
 
-import contextlib
 import json
 import os
 import sys
@@ -16,7 +15,7 @@ from typing import List, Optional
 
 import typer
 
-from btuf_cli.commands.base import command, state
+from btuf_cli.commands.base import command, simulator_output_to_stderr, state
 from btuf_cli.errors import BAD_INPUT, BtufError, SimulatorError
 
 DEFAULT_TIMEOUT = 600.0
@@ -242,7 +241,7 @@ def _run(tree, scene, simulator, seed, gui, repeat, episodes, jobs, max_ticks, t
     interrupted = False
     wall_start = time.perf_counter()
     try:
-        with _simulator_output_to_stderr():
+        with simulator_output_to_stderr():
             results, interrupted = _simulate(spec, seeds, jobs, count, registry, simulator, gui, plan, console,
                                              document.name, results, overrides)
     except KeyboardInterrupt:
@@ -352,22 +351,6 @@ def _simulate(spec, seeds, jobs, count, registry, simulator, gui, plan, console,
         finally:
             release(sim)  # unless a session keeps it (and its window) for the next run
     return results, interrupted
-
-
-@contextlib.contextmanager
-def _simulator_output_to_stderr():
-    """Simulators written in C print on file descriptor 1 (PyBullet's window talks a lot);
-    stdout belongs to btuf's own output (--json), so point fd 1 at stderr meanwhile.
-    Worker processes started inside inherit it."""
-    sys.stdout.flush()
-    saved = os.dup(1)
-    os.dup2(2, 1)
-    try:
-        yield
-    finally:
-        sys.stdout.flush()
-        os.dup2(saved, 1)
-        os.close(saved)
 
 
 class _Quiet:

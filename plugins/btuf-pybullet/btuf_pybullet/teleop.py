@@ -34,6 +34,7 @@ class Teleop:
         self.yaw = geom.yaw_of(orn)
         self.seed = robot.q()
         self.text_ids: list[int] = []
+        self.texts: list[str] = []
         if world.gui:  # the letters are btuf's keys, not PyBullet's window shortcuts
             p.configureDebugVisualizer(p.COV_ENABLE_KEYBOARD_SHORTCUTS, 0, physicsClientId=world.client)
 
@@ -66,8 +67,11 @@ class Teleop:
         entries = [(status, STATUS_COLOR, 1.6)] + [(line, TEXT_COLOR, 1.1) for line in lines]
         ids = []
         for i, (line, color, size) in enumerate(entries):
+            if i < len(self.text_ids) and self.texts[i] == line:  # shown already: each text costs a redraw
+                ids.append(self.text_ids[i])
+                continue
             kwargs = {"replaceItemUniqueId": self.text_ids[i]} if i < len(self.text_ids) else {}
             ids.append(p.addUserDebugText(line, [x0, 0.45, top - 0.035 * i], textColorRGB=color, textSize=size,
                                           physicsClientId=c, **kwargs))
-        self.text_ids = ids
+        self.text_ids, self.texts = ids, [line for line, _, _ in entries]
         return ids
