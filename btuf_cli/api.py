@@ -201,6 +201,13 @@ class SimulatorInterface:
                      --record-demo``): the free bodies' poses, and one sample of the robot
                      (``t``, ``position``, ``orientation``, ``gripper``, ``joints``; the README's
                      "The demonstration file"), asked after every tick the recorded action ran.
+    ``teleop_start()``, ``teleop(jog, gripper)``  offer teleoperation (optional; ``btuf demo
+                     record``): begin a session on the reset world; before each tick move the
+                     hand by ``jog`` ({x, y, z} m/s, ``yaw`` rad/s, world frame) and open or
+                     close the gripper (``"open"``, ``"close"`` or None).
+    ``teleop_keys()``, ``teleop_text(lines, status)``  the window's side (optional): the
+                     key names of btuf_cli/learning/keys.py held now and pressed since the
+                     last call; show the key help and the session's status.
     ``learned_skill(doc, **params)``  a behaviour that executes a learned-skill file's data
                      (optional; skills taught with ``btuf teach``).
     ``close()``      release everything; called once, also after errors and in every

@@ -50,7 +50,8 @@ def sweep_cmd(
     import gc
 
     gc.enable()
-    from btuf_cli.commands.run import _capped_jobs, _simulator_output_to_stderr
+    from btuf_cli.commands.base import simulator_output_to_stderr
+    from btuf_cli.commands.run import _capped_jobs
     from btuf_cli.document import store
     from btuf_cli.running.episodes import Spec, make_world, resolve_scene
     from btuf_cli.plugins.registry import load_registry, warn_broken
@@ -150,7 +151,7 @@ def sweep_cmd(
         count = len(todo)
         workers = _capped_jobs(jobs, max(count, 1)) if executor == "local" else jobs
         try:
-            with _simulator_output_to_stderr(), progress:
+            with simulator_output_to_stderr(), progress:
                 interrupted = executors.run(specs, tasks, workers, on_done, executor, address)
         except KeyboardInterrupt:
             interrupted = True
