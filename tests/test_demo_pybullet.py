@@ -59,7 +59,8 @@ def rate(d, tree, scene, seed, episodes):
     proc = btuf(d, "run", tree, "--scene", scene, "--seed", seed, "--episodes", episodes, "--jobs", "2", "--json",
                 check=None)
     assert proc.returncode in (0, 1), proc.stderr
-    return json.loads(proc.stdout)["success_rate"]
+    data = json.loads(proc.stdout)
+    return data["success_rate"] if "runs" in data else float(data["result"] == "SUCCESS")
 
 
 def test_a_key_script_records_a_reach_that_ends_around_the_cube(taught):
