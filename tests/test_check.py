@@ -436,6 +436,27 @@ def test_check_imports_nothing_heavy(tmp_path):
     assert loaded == []
 
 
+def _reactive_chain_then(later):
+    """A reactive sequence: the chained branch HasKey? ← FetchKey, then ``later``."""
+    tree = edits.new_free("f")
+    tree, (seq,) = edits.add_node(tree, "sequence", into="R0", memory=False)
+    tree, _ = edits.chain(tree, "HasKey", [("FetchKey", {})], into=seq)
+    tree, _ = edits.add_leaf(tree, "action", later, into=seq)
+    return tree, seq
+
+
+def test_a_chained_branch_in_a_reactive_sequence_restarts_only_when_a_later_action_undoes_it(registry):
+    """Backward chaining wants reactive sequences: a chained branch re-ticked while its
+    condition holds runs nothing. SwitchLightOn leaves HasKey alone; UnlockDoor gives it up,
+    so the branch fetches the key again while the door is being unlocked."""
+    calm, seq = _reactive_chain_then("SwitchLightOn")
+    assert "reactive-restart" not in rules_of(calm, registry)
+    restarting, seq = _reactive_chain_then("UnlockDoor")
+    found = [f for f in findings(restarting, registry) if f.rule == "reactive-restart"]
+    assert [f.node for f in found] == [seq]
+    assert "re-checks HasKey?" in found[0].why and "makes it stop holding" in found[0].why
+
+
 def test_settings_and_parameters_are_fixed_in_place_with_set(registry):
     """A fallback without memory gets it, a bad parameter goes back to its default: `btuf set`."""
     from btuf_cli.document import adapt

@@ -284,16 +284,56 @@ def _structure(ctx: _Context) -> list[Finding]:
                     f"it re-tries {busy[0]} every tick while {busy[1]} runs, and pre-empts it as soon as {busy[0]} "
                     "runs again; give the fallback memory",
                     (f"btuf set {ctx.quoted} {node.id} --memory",), related=busy[:2]))
-            elif len(busy) >= 2:
+            elif len(busy) >= 2 and (pair := _restarting(ctx, busy)):
+                earlier, later = pair
+                guard = _guard(ctx, earlier)
+                why = (f"it re-ticks {earlier} from the start every tick, so while {later} runs {earlier} starts "
+                       "again and pre-empts it: two running children") if guard is None else (
+                       f"it re-checks {guard}? in {earlier} every tick, and {later} makes it stop holding, so "
+                       f"{earlier}'s actions start again and pre-empt {later}")
                 out.append(_finding(
                     "reactive-restart", node.id,
-                    f"sequence {node.id} has no memory and two children that run actions, {busy[0]} and {busy[1]}",
-                    f"it re-ticks {busy[0]} from the start every tick, so while {busy[1]} runs {busy[0]} starts "
-                    "again and pre-empts it: two running children", (f"btuf set {ctx.quoted} {node.id} --memory",),
-                    related=busy[:2]))
+                    f"sequence {node.id} has no memory and two children that run actions, {earlier} and {later}",
+                    why, (f"btuf set {ctx.quoted} {node.id} --memory",), related=(earlier, later)))
         if node.kind == "action":
             out += _self_preempt(ctx, node)
     return out
+
+
+def _guard(ctx: _Context, node_id: str) -> str | None:
+    """The condition that guards a chained branch (a fallback whose first child is a
+    condition: Ögren's postcondition-precondition-action), or None."""
+    node = ctx.node(node_id)
+    if node.kind != "fallback" or not node.children:
+        return None
+    first = ctx.node(node.children[0])
+    return first.name if first.kind == "condition" else None
+
+
+def _undone(ctx: _Context, node_id: str) -> set:
+    """The facts that an action in the subtree of ``node_id`` may make stop holding."""
+    facts, stack = set(), [node_id]
+    while stack:
+        node = ctx.node(stack.pop())
+        leaf = ctx.leaves.get(node.id)
+        if node.kind == "action" and leaf is not None:
+            facts |= {fact for fact, want in leaf.violates if want}
+        stack.extend(node.children)
+    return facts
+
+
+def _restarting(ctx: _Context, busy: list[str]) -> tuple[str, str] | None:
+    """The first pair of acting children of a sequence without memory where re-ticking the
+    earlier one starts its actions again while the later one runs. A chained branch does
+    not: while its condition holds it succeeds at once and runs nothing, so it acts again
+    only when the world undoes its condition (the reactivity backward chaining wants) or
+    when a later child's actions do (a restart the skills' facts show)."""
+    for i, earlier in enumerate(busy[:-1]):
+        guard = _guard(ctx, earlier)
+        for later in busy[i + 1:]:
+            if guard is None or guard in _undone(ctx, later):
+                return earlier, later
+    return None
 
 
 def _empty_actions(ctx: _Context, node: Node) -> Finding:
