@@ -8,6 +8,7 @@ import json
 import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -17,6 +18,7 @@ pytestmark = [
     pytest.mark.slow,
     pytest.mark.skipif(shutil.which("xvfb-run") is None, reason="needs xvfb-run (Debian package xvfb)"),
 ]
+ROOT = Path(__file__).resolve().parent.parent
 XVFB = ["xvfb-run", "-a", "-s", "-screen 0 800x600x24"]
 
 # `btuf demo record` as the console script runs it; PyBullet's keyboard answers with a
@@ -62,3 +64,23 @@ def test_the_window_shows_the_keys_and_its_keyboard_records_a_demonstration(tmp_
     assert 0.08 < forward < 0.11  # w held 30 ticks at 0.1 m/s, followed through the joints
     assert abs(shown.samples[-1].position[2] - shown.samples[0].position[2]) < 0.01
     assert shown.samples[-1].t - shown.samples[0].t == pytest.approx(45 / 30, abs=1e-6)
+
+
+def test_a_key_script_drives_the_window_as_it_drives_the_headless_world(tmp_path):
+    """--gui --keys: the script's key presses replace the keyboard, in the window; the
+    demonstration is the one the same script records headless."""
+    from btuf_testing import btuf_executable
+
+    script = str(ROOT / "examples" / "reach.keys")
+    common = ["demo", "record", "--scene", "pick_place", "--seed", "0", "--keys", script]
+    window = subprocess.run([*XVFB, btuf_executable(), *common[:2], "w.jsonl", *common[2:], "--gui"], cwd=tmp_path,
+                            capture_output=True, text=True, timeout=300)
+    assert window.returncode == 0, window.stderr[-2000:]
+    assert window.stdout == "w.jsonl\n"
+    headless = subprocess.run([btuf_executable(), *common[:2], "h.jsonl", *common[2:]], cwd=tmp_path,
+                              capture_output=True, text=True, timeout=300)
+    assert headless.returncode == 0, headless.stderr[-2000:]
+    shown, alone = demo.read(tmp_path / "w.jsonl"), demo.read(tmp_path / "h.jsonl")
+    assert len(shown.samples) == len(alone.samples) > 100
+    for a, b in zip(shown.samples, alone.samples):
+        assert a.t == pytest.approx(b.t) and a.position == pytest.approx(b.position, abs=1e-6)
