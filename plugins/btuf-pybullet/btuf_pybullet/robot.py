@@ -57,7 +57,10 @@ class Panda:
         self.grip_force = grip_force
         flags = p.URDF_ENABLE_CACHED_GRAPHICS_SHAPES
         self.body = p.loadURDF(urdf, base, useFixedBase=True, flags=flags, physicsClientId=client)
-        self.ik_body = p.loadURDF(urdf, base, useFixedBase=True, flags=flags, physicsClientId=ik_client)
+        # The IK twin is never drawn: without its visual meshes it loads in about 15 ms
+        # instead of 60-190 ms (parsing the meshes is most of a Panda's load).
+        self.ik_body = p.loadURDF(urdf, base, useFixedBase=True, flags=p.URDF_IGNORE_VISUAL_SHAPES,
+                                  physicsClientId=ik_client)
         # Couple the fingers so a held object stays centred (see PYBULLET_NOTES: gear constraint).
         gear = p.createConstraint(
             self.body, FINGERS[0], self.body, FINGERS[1], p.JOINT_GEAR, [1, 0, 0], [0, 0, 0], [0, 0, 0],
