@@ -225,7 +225,7 @@ def test_bad_input_is_one_line_exit_2_and_nothing_written(tmp_path, monkeypatch,
 
 
 def test_a_folder_or_a_missing_file_is_bad_input(tmp_path):
-    assert "no such file" in btuf("import", tmp_path / "none.xml", "-o", tmp_path / "t.toml").stderr
+    assert "no such XML file" in btuf("import", tmp_path / "none.xml", "-o", tmp_path / "t.toml").stderr
     (tmp_path / "d.xml").mkdir()
     result = btuf("import", tmp_path / "d.xml", "-o", tmp_path / "t.toml")
     assert result.exit_code == 2 and "is a folder" in result.stderr

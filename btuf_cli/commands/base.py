@@ -38,6 +38,14 @@ app = typer.Typer(
 state = {"no_plugins": None, "debug": False, "registry": None}
 
 
+def command_group(name: str, help: str) -> typer.Typer:
+    """A group of subcommands (`btuf world …`, `btuf demo …`), registered on the app."""
+    group = typer.Typer(name=name, help=help, no_args_is_help=True,
+                        context_settings={"help_option_names": ["-h", "--help"]})
+    app.add_typer(group, name=name)
+    return group
+
+
 def _version(value: bool):
     if value:
         print(f"btuf {__version__}")

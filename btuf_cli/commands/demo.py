@@ -14,16 +14,11 @@ from typing import Optional
 
 import typer
 
-from btuf_cli.commands.base import app, command, simulator_output_to_stderr, state
+from btuf_cli.commands.base import command, command_group, simulator_output_to_stderr, state
 from btuf_cli.errors import BtufError
 
-demo_app = typer.Typer(
-    name="demo",
-    help="Demonstrations: record one by teleoperating the robot (window or key script), plot one.",
-    no_args_is_help=True,
-    context_settings={"help_option_names": ["-h", "--help"]},
-)
-app.add_typer(demo_app, name="demo")
+demo_app = command_group(
+    "demo", "Demonstrations: record one by teleoperating the robot (window or key script), plot one.")
 
 DEMO = typer.Argument(..., help="The demonstration file (JSON Lines; see the README).", metavar="DEMO")
 

@@ -14,16 +14,10 @@ from typing import List, Optional
 
 import typer
 
-from btuf_cli.commands.base import state, app, command
+from btuf_cli.commands.base import command, command_group, state
 from btuf_cli.errors import BtufError
 
-world_app = typer.Typer(
-    name="world",
-    help="World files: the simulated world that `btuf run --world FILE` continues across runs.",
-    no_args_is_help=True,
-    context_settings={"help_option_names": ["-h", "--help"]},
-)
-app.add_typer(world_app, name="world")
+world_app = command_group("world", "World files: the simulated world that `btuf run --world FILE` continues across runs.")
 
 FILE = typer.Argument(..., help="The world file (JSON, written by btuf).", metavar="FILE")
 

@@ -20,7 +20,7 @@ import re
 from dataclasses import replace
 from pathlib import Path
 
-from btuf_cli.errors import BtufError
+from btuf_cli.errors import BtufError, read_input
 from btuf_cli.document.model import FORMAT_VERSION, ID_RE, PREFIX, Node, Tree, validate
 from btuf_cli.interchange import mapping
 from btuf_cli.interchange.btcpp_builtins import BUILTIN
@@ -76,14 +76,7 @@ def parse(path: Path) -> Document:
     from defusedxml import DefusedXmlException
     from defusedxml.ElementTree import DefusedXMLParser
 
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise BtufError(f"{path}: no such file") from None
-    except IsADirectoryError:
-        raise BtufError(f"{path}: is a folder, not an XML file") from None
-    except OSError as exc:
-        raise BtufError(f"{path}: cannot read: {exc.strerror}") from None
+    data = read_input(path, "XML file")
     try:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError:

@@ -13,7 +13,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from btuf_cli.errors import BtufError
+from btuf_cli.errors import BtufError, read_input
 
 FORMAT = "btuf-demo"
 VERSION = 1
@@ -117,13 +117,7 @@ def parse(data: bytes, where: str) -> Demo:
 
 
 def read(path: Path) -> Demo:
-    try:
-        data = Path(path).read_bytes()
-    except FileNotFoundError:
-        raise BtufError(f"{path}: no such demonstration file") from None
-    except OSError as exc:
-        raise BtufError(f"{path}: cannot read it ({exc.strerror or exc})") from None
-    return parse(data, str(path))
+    return parse(read_input(path, "demonstration file"), str(path))
 
 
 def _round(v: float) -> float:

@@ -21,7 +21,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from btuf_cli.errors import BtufError
+from btuf_cli.errors import BtufError, read_input
 
 #: motion keys: name → (axis, sign, what it does); held, they move the hand
 MOTION = {
@@ -110,12 +110,7 @@ def parse(text: str, where: str) -> tuple[Press, ...]:
 
 
 def read(path: Path) -> tuple[Press, ...]:
-    try:
-        data = Path(path).read_bytes()
-    except FileNotFoundError:
-        raise BtufError(f"{path}: no such key script") from None
-    except OSError as exc:
-        raise BtufError(f"{path}: cannot read it ({exc.strerror or exc})") from None
+    data = read_input(path, "key script")
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError:

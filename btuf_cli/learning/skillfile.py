@@ -13,7 +13,7 @@ import os
 import re
 from pathlib import Path
 
-from btuf_cli.errors import BtufError
+from btuf_cli.errors import BtufError, read_input
 from btuf_cli.learning.frames import FRAMES
 
 FORMAT = "btuf-learned-skill"
@@ -138,12 +138,7 @@ def read(path: Path) -> dict:
     import tomllib
 
     where = str(path)
-    try:
-        data = Path(path).read_bytes()
-    except FileNotFoundError:
-        raise BtufError(f"{where}: no such learned-skill file") from None
-    except OSError as exc:
-        raise BtufError(f"{where}: cannot read it ({exc.strerror or exc})") from None
+    data = read_input(path, "learned-skill file")
     try:
         doc = tomllib.loads(data.decode("utf-8"))
     except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
