@@ -174,7 +174,8 @@ class Generator:
             line = lines[i]
             where = f"{rel}:{i + 1}"
             opened = OPEN_MARKER.match(line)
-            marker = MARKER.match(line)
+            indent = line[:len(line) - len(line.lstrip(" "))]  # a block inside a list item
+            marker = MARKER.match(line[len(indent):])
             if opened and "-->" not in line:
                 end = lines.index("-->", i)
                 name = opened["head"].split()[0]
@@ -188,11 +189,11 @@ class Generator:
             if marker and " value " not in line:
                 head = marker["head"].split()
                 name, options = head[0], dict(o.partition("=")[::2] for o in head[1:])
-                fence = FENCE.match(lines[i + 1]) if i + 1 < len(lines) else None
+                fence = FENCE.match(lines[i + 1][len(indent):]) if i + 1 < len(lines) else None
                 if not fence or fence["kind"] not in ("console", "sh"):
                     raise DocsError(f"{where}: a docs marker must come right before a ```console or ```sh block")
-                end = lines.index("```", i + 2)
-                block = lines[i + 2:end]
+                end = lines.index(indent + "```", i + 2)
+                block = [line[len(indent):] for line in lines[i + 2:end]]
                 s = session(name)
                 if fence["kind"] == "sh":
                     if s:
@@ -203,7 +204,8 @@ class Generator:
                     made = self._console(s, block, options, where) if s else text
                     made = keep_wall_clock(text, made)
                     self.regions.append(Region(key(name), made, name in slow))
-                    out.extend(lines[i:i + 2] + ([made] if made else []) + ["```"])
+                    shown = [indent + line if line else line for line in made.split("\n")] if made else []
+                    out.extend(lines[i:i + 2] + shown + [indent + "```"])
                 i = end + 1
                 continue
             out.append(VALUE.sub(lambda m: self._value(m, session(m["session"]), key(m["session"]),
