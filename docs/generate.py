@@ -134,11 +134,10 @@ class Session:
 
 @dataclass
 class Region:
-    """Text the generator wrote: where it is, and whether a slow session made it."""
+    """Text the generator wrote, and where: ``document:session:n``."""
 
     key: str
     text: str
-    slow: bool
 
 
 class Generator:
@@ -150,68 +149,70 @@ class Generator:
 
     def document(self, path: Path) -> str:
         """The document with every generated part made again (or, in slow sessions under
-        --fast, kept)."""
+        --fast, kept as it is)."""
+        self.rel = path.relative_to(self.repo).as_posix()
+        self.stem = path.stem
+        self.sessions: dict[str, Session] = {}
+        self.counters: dict[str, int] = {}
         lines = path.read_text().split("\n")
-        sessions: dict[str, Session] = {}
-        slow = self._slow_sessions(lines)
+        self.slow = self._slow_sessions(lines)
         out: list[str] = []
-        counters: dict[str, int] = {}
         i = 0
-        rel = path.relative_to(self.repo).as_posix()
-
-        def session(name: str) -> Session | None:
-            if self.fast and name in slow:
-                return None
-            if name not in sessions:
-                sessions[name] = Session(f"{path.stem}-{name}", self.root, self.repo)
-            return sessions[name]
-
-        def key(name: str) -> str:
-            counters[name] = counters.get(name, 0) + 1
-            return f"{rel}:{name}:{counters[name]}"
-
         while i < len(lines):
-            line = lines[i]
-            where = f"{rel}:{i + 1}"
-            opened = OPEN_MARKER.match(line)
-            indent = line[:len(line) - len(line.lstrip(" "))]  # a block inside a list item
-            marker = MARKER.match(line[len(indent):])
-            if opened and "-->" not in line:
-                end = lines.index("-->", i)
-                name = opened["head"].split()[0]
-                body = lines[i + 1:end]
-                out.extend(lines[i:end + 1])
-                s = session(name)
-                if s:
-                    s.script(body, where)
-                i = end + 1
-                continue
-            if marker and " value " not in line:
-                head = marker["head"].split()
-                name, options = head[0], dict(o.partition("=")[::2] for o in head[1:])
-                fence = FENCE.match(lines[i + 1][len(indent):]) if i + 1 < len(lines) else None
-                if not fence or fence["kind"] not in ("console", "sh"):
-                    raise DocsError(f"{where}: a docs marker must come right before a ```console or ```sh block")
-                end = lines.index(indent + "```", i + 2)
-                block = [line[len(indent):] for line in lines[i + 2:end]]
-                s = session(name)
-                if fence["kind"] == "sh":
-                    if s:
-                        s.script(block, where)
-                    out.extend(lines[i:end + 1])
-                else:
-                    text = "\n".join(block)
-                    made = self._console(s, block, options, where) if s else text
-                    made = keep_wall_clock(text, made)
-                    self.regions.append(Region(key(name), made, name in slow))
-                    shown = [indent + line if line else line for line in made.split("\n")] if made else []
-                    out.extend(lines[i:i + 2] + shown + [indent + "```"])
-                i = end + 1
-                continue
-            out.append(VALUE.sub(lambda m: self._value(m, session(m["session"]), key(m["session"]),
-                                                       m["session"] in slow, where), line))
-            i += 1
+            where = f"{self.rel}:{i + 1}"
+            indent = lines[i][:len(lines[i]) - len(lines[i].lstrip(" "))]  # a block inside a list item
+            opened = OPEN_MARKER.match(lines[i])
+            marker = MARKER.match(lines[i][len(indent):])
+            if opened and "-->" not in lines[i]:
+                i = self._hidden(lines, i, opened["head"].split()[0], out, where)
+            elif marker and " value " not in lines[i]:
+                i = self._block(lines, i, indent, marker["head"].split(), out, where)
+            else:
+                out.append(VALUE.sub(lambda m: self._value(m, where), lines[i]))
+                i += 1
         return "\n".join(out)
+
+    def _session(self, name: str) -> Session | None:
+        """The session of that name, started on first use; None for a slow one under --fast."""
+        if self.fast and name in self.slow:
+            return None
+        if name not in self.sessions:
+            self.sessions[name] = Session(f"{self.stem}-{name}", self.root, self.repo)
+        return self.sessions[name]
+
+    def _key(self, name: str) -> str:
+        self.counters[name] = self.counters.get(name, 0) + 1
+        return f"{self.rel}:{name}:{self.counters[name]}"
+
+    def _hidden(self, lines: list[str], i: int, name: str, out: list[str], where: str) -> int:
+        """An open marker: run the lines up to `-->`, show nothing new; the next line's index."""
+        end = lines.index("-->", i)
+        out.extend(lines[i:end + 1])
+        s = self._session(name)
+        if s:
+            s.script(lines[i + 1:end], where)
+        return end + 1
+
+    def _block(self, lines: list[str], i: int, indent: str, head: list[str], out: list[str], where: str) -> int:
+        """A marker before a ```console block (made again) or a ```sh block (run, kept)."""
+        name, options = head[0], dict(o.partition("=")[::2] for o in head[1:])
+        fence = FENCE.match(lines[i + 1][len(indent):]) if i + 1 < len(lines) else None
+        if not fence or fence["kind"] not in ("console", "sh"):
+            raise DocsError(f"{where}: a docs marker must come right before a ```console or ```sh block")
+        end = lines.index(indent + "```", i + 2)
+        block = [line[len(indent):] for line in lines[i + 2:end]]
+        s = self._session(name)
+        if fence["kind"] == "sh":
+            if s:
+                s.script(block, where)
+            out.extend(lines[i:end + 1])
+            return end + 1
+        text = "\n".join(block)
+        made = keep_wall_clock(text, self._console(s, block, options, where) if s else text)
+        self.regions.append(Region(self._key(name), made))
+        shown = [indent + line if line else line for line in made.split("\n")] if made else []
+        out.extend(lines[i:i + 2] + shown + [indent + "```"])
+        return end + 1
 
     @staticmethod
     def _slow_sessions(lines: list[str]) -> set[str]:
@@ -234,6 +235,7 @@ class Generator:
         return commands
 
     def _console(self, s: Session, block: list[str], options: dict, where: str) -> str:
+        """The block's commands, each followed by what it prints now."""
         commands = self._commands(block)
         if not commands:
             raise DocsError(f"{where}: a console block needs `$ command` lines")
@@ -242,21 +244,22 @@ class Generator:
         made: list[str] = []
         for n, shown_command in enumerate(commands):
             limit = limits[n] if len(limits) > 1 else limits[0]
-            code, out = s.shell("\n".join([shown_command[0][2:]] + [c[2:] for c in shown_command[1:]]))
+            _, out = s.shell("\n".join(line[2:] for line in shown_command))  # any exit: FAILURE is shown
             shown = out.split("\n") if out else []
             if limit != "-" and len(shown) > int(limit):
                 shown = shown[:int(limit)] + ["…"]
             made.extend(shown_command + shown)
         return "\n".join(made)
 
-    def _value(self, m: re.Match, s: Session | None, key: str, slow: bool, where: str) -> str:
-        text = m["text"]
+    def _value(self, m: re.Match, where: str) -> str:
+        """A value in the text: what its command prints now."""
+        text, s = m["text"], self._session(m["session"])
         if s is not None:
             code, out = s.shell(m["command"])
             if code != 0:
                 raise DocsError(f"{where}: `{m['command']}` failed (exit {code}): {out[-500:]}")
             text = out.strip() if masked(out.strip()) != masked(text) else text
-        self.regions.append(Region(key, text, slow))
+        self.regions.append(Region(self._key(m["session"]), text))
         return f"<!-- docs: {m['session']} value {m['command']} -->{text}<!-- /docs -->"
 
 
