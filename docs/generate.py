@@ -78,6 +78,31 @@ print(sys.argv[3].format(value) if len(sys.argv) > 3 else value)
 '''
 
 
+#: A short motion of the PyBullet arm (inverse kinematics, then physics), hashed. Floating
+#: point differs between some machines (CPU-specific BLAS and libm kernels), and with it the
+#: ticks a run takes; where this hash is not the one `make docs` recorded, `--check --fast`
+#: checks the generated text against its fingerprints only.
+PHYSICS = r"""
+import hashlib, os, btuf_pybullet
+from btuf_pybullet.world import World
+world = World()
+world.reset(os.path.join(os.path.dirname(btuf_pybullet.__file__), "scenes", "pick_place.toml"), 0)
+position, orientation = world.robot.ee()
+q, _ = world.robot.ik([position[0] + 0.1, position[1] - 0.05, position[2] + 0.1], orientation)
+world.robot.command(q)
+for _ in range(60):
+    world.step()
+print(hashlib.sha256(repr(list(world.robot.q()) + list(world.object_pose()[0])).encode()).hexdigest()[:16])
+world.close()
+"""
+
+
+def physics_fingerprint() -> str:
+    proc = subprocess.run([sys.executable, "-c", PHYSICS], capture_output=True, text=True)
+    lines = proc.stdout.split()
+    return lines[-1] if proc.returncode == 0 and lines else "unavailable"
+
+
 class DocsError(Exception):
     """A block that could not be generated: a failing set-up command, a malformed marker."""
 
@@ -141,8 +166,9 @@ class Region:
 
 
 class Generator:
-    def __init__(self, fast: bool, root: Path, repo: Path = REPO):
+    def __init__(self, fast: bool, root: Path, repo: Path = REPO, run_nothing: bool = False):
         self.fast = fast
+        self.run_nothing = run_nothing
         self.root = root
         self.repo = repo
         self.regions: list[Region] = []
@@ -174,7 +200,7 @@ class Generator:
 
     def _session(self, name: str) -> Session | None:
         """The session of that name, started on first use; None for a slow one under --fast."""
-        if self.fast and name in self.slow:
+        if self.run_nothing or (self.fast and name in self.slow):
             return None
         if name not in self.sessions:
             self.sessions[name] = Session(f"{self.stem}-{name}", self.root, self.repo)
@@ -277,10 +303,15 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("--fast only checks: `make docs` regenerates every session")
     paths = [repo / d for d in (args.documents or DOCUMENTS) if (repo / d).exists()]
     recorded = json.loads(fingerprints.read_text()) if fingerprints.exists() else {}
+    physics = physics_fingerprint()
+    other_machine = args.fast and recorded.get("physics", physics) != physics
+    if other_machine:
+        print(f"docs: this machine's physics ({physics}) is not the one that made the documents "
+              f"({recorded['physics']}): checking the generated text against its fingerprints only", file=sys.stderr)
     root = Path(tempfile.mkdtemp(prefix="btuf-docs-"))
     stale = []
     try:
-        generator = Generator(args.fast, root, repo)
+        generator = Generator(args.fast, root, repo, run_nothing=other_machine)
         made = {}
         for path in paths:
             print(f"docs: {path.relative_to(repo)}", file=sys.stderr)
@@ -311,7 +342,7 @@ def main(argv: list[str] | None = None) -> int:
         return 1 if stale else 0
     done = {str(path.relative_to(repo)) for path in paths}
     kept = {key: value for key, value in recorded.items() if key.split(":")[0] not in done}
-    fingerprints.write_text(json.dumps(dict(sorted({**kept, **prints}.items())), indent=1) + "\n")
+    fingerprints.write_text(json.dumps(dict(sorted({**kept, **prints, "physics": physics}.items())), indent=1) + "\n")
     return 0
 
 

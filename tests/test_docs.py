@@ -57,3 +57,19 @@ def test_stale_output_is_found_and_regenerated_and_wall_times_are_kept(tmp_path)
     assert "$ btuf add-action t.toml Wait\na1\n" in text and "-->7<!-- /docs --> nodes" in text
     assert "9.99 s wall" in text  # only the wall time differed: the text written is kept
     assert generate(tmp_path, "--check", "README.md").returncode == 0
+
+
+def test_on_a_machine_with_other_physics_the_text_is_checked_against_its_fingerprints(tmp_path):
+    """Where floating point gives other trajectories (other BLAS or libm kernels), the quick
+    check runs nothing, and a number edited by hand is still found."""
+    import json
+
+    repo = copy_docs(tmp_path)
+    recorded = json.loads((repo / "docs" / "generated.json").read_text())
+    (repo / "docs" / "generated.json").write_text(json.dumps({**recorded, "physics": "another machine"}))
+    readme = repo / "README.md"
+    assert generate(repo, "--check", "--fast", "README.md").returncode == 0
+    text = readme.read_text()
+    readme.write_text(text.replace("SUCCESS (787 ticks", "SUCCESS (788 ticks", 1))
+    proc = generate(repo, "--check", "--fast", "README.md")
+    assert proc.returncode == 1 and "physics" in proc.stderr and "README.md:run:1" in proc.stderr
