@@ -27,17 +27,3 @@ class SimulatorError(BtufError):
     def __init__(self, message: str, details: str | None = None):
         super().__init__(message, INTERNAL, details)
 
-
-def read_input(path, what: str) -> bytes:
-    """The bytes of an input file, or a one-line error naming ``what`` the file should be
-    (missing, a folder, unreadable)."""
-    from pathlib import Path
-
-    try:
-        return Path(path).read_bytes()
-    except FileNotFoundError:
-        raise BtufError(f"{path}: no such {what}") from None
-    except IsADirectoryError:
-        raise BtufError(f"{path}: is a folder, not a {what}") from None
-    except OSError as exc:
-        raise BtufError(f"{path}: cannot read it ({exc.strerror or exc})") from None

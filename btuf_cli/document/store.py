@@ -157,19 +157,34 @@ def _parse_node(node_id: str, table, where: str) -> Node:
     return Node.restore(node_id, fields)
 
 
+@contextlib.contextmanager
+def reading(path: Path, what: str, hint: str | None = None, folder: str | None = None):
+    """Turn a failed read of an input file into a one-line BtufError naming ``what`` it should
+    be (a missing one with ``hint`` on what to do; a folder as ``folder``, by default ``what``)."""
+    try:
+        yield
+    except FileNotFoundError:
+        raise BtufError(f"{path}: no such {what}" + (f" ({hint})" if hint else "")) from None
+    except IsADirectoryError:
+        raise BtufError(f"{path}: is a folder, not a {folder or what}") from None
+    except OSError as exc:
+        raise BtufError(f"{path}: cannot read: {exc.strerror or exc}") from None
+
+
+def read_input(path: Path, what: str) -> bytes:
+    """An input file's bytes (a demonstration, a key script, an XML file…)."""
+    with reading(path, what):
+        return Path(path).read_bytes()
+
+
 def read_text(path: Path, kind: str = "tree", hint: str | None = None) -> str:
     """A text file's contents, or a one-line BtufError saying what is wrong with it."""
+    what = "file" if kind == "tree" else f"{kind} file"
     try:
-        return path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        what = "file" if kind == "tree" else f"{kind} file"
-        raise BtufError(f"{path}: no such {what} ({hint or f'create it with `btuf new {path}`'})") from None
-    except IsADirectoryError:
-        raise BtufError(f"{path}: is a folder, not a {kind} file") from None
+        with reading(path, what, hint or f"create it with `btuf new {path}`", folder=f"{kind} file"):
+            return path.read_text(encoding="utf-8")
     except UnicodeDecodeError:
         raise BtufError(f"{path}: not a text file") from None
-    except OSError as exc:
-        raise BtufError(f"{path}: cannot read: {exc.strerror}") from None
 
 
 def load(path: Path) -> Tree:

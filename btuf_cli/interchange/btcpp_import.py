@@ -20,7 +20,8 @@ import re
 from dataclasses import replace
 from pathlib import Path
 
-from btuf_cli.errors import BtufError, read_input
+from btuf_cli.document.store import read_input
+from btuf_cli.errors import BtufError
 from btuf_cli.document.model import FORMAT_VERSION, ID_RE, PREFIX, Node, Tree, validate
 from btuf_cli.interchange import mapping
 from btuf_cli.interchange.btcpp_builtins import BUILTIN

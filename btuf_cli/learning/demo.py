@@ -13,7 +13,8 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from btuf_cli.errors import BtufError, read_input
+from btuf_cli.document.store import read_input
+from btuf_cli.errors import BtufError
 
 FORMAT = "btuf-demo"
 VERSION = 1

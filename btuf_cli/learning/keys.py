@@ -21,7 +21,8 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from btuf_cli.errors import BtufError, read_input
+from btuf_cli.document.store import read_input
+from btuf_cli.errors import BtufError
 
 #: motion keys: name → (axis, sign, what it does); held, they move the hand
 MOTION = {

@@ -13,7 +13,8 @@ import os
 import re
 from pathlib import Path
 
-from btuf_cli.errors import BtufError, read_input
+from btuf_cli.document.store import read_input
+from btuf_cli.errors import BtufError
 from btuf_cli.learning.frames import FRAMES
 
 FORMAT = "btuf-learned-skill"
