@@ -244,7 +244,7 @@ class Generator:
     def _slow_sessions(lines: list[str]) -> set[str]:
         names = set()
         for line in lines:
-            m = MARKER.match(line) or OPEN_MARKER.match(line)
+            m = MARKER.match(line.lstrip(" ")) or OPEN_MARKER.match(line)
             if m and "slow" in m["head"].split()[1:]:
                 names.add(m["head"].split()[0])
         return names
@@ -303,7 +303,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("--fast only checks: `make docs` regenerates every session")
     paths = [repo / d for d in (args.documents or DOCUMENTS) if (repo / d).exists()]
     recorded = json.loads(fingerprints.read_text()) if fingerprints.exists() else {}
-    physics = physics_fingerprint()
+    physics = physics_fingerprint() if args.fast or not args.check else None  # what --fast and writing use
     other_machine = args.fast and recorded.get("physics", physics) != physics
     if other_machine:
         print(f"docs: this machine's physics ({physics}) is not the one that made the documents "

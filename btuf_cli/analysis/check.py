@@ -312,13 +312,11 @@ def _guard(ctx: _Context, node_id: str) -> str | None:
 
 def _undone(ctx: _Context, node_id: str) -> set:
     """The facts that an action in the subtree of ``node_id`` may make stop holding."""
-    facts, stack = set(), [node_id]
-    while stack:
-        node = ctx.node(stack.pop())
-        leaf = ctx.leaves.get(node.id)
-        if node.kind == "action" and leaf is not None:
+    facts = set()
+    for node_id in ctx.tree.subtree_ids(node_id):
+        leaf = ctx.leaves.get(node_id)
+        if ctx.node(node_id).kind == "action" and leaf is not None:
             facts |= {fact for fact, want in leaf.violates if want}
-        stack.extend(node.children)
     return facts
 
 
