@@ -145,11 +145,11 @@ def run(episodes: int = EPISODES, speedups: bool = True) -> list[dict]:
             one_few = _timed_command(tree, "one-few", FEW, "--jobs", "1")
             more = episodes - FEW
             per_one, per_ray = (one - one_few) / more, (ray - ray_few) / more
-            start = ray_few - FEW / 2 * per_ray  # one episode per actor
+            start = ray_few - FEW / 2 * per_ray  # one episode per worker
             rows.append({"name": f"sweep --executor ray --jobs 2 vs --jobs 1, per episode, Ray's start apart",
                          "ratio": per_one / per_ray, "goal": 1.6, "higher_is_better": True,
                          "detail": f"{per_one:.2f} s vs {per_ray:.2f} s an episode (from {FEW} and {episodes} "
-                                   f"episodes); Ray's start and its actors' {start:.1f} s once"})
+                                   f"episodes); Ray's start and its workers' first world: {start:.1f} s once"})
         _in_process(tree, 1)  # imports (matplotlib, PyBullet) paid before timing
         whole, loop, inside = _in_process(tree, episodes)
         per = inside / episodes

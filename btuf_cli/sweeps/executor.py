@@ -1,5 +1,5 @@
 """Where a sweep's episodes run: in this process (``--jobs 1``), in worker processes
-(``--jobs N``) or as Ray actors (``--executor ray``). Every worker builds its registry
+(``--jobs N``) or as Ray tasks (``--executor ray``). Every worker builds its registry
 and world once and runs many episodes in it (``episodes.worker_init``/``worker_episode``:
 the same code everywhere), so every executor gives the same results for the same tasks.
 """
@@ -64,25 +64,28 @@ def ray_module():
 
 
 class _Never:
-    """A stop flag no one sets (Ray actors are stopped by ending them)."""
+    """A stop flag no one sets (Ray tasks are stopped by cancelling them)."""
 
     @staticmethod
     def is_set() -> bool:
         return False
 
 
-class RayWorker:
-    """A Ray actor: one world, many episodes."""
+_RAY_WORLD = {"specs": None}  # the trees this Ray worker process holds a world for
 
-    def __init__(self, specs: list[dict]):
-        from btuf_cli.running import episodes
 
+def ray_episode(specs: list[dict], n: int, task: tuple) -> tuple[int, dict]:
+    """One episode as a Ray task. Ray reuses its worker processes for tasks, so each
+    process builds its registry and world at its first episode and keeps them for the
+    sweep's later ones: the pool Ray starts with the cluster runs the episodes, with no
+    process of btuf's own to start."""
+    from btuf_cli.running import episodes
+
+    if _RAY_WORLD["specs"] != specs:
+        episodes.worker_close()
         episodes.worker_init(specs, _Never())
-
-    def episode(self, n: int, task: tuple) -> tuple[int, dict]:
-        from btuf_cli.running import episodes
-
-        return n, episodes.worker_episode(task)
+        _RAY_WORLD["specs"] = specs
+    return n, episodes.worker_episode(task)
 
 
 def _ray(specs, tasks, jobs, on_done, address) -> bool:
@@ -99,26 +102,24 @@ def _ray(specs, tasks, jobs, on_done, address) -> bool:
         raise BtufError(f"--executor ray: cannot start or reach Ray{'' if local else ' at ' + address}: "
                         f"{type(exc).__name__}: {exc}") from None
     interrupted = False
+    running: dict = {}
     try:
-        remote = ray.remote(num_cpus=1)(RayWorker)
-        plain = [asdict(s) for s in specs]
-        actors = [remote.remote(plain) for _ in range(min(jobs, len(tasks)))]
+        remote = ray.remote(num_cpus=1)(ray_episode)
+        plain = ray.put([asdict(s) for s in specs])  # sent to the cluster once, not with each task
         queue = list(enumerate(tasks))
-        running = {}
-        for actor in actors:
-            if queue:
-                n, task = queue.pop(0)
-                running[actor.episode.remote(n, task)] = actor
-        while running:
+        queue.reverse()
+        while queue or running:
+            while queue and len(running) < jobs:  # at most `jobs` episodes at once
+                n, task = queue.pop()
+                running[remote.remote(plain, n, task)] = n
             ready, _ = ray.wait(list(running), num_returns=1)
-            actor = running.pop(ready[0])
+            del running[ready[0]]
             n, data = ray.get(ready[0])
             on_done(_checked(data), n)
-            if queue:
-                m, task = queue.pop(0)
-                running[actor.episode.remote(m, task)] = actor
     except KeyboardInterrupt:
         interrupted = True
+        for ref in running:  # a cluster of others' keeps running what it was given
+            ray.cancel(ref, force=True)
     except ray.exceptions.RayError as exc:
         from btuf_cli.errors import SimulatorError
 
