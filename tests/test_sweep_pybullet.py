@@ -4,11 +4,13 @@ under an obstacle that is there half of the time, the same results with --jobs 1
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
 import subprocess
 import time
+from pathlib import Path
 
 import pytest
 
@@ -118,18 +120,43 @@ def test_disturbances_act_physically_in_a_run(folder):
         {"what": "obstacle.appear@FreeArmFromUnderneathTable+1", "time": pytest.approx(1.0, abs=0.05)}]
 
 
-def test_ctrl_c_keeps_the_finished_episodes_and_writes_no_report(folder):
+def living(group: int) -> list[str]:
+    """The processes of a process group that still run (exited ones not yet reaped aside)."""
+    found = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        with contextlib.suppress(OSError):
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+            if int(fields[2]) == group and fields[0] != "Z":
+                found.append((stat.parent / "cmdline").read_bytes().replace(b"\0", b" ").decode()[:100])
+    return found
+
+
+@pytest.mark.parametrize("executor", [["--jobs", "2"], ["--executor", "ray", "--jobs", "2"]], ids=["jobs", "ray"])
+def test_ctrl_c_keeps_the_finished_episodes_and_writes_no_report(folder, executor):
+    if "ray" in executor:
+        pytest.importorskip("ray")
+    name = f"stopped-{executor[1]}"
     args = [btuf_executable(), "sweep", "pick_inspect_place.toml", "--scene", "pick_place_obstacle",
-            "--episodes", "20", "-o", "stopped.json", "--jobs", "2"]
+            "--episodes", "20", "-o", f"{name}.json", *executor]
     proc = subprocess.Popen(args, cwd=folder, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
-    results = folder / "stopped.results.jsonl"
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and not (results.exists() and results.read_bytes().count(b"\n") >= 2):
-        time.sleep(0.05)
-    os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C reaches the whole process group
-    out, err = proc.communicate(timeout=60)
+    results = folder / f"{name}.results.jsonl"
+    deadline = time.monotonic() + 90
+    try:
+        while time.monotonic() < deadline and not (results.exists() and results.read_bytes().count(b"\n") >= 2):
+            time.sleep(0.05)
+        os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C reaches the whole process group
+        out, err = proc.communicate(timeout=60)
+        gone = time.monotonic() + 5  # no worker, no Ray process is left behind
+        while living(proc.pid) and time.monotonic() < gone:
+            time.sleep(0.1)
+        assert living(proc.pid) == []
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
     assert proc.returncode == 130, err
     done = results.read_bytes().count(b"\n") - 1
     assert 1 <= done < 20 and f"interrupted: {done} of 20 episodes are in" in err and "--resume" in err
-    assert out == "" and not (folder / "stopped.json").exists()
+    for line in err.splitlines():  # btuf's summary and how to go on: no traceback, no Ray log
+        assert line.startswith(("pick_inspect_place.toml: ", "  most common failure", "btuf: interrupted: ")), err
+    assert out == "" and not (folder / f"{name}.json").exists()

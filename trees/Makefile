@@ -131,7 +131,7 @@ SOLUTIONS = pick_inspect_place pick_inspect_place_obstacle subtask1_fixed subtas
 
 metrics: $(SOLUTIONS:=.metrics.json)
 	@$(foreach t,$(SOLUTIONS),printf '%-28s on %-20s ' $(t) $(TASK_SCENE_$(t)); \
-	  $(BTUF) stats $(t).toml --scene $(TASK_SCENE_$(t)) | head -n 4 | tr '\n' ' '; echo;)
+	  $(BTUF) stats $(t).toml --scene $(TASK_SCENE_$(t)) | head -n 4 | paste -s -d ' ' -;)
 
 clean:
 	rm -f *.toml .*.toml.history .*.toml.lock *.png *.jsonl *.json

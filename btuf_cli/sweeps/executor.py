@@ -102,7 +102,7 @@ def _ray(specs, tasks, jobs, on_done, address) -> bool:
         raise BtufError(f"--executor ray: cannot start or reach Ray{'' if local else ' at ' + address}: "
                         f"{type(exc).__name__}: {exc}") from None
     interrupted = False
-    running: dict = {}
+    running: list = []
     try:
         remote = ray.remote(num_cpus=1)(ray_episode)
         plain = ray.put([asdict(s) for s in specs])  # sent to the cluster once, not with each task
@@ -111,15 +111,16 @@ def _ray(specs, tasks, jobs, on_done, address) -> bool:
         while queue or running:
             while queue and len(running) < jobs:  # at most `jobs` episodes at once
                 n, task = queue.pop()
-                running[remote.remote(plain, n, task)] = n
-            ready, _ = ray.wait(list(running), num_returns=1)
-            del running[ready[0]]
+                running.append(remote.remote(plain, n, task))
+            ready, _ = ray.wait(running, num_returns=1)
+            running.remove(ready[0])
             n, data = ray.get(ready[0])
             on_done(_checked(data), n)
     except KeyboardInterrupt:
+        # The episodes still running end with this driver: Ray stops a job's tasks when its
+        # driver leaves. (Cancelling them here raced with their completion: Ray's core
+        # worker aborted, and its agents outlived the cluster.)
         interrupted = True
-        for ref in running:  # a cluster of others' keeps running what it was given
-            ray.cancel(ref, force=True)
     except ray.exceptions.RayError as exc:
         from btuf_cli.errors import SimulatorError
 
