@@ -6,13 +6,16 @@ export PATH := $(abspath $(BIN)):$(PATH)
 
 .PHONY: demo test test-fast acceptance fuzz bench docs docs-check setup system-deps clean
 
+# setuptools (84) says of every editable install, in a box, that folders named like the
+# package shadow it, and pip (26) shows that as a warning; that note is filtered out.
 $(BIN)/btuf: pyproject.toml plugins/btuf-pybullet/pyproject.toml
 	@echo "btuf setup: creating the virtual environment $(VENV)"
 	@$(PYTHON) -m venv $(VENV)
 	@echo "btuf setup: updating pip"
 	@$(BIN)/python -m pip install --quiet --upgrade pip
 	@echo "btuf setup: installing btuf, btuf-pybullet and the test tools (PyBullet's wheel is large: a minute or two)"
-	@$(BIN)/python -m pip install --quiet -e '.[test]' -e plugins/btuf-pybullet
+	@PYTHONWARNINGS="$${PYTHONWARNINGS:+$$PYTHONWARNINGS,}ignore:Editable installation" \
+	  $(BIN)/python -m pip install --quiet -e '.[test]' -e plugins/btuf-pybullet
 	@touch $@
 	@echo "btuf setup: done; \`source $(VENV)/bin/activate\` puts btuf on your PATH"
 

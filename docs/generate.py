@@ -312,9 +312,10 @@ def main(argv: list[str] | None = None) -> int:
     stale = []
     try:
         generator = Generator(args.fast, root, repo, run_nothing=other_machine)
-        made = {}
+        made, read = {}, {}
         for path in paths:
             print(f"docs: {path.relative_to(repo)}", file=sys.stderr)
+            read[path] = path.read_text()
             made[path] = generator.document(path)
     except DocsError as exc:
         print(f"docs: error: {exc}", file=sys.stderr)
@@ -326,8 +327,13 @@ def main(argv: list[str] | None = None) -> int:
         if args.check:
             if recorded.get(region.key) != prints[region.key]:
                 stale.append(f"{region.key}: not the text last generated (edited by hand? run `make docs`)")
+    edited = [str(path.relative_to(repo)) for path in paths if path.read_text() != read[path]]
+    if edited:  # writing now would undo those edits
+        print(f"docs: error: {', '.join(edited)} changed while the sessions ran; nothing was written "
+              "(the edits are kept): run it again", file=sys.stderr)
+        return 1
     for path, text in made.items():
-        old = path.read_text()
+        old = read[path]
         if text != old:
             rel = str(path.relative_to(repo))
             if args.check:

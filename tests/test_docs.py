@@ -73,3 +73,14 @@ def test_on_a_machine_with_other_physics_the_text_is_checked_against_its_fingerp
     readme.write_text(text.replace("SUCCESS (787 ticks", "SUCCESS (788 ticks", 1))
     proc = generate(repo, "--check", "--fast", "README.md")
     assert proc.returncode == 1 and "physics" in proc.stderr and "README.md:run:1" in proc.stderr
+
+
+def test_a_document_edited_while_its_sessions_run_keeps_the_edit(tmp_path):
+    (tmp_path / "docs").mkdir()
+    doc = tmp_path / "README.md"
+    doc.write_text("<!-- docs: s -->\n```console\n$ btuf new t.toml\nstale\n```\n"
+                   "<!-- docs: s\nprintf 'typed meanwhile\\n' >> \"$REPO/README.md\"\n-->\n")
+    proc = generate(tmp_path, "README.md")
+    assert proc.returncode == 1 and "README.md changed while the sessions ran; nothing was written" in proc.stderr
+    assert doc.read_text().endswith("-->\ntyped meanwhile\n") and "\nstale\n" in doc.read_text()
+    assert not (tmp_path / "docs" / "generated.json").exists()

@@ -95,6 +95,8 @@ def _ray(specs, tasks, jobs, on_done, address) -> bool:
 
     ray = ray_module()
     local = address is None
+    if local:  # its workers at the priority of --jobs workers, not Ray's nice 15 (RAY_worker_niceness)
+        os.environ.setdefault("RAY_worker_niceness", "0")
     try:
         ray.init(address=address, num_cpus=jobs if local else None, include_dashboard=False,
                  log_to_driver=False, logging_level="ERROR", configure_logging=True)
