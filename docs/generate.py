@@ -173,14 +173,14 @@ class Generator:
         self.repo = repo
         self.regions: list[Region] = []
 
-    def document(self, path: Path) -> str:
-        """The document with every generated part made again (or, in slow sessions under
-        --fast, kept as it is)."""
+    def document(self, path: Path, text: str) -> str:
+        """The document ``text`` (of ``path``) with every generated part made again (or, in
+        slow sessions under --fast, kept as it is)."""
         self.rel = path.relative_to(self.repo).as_posix()
         self.stem = path.stem
         self.sessions: dict[str, Session] = {}
         self.counters: dict[str, int] = {}
-        lines = path.read_text().split("\n")
+        lines = text.split("\n")
         self.slow = self._slow_sessions(lines)
         out: list[str] = []
         i = 0
@@ -316,7 +316,7 @@ def main(argv: list[str] | None = None) -> int:
         for path in paths:
             print(f"docs: {path.relative_to(repo)}", file=sys.stderr)
             read[path] = path.read_text()
-            made[path] = generator.document(path)
+            made[path] = generator.document(path, read[path])
     except DocsError as exc:
         print(f"docs: error: {exc}", file=sys.stderr)
         return 2

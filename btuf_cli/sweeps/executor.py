@@ -64,7 +64,7 @@ def ray_module():
 
 
 class _Never:
-    """A stop flag no one sets (Ray tasks are stopped by cancelling them)."""
+    """A stop flag no one sets (Ray tasks end with the driver that gave them)."""
 
     @staticmethod
     def is_set() -> bool:
