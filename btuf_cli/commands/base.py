@@ -37,6 +37,10 @@ app = typer.Typer(
 
 state = {"no_plugins": None, "debug": False, "registry": None}
 
+# Options that mean the same in the commands that start a world from a scene.
+SCENE_OPTION = typer.Option(None, "--scene", help="A scene registered by a plugin, or a scene file.")
+SEED_OPTION = typer.Option(0, "--seed", help="Seed of the world's randomization.")
+
 
 def command_group(name: str, help: str) -> typer.Typer:
     """A group of subcommands (`btuf world …`, `btuf demo …`), registered on the app."""

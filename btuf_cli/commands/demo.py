@@ -14,7 +14,7 @@ from typing import Optional
 
 import typer
 
-from btuf_cli.commands.base import command, command_group, simulator_output_to_stderr, state
+from btuf_cli.commands.base import SCENE_OPTION, SEED_OPTION, command, command_group, simulator_output_to_stderr, state
 from btuf_cli.errors import BtufError
 
 demo_app = command_group(
@@ -26,8 +26,8 @@ DEMO = typer.Argument(..., help="The demonstration file (JSON Lines; see the REA
 @command("record", on=demo_app)
 def record_cmd(
     path: Path = DEMO,
-    scene: Optional[str] = typer.Option(None, "--scene", help="A scene registered by a plugin, or a scene file."),
-    seed: int = typer.Option(0, "--seed", help="Seed of the world's randomization."),
+    scene: Optional[str] = SCENE_OPTION,
+    seed: int = SEED_OPTION,
     simulator: str = typer.Option("pybullet", "--simulator", help="The simulator to teleoperate in."),
     keys_file: Optional[Path] = typer.Option(None, "--keys", metavar="FILE", help="A key script (timed key "
                                              "presses, see the README): headless, unless --gui is given too."),

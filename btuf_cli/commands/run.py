@@ -15,7 +15,7 @@ from typing import List, Optional
 
 import typer
 
-from btuf_cli.commands.base import command, simulator_output_to_stderr, state
+from btuf_cli.commands.base import SEED_OPTION, command, simulator_output_to_stderr, state
 from btuf_cli.errors import BAD_INPUT, BtufError, SimulatorError
 
 DEFAULT_TIMEOUT = 600.0
@@ -29,7 +29,7 @@ def run_cmd(
         None, "--scene", help="A scene registered by a plugin, or a scene file (default: the simulator's first scene)."
     ),
     simulator: str = typer.Option("pybullet", "--simulator", help="The simulator (`null` dry-runs the tree's logic)."),
-    seed: int = typer.Option(0, "--seed", help="Seed of the world's randomization."),
+    seed: int = SEED_OPTION,
     gui: bool = typer.Option(False, "--gui", help="Open the simulator's window and tick at real-time speed."),
     repeat: int = typer.Option(1, "--repeat", help="Run the tree N times in the same world, without resetting it."),
     episodes: Optional[int] = typer.Option(

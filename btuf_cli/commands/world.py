@@ -14,7 +14,7 @@ from typing import List, Optional
 
 import typer
 
-from btuf_cli.commands.base import command, command_group, state
+from btuf_cli.commands.base import SCENE_OPTION, SEED_OPTION, command, command_group, state
 from btuf_cli.errors import BtufError
 
 world_app = command_group("world", "World files: the simulated world that `btuf run --world FILE` continues across runs.")
@@ -60,8 +60,8 @@ def _opened(path: Path):
 @command("new", on=world_app)
 def new_cmd(
     path: Path = FILE,
-    scene: Optional[str] = typer.Option(None, "--scene", help="A scene registered by a plugin, or a scene file."),
-    seed: int = typer.Option(0, "--seed", help="Seed of the world's randomization."),
+    scene: Optional[str] = SCENE_OPTION,
+    seed: int = SEED_OPTION,
     simulator: str = typer.Option("pybullet", "--simulator", help="The simulator whose world it is."),
 ):
     """Make a world file: the scene as a run starts in it, before any run."""
