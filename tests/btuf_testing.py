@@ -19,6 +19,27 @@ PICK_INSPECT_PLACE = [
 ]
 
 
+
+def build_phase2(btuf, folder, tree: str = "p2.toml") -> None:
+    """The thesis's phase-2 tree, with trees/Makefile's edits; ``btuf(folder, *args)`` runs
+    one command and checks its exit code."""
+    btuf(folder, "new", tree, "--name", "pick-inspect-place")
+    btuf(folder, "add-condition", tree, "ObjectPlacedOnTable")
+    for skill in PICK_INSPECT_PLACE:
+        btuf(folder, "add-action", tree, skill)
+
+
+def teach_reaches(btuf, folder, demo: str, names: dict[str, str]) -> None:
+    """For each frame of ``names`` (frame -> skill name), teach the reach recorded in ``demo``
+    with ReachObjectWithArm's facts and put it in place of p2.toml's reach (a2): FRAME.toml."""
+    for frame, name in names.items():
+        btuf(folder, "teach", name, demo, "--frame", frame,
+             "--requires", "!ArmBlockedByTable", "--achieves", "ObjectReachedWithArm")
+        btuf(folder, "new", f"{frame}.toml", "--from", "p2.toml")
+        btuf(folder, "remove", f"{frame}.toml", "a2")
+        btuf(folder, "add-action", f"{frame}.toml", name, "--at", "1")
+
+
 def btuf_executable() -> str:
     """The installed console script beside this interpreter."""
     candidate = Path(sys.executable).with_name("btuf")

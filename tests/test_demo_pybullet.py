@@ -12,13 +12,11 @@ from pathlib import Path
 import pytest
 
 from btuf_cli.learning import demo
-from btuf_testing import btuf_executable
+from btuf_testing import btuf_executable, build_phase2, teach_reaches
 
 pytestmark = pytest.mark.slow
 
 ROOT = Path(__file__).resolve().parent.parent
-PICK = ["FreeArmFromUnderneathTable", "ReachObjectWithArm", "GraspObjectWithGripper", "LiftObjectFromTableWithArm",
-        "InspectObjectWhileLiftedFromTable", "PlaceObjectOnTable"]
 
 
 def btuf(cwd, *args, check=0):
@@ -38,16 +36,8 @@ def taught(tmp_path_factory):
     btuf(d, "demo", "record", "reach.jsonl", "--scene", "pick_place", "--seed", "0", "--keys", ROOT / "examples/reach.keys")
     btuf(d, "demo", "record", "push.jsonl", "--scene", "pick_place_obstacle", "--seed", "0",
          "--keys", ROOT / "examples/push.keys")
-    btuf(d, "new", "p2.toml", "--name", "pick-inspect-place")
-    btuf(d, "add-condition", "p2.toml", "ObjectPlacedOnTable")
-    for skill in PICK:
-        btuf(d, "add-action", "p2.toml", skill)
-    facts = ["--requires", "!ArmBlockedByTable", "--achieves", "ObjectReachedWithArm"]
-    for name, frame in (("ReachTaught", "object"), ("ReachReplayed", "world")):
-        btuf(d, "teach", name, "reach.jsonl", "--frame", frame, *facts)
-        btuf(d, "new", f"{frame}.toml", "--from", "p2.toml")
-        btuf(d, "remove", f"{frame}.toml", "a2")
-        btuf(d, "add-action", f"{frame}.toml", name, "--at", "1")
+    build_phase2(btuf, d)
+    teach_reaches(btuf, d, "reach.jsonl", {"object": "ReachTaught", "world": "ReachReplayed"})
     btuf(d, "teach", "PushObstacleAside", "push.jsonl", "--frame", "object", "--body", "obstacle",
          "--requires", "!ArmBlockedByTable", "--achieves", "ObstacleRemoved", "--violates", "ObjectReachedWithArm")
     btuf(d, "new", "push.toml", "--from", "p2.toml")

@@ -9,12 +9,10 @@ import subprocess
 
 import pytest
 
-from btuf_testing import btuf_executable
+from btuf_testing import btuf_executable, build_phase2, teach_reaches
 
 pytestmark = pytest.mark.slow
 
-PICK = ["FreeArmFromUnderneathTable", "ReachObjectWithArm", "GraspObjectWithGripper", "LiftObjectFromTableWithArm",
-        "InspectObjectWhileLiftedFromTable", "PlaceObjectOnTable"]
 
 
 def btuf(cwd, *args, check=0):
@@ -26,21 +24,13 @@ def btuf(cwd, *args, check=0):
 
 
 def test_a_reach_taught_from_one_recorded_demonstration_generalises(tmp_path):
-    btuf(tmp_path, "new", "p2.toml", "--name", "pick-inspect-place")
-    btuf(tmp_path, "add-condition", "p2.toml", "ObjectPlacedOnTable")
-    for skill in PICK:
-        btuf(tmp_path, "add-action", "p2.toml", skill)
+    build_phase2(btuf, tmp_path)
     before = (tmp_path / "p2.toml").read_bytes()
     btuf(tmp_path, "run", "p2.toml", "--seed", "0", "--record-demo", "a2=reach.jsonl")
     assert (tmp_path / "p2.toml").read_bytes() == before
     header = json.loads((tmp_path / "reach.jsonl").read_text().splitlines()[0])
     assert header["format"] == "btuf-demo" and header["seed"] == 0 and "object" in header["bodies"]
-    facts = ["--requires", "!ArmBlockedByTable", "--achieves", "ObjectReachedWithArm"]
-    for name, frame in (("ReachObject", "object"), ("ReachWorld", "world")):
-        btuf(tmp_path, "teach", name, "reach.jsonl", "--frame", frame, *facts)
-        btuf(tmp_path, "new", f"{frame}.toml", "--from", "p2.toml")
-        btuf(tmp_path, "remove", f"{frame}.toml", "a2")
-        btuf(tmp_path, "add-action", f"{frame}.toml", name, "--at", "1")
+    teach_reaches(btuf, tmp_path, "reach.jsonl", {"object": "ReachObject", "world": "ReachWorld"})
     # The seeds the world-frame replay misses most (the cube lies farthest from where it was shown).
     rates = {}
     for frame in ("object", "world"):
