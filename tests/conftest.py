@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 from pathlib import Path
 
@@ -12,11 +13,18 @@ from btuf_testing import btuf_executable
 
 ROOT = Path(__file__).resolve().parent.parent
 
+# A suite started in the background of a non-interactive shell inherits SIGINT ignored, and
+# so would every btuf it starts, so the Ctrl-C tests would wait in vain. Caught here, it is
+# back to the default in each child (exec resets a caught signal, not an ignored one).
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+
 
 @pytest.fixture(autouse=True)
 def _isolated_env(tmp_path_factory, monkeypatch):
     monkeypatch.setenv("BTUF_CACHE_DIR", str(tmp_path_factory.mktemp("cache")))
-    for name in ("BTUF_NO_PLUGINS", "BTUF_RENDER", "BTUF_DEBUG", "BTUF_TRACE_HOOKS", "BTUF_SKILLS_PATH"):
+    for name in ("BTUF_NO_PLUGINS", "BTUF_RENDER", "BTUF_DEBUG", "BTUF_TRACE_HOOKS", "BTUF_SKILLS_PATH",
+                 "RAY_ADDRESS"):  # a sweep test starts its own local Ray cluster
         monkeypatch.delenv(name, raising=False)
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import sys
+import types
 
 import pytest
 
@@ -164,6 +165,73 @@ def test_executor_ray_without_ray_says_how_to_install(tree, monkeypatch):
     monkeypatch.setitem(sys.modules, "ray", None)  # as if it were not installed
     code, _, err = run_btuf("sweep", tree, "--episodes", "1", "-o", "r.json", "--executor", "ray")
     assert code == 2 and "pip install 'btuf-cli[ray]'" in err and err.count("\n") == 1
+
+
+@pytest.fixture
+def listening():
+    """``ray://127.0.0.1:PORT`` of a socket that takes connections (and says nothing)."""
+    import socket
+
+    with socket.socket() as server:
+        server.bind(("127.0.0.1", 0))
+        server.listen()
+        yield f"ray://127.0.0.1:{server.getsockname()[1]}"
+
+
+@pytest.mark.parametrize("flag, env, address, cpus", [
+    ([], None, "local", 2),  # a cluster of its own, even where `ray start` left one running
+    ([], "CLUSTER", "CLUSTER", None),  # RAY_ADDRESS, as every Ray program reads it
+    (["--address", "auto"], "CLUSTER", "auto", None),  # --address wins
+])
+def test_the_ray_cluster_comes_from_address_then_ray_address_then_a_local_one(tree, monkeypatch, listening, flag,
+                                                                              env, address, cpus):
+    env, address = (listening if value == "CLUSTER" else value for value in (env, address))
+    calls = []
+
+    def init(**kwargs):
+        calls.append(kwargs)
+        raise ConnectionError("no cluster here")
+
+    monkeypatch.setitem(sys.modules, "ray", types.SimpleNamespace(init=init))
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)
+    if env:
+        monkeypatch.setenv("RAY_ADDRESS", env)
+    same = unchanged(tree)
+    code, _, err = run_btuf("sweep", tree, "--episodes", "1", "-o", "r.json", "--executor", "ray", "--jobs", "2", *flag)
+    assert [(c["address"], c["num_cpus"]) for c in calls] == [(address, cpus)]
+    where = "" if address == "local" else f" at {address}"
+    assert code == 2 and err == f"btuf: error: --executor ray: cannot start or reach Ray{where}: " \
+                                 "ConnectionError: no cluster here\n"
+    assert same() and not (tree.parent / "r.json").exists()
+    assert not (tree.parent / "r.results.jsonl").exists()  # a second try needs no --resume
+
+
+def test_a_cluster_address_that_takes_no_connection_is_exit_2_at_once(tree, monkeypatch):
+    import socket
+
+    pytest.importorskip("ray")
+    with socket.socket() as closed:  # a port nothing listens on
+        closed.bind(("127.0.0.1", 0))
+        port = closed.getsockname()[1]
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)
+    same = unchanged(tree)
+    for address in (f"127.0.0.1:{port}", f"ray://127.0.0.1:{port}"):
+        code, _, err = run_btuf("sweep", tree, "--episodes", "1", "-o", "r.json", "--executor", "ray",
+                                "--address", address)
+        assert code == 2 and err == f"btuf: error: --executor ray: cannot reach Ray at {address}: Connection refused\n"
+    assert same() and not (tree.parent / "r.results.jsonl").exists()
+
+
+def test_ctrl_c_before_an_episode_finished_leaves_no_results_file(tree, monkeypatch):
+    from btuf_cli.sweeps import executor
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(executor, "run", interrupted)
+    code, _, err = run_btuf("sweep", tree, "--episodes", "1", "-o", "r.json", "--scene", "pick_place")
+    assert code == 130 and err.endswith("btuf: interrupted before an episode finished; nothing was written\n")
+    assert not (tree.parent / "r.results.jsonl").exists() and not (tree.parent / "r.json").exists()
 
 
 def test_results_of_an_earlier_or_other_sweep_are_not_overwritten(tree):

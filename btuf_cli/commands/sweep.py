@@ -38,9 +38,9 @@ def sweep_cmd(
         None, "--results", help="The results file (JSON Lines; default: REPORT's name with .results.jsonl)."),
     picture: Optional[Path] = typer.Option(None, "--picture", help="The picture (PNG; default: REPORT's name with .png)."),
     resume: bool = typer.Option(False, "--resume", help="Continue the sweep its results file holds."),
-    jobs: int = typer.Option(1, "--jobs", "-j", help="Worker processes (or Ray actors); same results as --jobs 1."),
+    jobs: int = typer.Option(1, "--jobs", "-j", help="Worker processes (or Ray tasks at once); same results as --jobs 1."),
     executor: str = typer.Option("local", "--executor", help="local (this machine) or ray (a Ray cluster)."),
-    address: Optional[str] = typer.Option(None, "--address", help="With --executor ray: the cluster (default: start a local one)."),
+    address: Optional[str] = typer.Option(None, "--address", help="With --executor ray: the cluster (default: $RAY_ADDRESS, else a new local one)."),
     max_ticks: Optional[int] = typer.Option(None, "--max-ticks", help="Stop (and fail) an episode after N ticks."),
     timeout: float = typer.Option(600.0, "--timeout", help="Stop (and fail) an episode after this many SIMULATED seconds."),
     as_json: bool = typer.Option(False, "--json", help="Print the report on stdout too."),
@@ -162,8 +162,11 @@ def sweep_cmd(
     for line in reports.lines(report):
         print(line, file=sys.stderr)
     if interrupted:
-        print(f"btuf: interrupted: {len(records)} of {len(plan)} episodes are in {results}; "
-              "run the same command with --resume to finish", file=sys.stderr)
+        if records:
+            print(f"btuf: interrupted: {len(records)} of {len(plan)} episodes are in {results}; "
+                  "run the same command with --resume to finish", file=sys.stderr)
+        else:
+            print("btuf: interrupted before an episode finished; nothing was written", file=sys.stderr)
         raise typer.Exit(130)
     from btuf_cli.sweeps.plot import picture as draw
 

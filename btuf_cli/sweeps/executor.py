@@ -88,13 +88,39 @@ def ray_episode(specs: list[dict], n: int, task: tuple) -> tuple[int, dict]:
     return n, episodes.worker_episode(task)
 
 
+def ray_address(address: str | None) -> str:
+    """The cluster a Ray sweep uses: ``--address``, else ``RAY_ADDRESS`` (where every Ray
+    program looks), else ``"local"``: a new cluster for this command alone, even where
+    ``ray start`` left one running (Ray's bare ``ray.init()`` would join that one and then
+    refuse the CPU count)."""
+    import os
+
+    return address or os.environ.get("RAY_ADDRESS") or "local"
+
+
+def check_reachable(address: str) -> None:
+    """Exit 2 at once when a cluster's ``HOST:PORT`` (or ``ray://HOST:PORT``) takes no
+    connection: Ray itself retries such an address for minutes, logging as it goes."""
+    import socket
+
+    host, _, port = address.removeprefix("ray://").rpartition(":")
+    if not host or not port.isdigit():
+        return  # "auto", "local" or a form Ray resolves itself
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=5).close()
+    except OSError as exc:
+        raise BtufError(f"--executor ray: cannot reach Ray at {address}: {exc.strerror or exc}") from None
+
+
 def _ray(specs, tasks, jobs, on_done, address) -> bool:
     import os
     import sys
     from dataclasses import asdict
 
     ray = ray_module()
-    local = address is None
+    address = ray_address(address)
+    local = address == "local"
+    check_reachable(address)
     if local:  # its workers at the priority of --jobs workers, not Ray's nice 15 (RAY_worker_niceness)
         os.environ.setdefault("RAY_worker_niceness", "0")
     try:

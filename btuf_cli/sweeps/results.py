@@ -9,6 +9,7 @@ ignores and the next append cuts off. ``--resume`` reads what is there and runs 
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 from pathlib import Path
@@ -50,8 +51,11 @@ class Appender:
 
     def __init__(self, path: Path, header: dict, keep: int):
         """Start after the first ``keep`` intact bytes (cutting off a torn line), writing
-        ``header`` first when the file is new."""
+        ``header`` first when the file is new. Opened now, so that a folder it cannot be
+        written in is an error before any episode runs."""
         self.path = path
+        self.created = not os.path.lexists(path)
+        self.added = 0
         try:
             self.fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, store.new_file_mode())
             os.ftruncate(self.fd, keep)
@@ -59,9 +63,13 @@ class Appender:
         except OSError as exc:
             raise store.os_error(path, exc, "write the results file") from None
         if keep == 0:
-            self.add(header)
+            self._write(header)
 
     def add(self, record: dict) -> None:
+        self._write(record)
+        self.added += 1
+
+    def _write(self, record: dict) -> None:
         line = (json.dumps(record, ensure_ascii=False, sort_keys=True, separators=(",", ":")) + "\n").encode()
         try:
             view = memoryview(line)
@@ -72,4 +80,10 @@ class Appender:
             raise store.os_error(self.path, exc, "write the results file") from None
 
     def close(self) -> None:
+        """Close the file; one this sweep created and added no episode to is removed, so a
+        sweep that never started (a cluster out of reach, Ctrl-C at once) leaves nothing
+        that a second try would have to --resume."""
         os.close(self.fd)
+        if self.created and not self.added:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(self.path)
