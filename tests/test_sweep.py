@@ -179,7 +179,8 @@ def listening():
 
 
 @pytest.mark.parametrize("flag, env, address, cpus", [
-    ([], None, "local", 2),  # a cluster of its own, even where `ray start` left one running
+    ([], None, "local", 1),  # a cluster of its own, even where `ray start` left one running,
+    #                          of no more CPUs than episodes (or cores), as --jobs
     ([], "CLUSTER", "CLUSTER", None),  # RAY_ADDRESS, as every Ray program reads it
     (["--address", "auto"], "CLUSTER", "auto", None),  # --address wins
 ])

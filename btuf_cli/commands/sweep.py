@@ -149,7 +149,10 @@ def sweep_cmd(
             progress.done_one(data)
 
         count = len(todo)
-        workers = _capped_jobs(jobs, max(count, 1)) if executor == "local" else jobs
+        # a cluster of this machine's cores gets no more workers than --jobs would; a cluster
+        # of others' runs at most --jobs episodes at once, on whatever nodes it has
+        here = executor == "local" or executors.ray_address(address) == "local"
+        workers = _capped_jobs(jobs, max(count, 1)) if here else jobs
         try:
             with simulator_output_to_stderr(), progress:
                 interrupted = executors.run(specs, tasks, workers, on_done, executor, address)
