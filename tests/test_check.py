@@ -463,9 +463,23 @@ def test_settings_and_parameters_are_fixed_in_place_with_set(registry):
 
     for rule, node in (("reactive-retry", "fb1"), ("reactive-restart", "sq1")):
         tree = CASES[rule][0]
-        assert [f.fixes for f in findings(tree, registry) if f.rule == rule] == [(f"btuf set TREE {node} --memory",)]
+        assert [f.fixes[-1] for f in findings(tree, registry) if f.rule == rule] == [f"btuf set TREE {node} --memory"]
         fixed, _ = adapt.configure(tree, node, {}, (), {"memory": True})
         assert rule not in rules_of(fixed, registry)
+
+
+def test_a_restarting_action_is_first_guarded_by_what_it_achieves(registry):
+    """Backward chaining's own fix: the earlier action in a branch of its postcondition, so a
+    re-tick finds the condition holding and the list stays reactive."""
+    tree = free("sequence", "UnlockDoor", "SwitchLightOn", memory=False)
+    (finding,) = [f for f in findings(tree, registry) if f.rule == "reactive-restart"]
+    assert finding.fixes == ("btuf chain TREE --replace a1 --condition DoorOpen --action UnlockDoor",
+                             "btuf set TREE sq1 --memory")
+    guarded, _ = edits.chain(tree, "DoorOpen", [("UnlockDoor", {})], replace_target="a1")
+    assert "reactive-restart" not in rules_of(guarded, registry)
+    # Not where the later action undoes it: UnlockDoor uses up the key FetchKey brings.
+    (finding,) = [f for f in findings(CASES["reactive-restart"][0], registry) if f.rule == "reactive-restart"]
+    assert finding.fixes == ("btuf set TREE sq1 --memory",)
     tree = guided(("FetchKey", {"ticks": 0, "nope": 1}))
     bad = [f for f in findings(tree, registry) if f.rule == "bad-param"]
     assert [f.fixes for f in bad] == [("btuf set TREE a1 --unset nope", "btuf set TREE a1 --unset ticks")]

@@ -60,8 +60,37 @@ def test_the_plain_tree_fails_and_the_chained_one_grasps_again(folder, disturb):
     assert code == 0, chained["reason"]
     # reached twice, and ObjectGraspedWithGripper? held twice (it pre-empts the grasp once the fingers press)
     assert successes(trace, "a9") == 2 and successes(trace, "c3") == 2
-    lifts = [e for e in trace if e["node"] == "a7" and e["new"] == "RUNNING"]
-    assert len(lifts) >= 2 and successes(trace, "a7") >= 1  # the lift stopped, then ran again to its end    assert chained["world"]["object"]["on_table"]
+    # the lift stopped with the cube gone, then ran again until ObjectLiftedFromTable? held
+    lifts = [e["tick"] for e in trace if e["node"] == "a11" and e["new"] == "RUNNING"]
+    lifted = [e["tick"] for e in trace if e["node"] == "c4" and e["new"] == "SUCCESS"]
+    assert len(lifts) >= 2 and lifted and lifted[-1] > lifts[-1]
+    assert chained["world"]["object"]["on_table"]
+
+
+def test_every_action_of_the_reactive_lists_but_the_last_is_guarded(folder):
+    """btuf check finds no reactive restart: while the inspection runs, the list re-checks
+    Lifted? and does not start the lift again while it holds."""
+    proc = subprocess.run([btuf_executable(), "check", REGRASP, "--strict", "--json"], cwd=folder,
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)["warnings"] == 0
+
+
+@pytest.mark.slow
+def test_far_out_on_the_table_the_inspection_is_not_pre_empted_by_the_lift(folder):
+    """12.5 cm further out the arm cannot lift the cube the lift's full 15 cm. With an
+    unguarded lift in the reactive list, the list started the lift again at every tick of
+    the inspection, and the episode ran into its 600 s timeout; guarded by Lifted?, the
+    lift runs once, until the cube is lifted, and the inspection runs to its end."""
+    proc = subprocess.run([btuf_executable(), "run", REGRASP, "--scene", "pick_place", "--json",
+                           "--vary", "object.position.x=0.125", "--trace", "far.trace.jsonl"],
+                          cwd=folder, capture_output=True, text=True)
+    result = json.loads(proc.stdout)
+    assert proc.returncode == 0 and result["result"] == "SUCCESS", result["reason"]
+    trace = [json.loads(line) for line in (folder / "far.trace.jsonl").read_text().splitlines()]
+    assert [e["new"] for e in trace if e["node"] == "a11"] == ["RUNNING", "INVALID"]  # one lift, until
+    assert [e["new"] for e in trace if e["node"] == "c4" and "check" not in e] == ["FAILURE", "SUCCESS"]  # lifted
+    assert [e["new"] for e in trace if e["node"] == "a8" and "check" not in e] == ["RUNNING", "SUCCESS"]
 
 
 @pytest.mark.slow

@@ -291,10 +291,12 @@ def _structure(ctx: _Context) -> list[Finding]:
                        "again and pre-empts it: two running children") if guard is None else (
                        f"it re-checks {guard}? in {earlier} every tick, and {later} makes it stop holding, so "
                        f"{earlier}'s actions start again and pre-empt {later}")
+                fixes = (*(_guarding(ctx, earlier, later) if guard is None else ()),
+                         f"btuf set {ctx.quoted} {node.id} --memory")
                 out.append(_finding(
                     "reactive-restart", node.id,
                     f"sequence {node.id} has no memory and two children that run actions, {earlier} and {later}",
-                    why, (f"btuf set {ctx.quoted} {node.id} --memory",), related=(earlier, later)))
+                    why, fixes, related=(earlier, later)))
         if node.kind == "action":
             out += _self_preempt(ctx, node)
     return out
@@ -308,6 +310,20 @@ def _guard(ctx: _Context, node_id: str) -> str | None:
         return None
     first = ctx.node(node.children[0])
     return first.name if first.kind == "condition" else None
+
+
+def _guarding(ctx: _Context, node_id: str, later: str) -> tuple[str, ...]:
+    """The ``chain --replace`` edits that guard an action with a condition it declares it
+    achieves (postcondition-precondition-action) and ``later`` does not undo: re-ticked
+    while that holds, the branch runs nothing, and the list stays reactive, which memory
+    would not."""
+    leaf = ctx.leaves.get(node_id)
+    node = ctx.node(node_id)
+    if node.kind != "action" or leaf is None:
+        return ()
+    undone = _undone(ctx, later)
+    return tuple(f"btuf chain {ctx.quoted} --replace {node_id} --condition {fact} --action {node.name}"
+                 for fact, want in leaf.achieves if want and fact not in undone)
 
 
 def _undone(ctx: _Context, node_id: str) -> set:

@@ -15,8 +15,8 @@ SKILLS = {
     "RemoveObstacleWithGripper", "Idler",
 }
 CONDITIONS = {
-    "ObstacleRemoved", "ObjectReachedWithArm", "ObjectGraspedWithGripper", "ObjectInspectedWhileLiftedFromTable",
-    "ObjectPlacedOnTable", "ArmBlockedByTable",
+    "ObstacleRemoved", "ObjectReachedWithArm", "ObjectGraspedWithGripper", "ObjectLiftedFromTable",
+    "ObjectInspectedWhileLiftedFromTable", "ObjectPlacedOnTable", "ArmBlockedByTable",
 }
 
 

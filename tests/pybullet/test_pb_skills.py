@@ -33,6 +33,7 @@ def test_conditions_in_the_start_state(world):
     assert check(world, "ArmBlockedByTable")
     assert not check(world, "ObjectReachedWithArm")
     assert not check(world, "ObjectGraspedWithGripper")
+    assert not check(world, "ObjectLiftedFromTable")
     assert not check(world, "ObjectInspectedWhileLiftedFromTable")
     assert not check(world, "ObjectPlacedOnTable")  # it lies on the table, but nothing placed it
     assert check(world, "ObstacleRemoved")  # there is none
@@ -163,6 +164,20 @@ def test_held_by_friction_and_history_on_the_blackboard(world):
     assert check(world, "ObjectPlacedOnTable") and check(world, "ObjectInspectedWhileLiftedFromTable")
     world.reset(PICK_PLACE, 9)
     assert board.read("PlaceObjectOnTable") is None and not check(world, "ObjectPlacedOnTable")
+
+
+def test_lifted_holds_from_the_lift_until_the_place(world):
+    world.reset(PICK_PLACE, 4)
+    for name in ("FreeArmFromUnderneathTable", "ReachObjectWithArm", "GraspObjectWithGripper"):
+        assert treekit.tick_until_done(world, getattr(skills, name)(world))[0] == Status.SUCCESS, name
+    assert check(world, "ObjectGraspedWithGripper") and not check(world, "ObjectLiftedFromTable")  # held, on the table
+    lift = skills.LiftObjectFromTableWithArm(world, height=0.04)  # below LIFTED: not yet lifted
+    assert treekit.tick_until_done(world, lift)[0] == Status.SUCCESS and not check(world, "ObjectLiftedFromTable")
+    assert treekit.tick_until_done(world, skills.LiftObjectFromTableWithArm(world))[0] == Status.SUCCESS
+    assert check(world, "ObjectLiftedFromTable")
+    assert state.object_bottom(world) - world.table_top >= state.LIFTED
+    assert treekit.tick_until_done(world, skills.PlaceObjectOnTable(world))[0] == Status.SUCCESS
+    assert not check(world, "ObjectLiftedFromTable") and check(world, "ObjectPlacedOnTable")
 
 
 def test_place_further_away_moves_the_object_by_dx(world):

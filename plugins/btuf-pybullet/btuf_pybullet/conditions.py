@@ -59,6 +59,13 @@ class ObjectGraspedWithGripper(WorldCondition):
         return state.object_grasped(self.world)
 
 
+class ObjectLiftedFromTable(WorldCondition):
+    """The object is grasped and its bottom is at least 5 cm (``state.LIFTED``) above the table."""
+
+    def test(self):
+        return state.object_lifted(self.world)
+
+
 class ObjectInspectedWhileLiftedFromTable(WorldCondition):
     """History: an inspection turned at least three faces to the camera since the last grasp."""
 

@@ -43,26 +43,28 @@ SKILLS = (
            requires=("ObjectReachedWithArm",), achieves=("ObjectGraspedWithGripper",)),
     _skill("LiftObjectFromTableWithArm", "Lift the grasped object straight up from the table.", 6.0,
            (Param("height", float, 0.15, "lift the object's bottom this far above the table (m)", min=0.0),),
-           requires=("ObjectGraspedWithGripper",), violates=("ObjectPlacedOnTable",)),
+           requires=("ObjectGraspedWithGripper",), achieves=("ObjectLiftedFromTable",),
+           violates=("ObjectPlacedOnTable",)),
     _skill("InspectObjectWhileLiftedFromTable", "Turn and tilt the lifted object in front of the inspection camera.",
-           25.0, requires=("ObjectGraspedWithGripper",), achieves=("ObjectInspectedWhileLiftedFromTable",)),
+           25.0, requires=("ObjectGraspedWithGripper", "ObjectLiftedFromTable"),
+           achieves=("ObjectInspectedWhileLiftedFromTable",)),
     _skill("PlaceObjectOnTable", "Put the held object back where it was picked, let go, retreat upwards.", 15.0,
            (Param("dx", float, 0.0, "offset from the pick position, away from the robot (m)"),
             Param("dy", float, 0.0, "sideways offset from the pick position (m)")),
            requires=("ObjectGraspedWithGripper",), achieves=("ObjectPlacedOnTable",),
-           violates=("ObjectGraspedWithGripper", "ObjectReachedWithArm")),
+           violates=("ObjectGraspedWithGripper", "ObjectLiftedFromTable", "ObjectReachedWithArm")),
     _skill("PlaceObjectFurtherAwayOnTable", "Put the held object down 10 cm further from the robot, let go, retreat.",
            15.0,
            (Param("dx", float, 0.10, "offset from the pick position, away from the robot (m)"),
             Param("dy", float, 0.0, "sideways offset from the pick position (m)")),
            requires=("ObjectGraspedWithGripper",), achieves=("ObjectPlacedOnTable",),
-           violates=("ObjectGraspedWithGripper", "ObjectReachedWithArm")),
+           violates=("ObjectGraspedWithGripper", "ObjectLiftedFromTable", "ObjectReachedWithArm")),
     _skill("RemoveObstacleWithGripper", "Grasp the obstacle, carry it aside and put it down; at once if none.", 30.0,
            (Param("aside", float, 0.25, "how far sideways to carry the obstacle (m)"),),
            requires=("!ArmBlockedByTable",), achieves=("ObstacleRemoved",),
            violates=("ObjectReachedWithArm",)),
     _skill("Idler", "Back to rest: open the gripper, retreat upwards, go home (at once if at rest).", 20.0,
-           violates=("ObjectReachedWithArm", "ObjectGraspedWithGripper")),
+           violates=("ObjectReachedWithArm", "ObjectGraspedWithGripper", "ObjectLiftedFromTable")),
 )
 
 CONDITIONS = tuple(
@@ -71,6 +73,7 @@ CONDITIONS = tuple(
         ("ObstacleRemoved", "No obstacle, or it stands at least 11 cm from the object, away from the robot."),
         ("ObjectReachedWithArm", "The open gripper points down around the object's centre."),
         ("ObjectGraspedWithGripper", "Both fingers press on the object with more than 1 N."),
+        ("ObjectLiftedFromTable", "The object is grasped and its bottom is at least 5 cm above the table."),
         ("ObjectInspectedWhileLiftedFromTable", "An inspection showed three faces while lifted, since the last grasp."),
         ("ObjectPlacedOnTable", "A place skill succeeded and the object rests on the table where it was put."),
         ("ArmBlockedByTable", "Part of the arm is below the table top, under or next to it."),
@@ -96,9 +99,9 @@ def btuf_register_simulators(register):
         name="pybullet",
         description="PyBullet physics: a Franka Panda, a table and a cube (30 Hz ticks, 240 Hz physics).",
         factory="btuf_pybullet.world:World",
-        # Whatever the scene, a run starts with nothing reached, grasped, inspected or placed.
-        facts=("!ObjectReachedWithArm", "!ObjectGraspedWithGripper", "!ObjectInspectedWhileLiftedFromTable",
-               "!ObjectPlacedOnTable"),
+        # Whatever the scene, a run starts with nothing reached, grasped, lifted, inspected or placed.
+        facts=("!ObjectReachedWithArm", "!ObjectGraspedWithGripper", "!ObjectLiftedFromTable",
+               "!ObjectInspectedWhileLiftedFromTable", "!ObjectPlacedOnTable"),
     ))
 
 
