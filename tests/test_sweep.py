@@ -223,6 +223,30 @@ def test_a_cluster_address_that_takes_no_connection_is_exit_2_at_once(tree, monk
     assert same() and not (tree.parent / "r.results.jsonl").exists()
 
 
+def test_ctrl_c_right_after_a_line_is_written_keeps_the_file(tmp_path, monkeypatch):
+    """The line is in the file once ``os.write`` returns: a Ctrl-C during its fsync must not
+    make the file look empty and be removed."""
+    import os
+
+    path = tmp_path / "r.results.jsonl"
+    appender = results.Appender(path, {"btuf_sweep": results.FORMAT}, 0)
+    real = os.fsync
+
+    def interrupted(fd):
+        real(fd)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(os, "fsync", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        appender.add({"episode": 0})
+    monkeypatch.setattr(os, "fsync", real)
+    appender.close()
+    assert [r["episode"] for r in results.read(path)[1]] == [0]
+    empty = results.Appender(tmp_path / "e.results.jsonl", {"btuf_sweep": results.FORMAT}, 0)
+    empty.close()  # created, no episode: removed
+    assert not (tmp_path / "e.results.jsonl").exists()
+
+
 def test_ctrl_c_before_an_episode_finished_leaves_no_results_file(tree, monkeypatch):
     from btuf_cli.sweeps import executor
 

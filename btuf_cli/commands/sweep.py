@@ -165,8 +165,9 @@ def sweep_cmd(
     for line in reports.lines(report):
         print(line, file=sys.stderr)
     if interrupted:
-        if records:
-            print(f"btuf: interrupted: {len(records)} of {len(plan)} episodes are in {results}; "
+        kept = len(stored.read(results)[1])  # the file's word: Ctrl-C may land between a write and the list
+        if kept:
+            print(f"btuf: interrupted: {kept} of {len(plan)} episodes are in {results}; "
                   "run the same command with --resume to finish", file=sys.stderr)
         else:
             print("btuf: interrupted before an episode finished; nothing was written", file=sys.stderr)

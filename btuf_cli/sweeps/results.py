@@ -55,7 +55,6 @@ class Appender:
         written in is an error before any episode runs."""
         self.path = path
         self.created = not os.path.lexists(path)
-        self.added = 0
         try:
             self.fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, store.new_file_mode())
             os.ftruncate(self.fd, keep)
@@ -63,13 +62,10 @@ class Appender:
         except OSError as exc:
             raise store.os_error(path, exc, "write the results file") from None
         if keep == 0:
-            self._write(header)
+            self.add(header)
+        self.header_end = os.lseek(self.fd, 0, os.SEEK_CUR)
 
     def add(self, record: dict) -> None:
-        self._write(record)
-        self.added += 1
-
-    def _write(self, record: dict) -> None:
         line = (json.dumps(record, ensure_ascii=False, sort_keys=True, separators=(",", ":")) + "\n").encode()
         try:
             view = memoryview(line)
@@ -80,10 +76,12 @@ class Appender:
             raise store.os_error(self.path, exc, "write the results file") from None
 
     def close(self) -> None:
-        """Close the file; one this sweep created and added no episode to is removed, so a
+        """Close the file; one this sweep created that holds no episode is removed, so a
         sweep that never started (a cluster out of reach, Ctrl-C at once) leaves nothing
-        that a second try would have to --resume."""
+        that a second try would have to --resume. What the file holds decides, not a
+        count kept beside it: Ctrl-C may land between a line's write and any such count."""
+        empty = os.fstat(self.fd).st_size <= self.header_end
         os.close(self.fd)
-        if self.created and not self.added:
+        if self.created and empty:
             with contextlib.suppress(FileNotFoundError):
                 os.unlink(self.path)
