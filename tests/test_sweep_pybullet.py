@@ -120,6 +120,19 @@ def test_disturbances_act_physically_in_a_run(folder):
         {"what": "obstacle.appear@FreeArmFromUnderneathTable+1", "time": pytest.approx(1.0, abs=0.05)}]
 
 
+def test_far_out_on_the_table_the_idler_goes_home_after_a_short_retreat(folder):
+    """13 cm further out, the Idler's retreat after the place ends 1.6 cm below its target
+    height, at the edge of the arm's reach; a retreat is only a way clear of the table
+    before the joint move home, so it counts, and the run ends at home."""
+    proc = subprocess.run([btuf_executable(), "run", "pick_inspect_place.toml", "--scene", "pick_place", "--seed", "13",
+                           "--vary", "object.position.x=0.131811", "--json", "--trace", "far.trace.jsonl"],
+                          cwd=folder, capture_output=True, text=True)
+    result = json.loads(proc.stdout)
+    assert proc.returncode == 0 and result["result"] == "SUCCESS", result["reason"]
+    trace = [json.loads(line) for line in (folder / "far.trace.jsonl").read_text().splitlines()]
+    assert [e["new"] for e in trace if e["node"] == "I1" and "check" not in e][-1] == "SUCCESS"
+
+
 def living(group: int) -> list[str]:
     """The processes of a process group that still run (exited ones not yet reaped aside)."""
     found = []

@@ -29,13 +29,16 @@ class Segment:
     def update(self, world):
         return True
 
+    #: After SETTLE_TIME, a miss smaller than this still counts as arrived (m).
+    miss = 0.01
+
     def _settled(self, t, reached: bool, err: float, what: str):
         """After the trajectory (``t >= duration``): done once ``reached``; after SETTLE_TIME
-        a 1 cm miss still counts, a larger one fails with how far off it is."""
+        a miss below ``miss`` still counts, a larger one fails with how far off it is."""
         if reached:
             return True
         if t > self.duration + SETTLE_TIME:
-            if err < 0.01:
+            if err < self.miss:
                 return True
             return f"{self.label}: {what} did not reach its target ({err * 100:.1f} cm off)"
         return RUNNING
@@ -82,13 +85,14 @@ class LinearMove(Segment):
     ``until(world)`` may end the motion early (e.g. on contact); the arm then holds.
     """
 
-    def __init__(self, goal, orn, speed=1.0, until=None, label="move", tolerance=0.003):
+    def __init__(self, goal, orn, speed=1.0, until=None, label="move", tolerance=0.003, miss=0.01):
         self.goal_spec = goal
         self.orn_spec = orn
         self.speed = speed
         self.until = until
         self.label = label
         self.tolerance = tolerance
+        self.miss = miss
 
     def start(self, world):
         robot = world.robot

@@ -401,7 +401,9 @@ class Idler(MotionSkill):
             for up in (0.10, 0.07, 0.04):
                 goal = [ee[0], ee[1], ee[2] + up]
                 if reach_ik(w, goal, orn, seed=w.robot.q())[1] is None:
-                    segs.append(LinearMove(goal, orn, 0.6 * self.speed, label="retreat"))
+                    # Only a way clear of the table before the joint move home: near the edge
+                    # of the arm's reach it may stop a few cm short, which is clear enough.
+                    segs.append(LinearMove(goal, orn, 0.6 * self.speed, label="retreat", miss=0.03))
                     break
         segs.append(JointMove(list(w.scene.robot.home), self.speed, "home"))
         return segs
