@@ -19,8 +19,7 @@ PICK_INSPECT_PLACE = [
 ]
 
 
-
-def build_phase2(btuf, folder, tree: str = "p2.toml") -> None:
+def build_phase2(btuf, folder, tree="p2.toml") -> None:
     """The thesis's phase-2 tree, with trees/Makefile's edits; ``btuf(folder, *args)`` runs
     one command and checks its exit code."""
     btuf(folder, "new", tree, "--name", "pick-inspect-place")

@@ -5,18 +5,20 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from btuf_testing import PICK_INSPECT_PLACE, run_btuf
+from btuf_testing import build_phase2, run_btuf
+
+
+def _ok(_folder, *args) -> None:
+    """One command line in this process (its paths absolute), which must succeed."""
+    code, _, err = run_btuf(*args)
+    assert code == 0, (args, err)
 
 
 def build_trees(folder: Path) -> tuple[Path, Path]:
     """(phase 2: the plain pick-inspect-place sequence, phase 3: its copy with the chained
     ObstacleRemoved? ← RemoveObstacleWithGripper branch)."""
     plain, chained = folder / "pick_inspect_place.toml", folder / "pick_inspect_place_obstacle.toml"
-    steps = [("new", plain, "--name", "pick-inspect-place"), ("add-condition", plain, "ObjectPlacedOnTable")]
-    steps += [("add-action", plain, skill) for skill in PICK_INSPECT_PLACE]
-    steps += [("new", chained, "--from", plain, "--name", "pick-inspect-place-obstacle"),
-              ("chain", chained, "--at", "1", "--condition", "ObstacleRemoved", "--action", "RemoveObstacleWithGripper")]
-    for step in steps:
-        code, _, err = run_btuf(*step)
-        assert code == 0, (step, err)
+    build_phase2(_ok, folder, plain)
+    _ok(folder, "new", chained, "--from", plain, "--name", "pick-inspect-place-obstacle")
+    _ok(folder, "chain", chained, "--at", "1", "--condition", "ObstacleRemoved", "--action", "RemoveObstacleWithGripper")
     return plain, chained

@@ -151,7 +151,8 @@ def sweep_cmd(
         count = len(todo)
         # a cluster of this machine's cores gets no more workers than --jobs would; a cluster
         # of others' runs at most --jobs episodes at once, on whatever nodes it has
-        here = executor == "local" or executors.ray_address(address) == "local"
+        address = executors.ray_address(address) if executor == "ray" else None
+        here = executor == "local" or address == "local"
         workers = _capped_jobs(jobs, max(count, 1)) if here else jobs
         try:
             with simulator_output_to_stderr(), progress:

@@ -16,7 +16,8 @@ RAY_INSTALL = "pip install 'btuf-cli[ray]'"
 def run(specs: list, tasks: list[tuple], jobs: int, on_done, executor: str = "local",
         address: str | None = None) -> bool:
     """Run ``tasks`` (``worker_episode``'s), calling ``on_done(result, task number)`` as
-    each ends; returns whether Ctrl-C stopped it."""
+    each ends; returns whether Ctrl-C stopped it. ``address``: Ray's cluster, as
+    ``ray_address`` resolves it."""
     if not tasks:
         return False
     if executor == "ray":
@@ -118,7 +119,6 @@ def _ray(specs, tasks, jobs, on_done, address) -> bool:
     from dataclasses import asdict
 
     ray = ray_module()
-    address = ray_address(address)
     local = address == "local"
     check_reachable(address)
     if local:  # its workers at the priority of --jobs workers, not Ray's nice 15 (RAY_worker_niceness)

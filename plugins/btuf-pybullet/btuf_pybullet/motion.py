@@ -23,14 +23,14 @@ class Segment:
     every tick returns RUNNING (None) while it works, True when done, or a failure reason
     (a str). Subclass it for a motion of your own; never step the world."""
 
+    #: After SETTLE_TIME, a miss smaller than this still counts as arrived (m).
+    miss = 0.01
+
     def start(self, world):
         pass
 
     def update(self, world):
         return True
-
-    #: After SETTLE_TIME, a miss smaller than this still counts as arrived (m).
-    miss = 0.01
 
     def _settled(self, t, reached: bool, err: float, what: str):
         """After the trajectory (``t >= duration``): done once ``reached``; after SETTLE_TIME
