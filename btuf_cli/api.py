@@ -188,6 +188,9 @@ class SimulatorInterface:
     ``snapshot(path)``  write a PNG picture of the scene (optional).
     ``frame(camera, width, height)``  one picture of the world now as ``(width, height, RGB
                      bytes)``, for ``btuf run --video`` (optional; ``cameras``: the views offered).
+    ``pictures``     (optional, True when the simulator starts) btuf sets it to False before
+                     the first ``reset`` of a command that draws nothing (no window, snapshot or
+                     video), so the simulator may leave out what only pictures need.
     ``state()``      a small JSON-able dict of the world as a run left it (optional;
                      ``btuf run --json`` reports it as ``world``).
     ``save()``       the whole world as JSON-able data for a world file (optional, with

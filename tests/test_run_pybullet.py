@@ -87,3 +87,23 @@ def test_repeat_in_the_same_world(btuf, pick):
     first, second = data["runs"]
     assert first["result"] == second["result"] == "SUCCESS"
     assert second["ticks"] < first["ticks"]
+
+
+def test_a_run_that_draws_nothing_moves_exactly_as_one_that_draws(btuf, pick, tmp_path):
+    """Without a window, snapshot or video the world loads no visual meshes (a faster start);
+    the physics is the same to the last bit, and a run that draws shows the whole scene."""
+    from btuf_pybullet.world import World
+
+    from btuf_cli.plugins.registry import load_registry
+    from btuf_cli.running.episodes import resolve_scene
+
+    assert btuf("run", pick, "--world", "drawn.json", "--snapshot", "pics").returncode == 0
+    assert btuf("run", pick, "--world", "plain.json").returncode == 0
+    assert (tmp_path / "drawn.json").read_bytes() == (tmp_path / "plain.json").read_bytes()
+    world = World()
+    try:
+        world.reset(resolve_scene(load_registry(), "pybullet", "pick_place")[1], 0)
+        world.snapshot(str(tmp_path / "start.png"))
+    finally:
+        world.close()
+    assert (tmp_path / "pics" / "start.png").read_bytes() == (tmp_path / "start.png").read_bytes()

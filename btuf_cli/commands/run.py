@@ -318,7 +318,7 @@ def _warn_check(document, registry, simulator: str, scene: str | None, target: s
 def _simulate(spec, seeds, jobs, count, registry, simulator, gui, plan, console, title, results, overrides):
     """Run every episode (in worker processes with --jobs), appending to ``results``
     (so a trace of finished episodes survives an error); returns (results, interrupted)."""
-    from btuf_cli.running.episodes import episode, make_world, release, run_parallel
+    from btuf_cli.running.episodes import draws, episode, make_world, release, run_parallel
 
     interrupted = False
     if count > 1 and jobs > 1:
@@ -327,7 +327,7 @@ def _simulate(spec, seeds, jobs, count, registry, simulator, gui, plan, console,
             results, interrupted = run_parallel(spec, seeds, min(jobs, count), on_done=progress.done_one,
                                                 overrides=overrides)
     else:
-        sim = make_world(registry, simulator, gui, spec.sim_options)
+        sim = make_world(registry, simulator, gui, spec.sim_options, pictures=draws(spec))
         try:
             if spec.world is not None:
                 from btuf_cli.running.world import require

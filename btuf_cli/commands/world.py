@@ -22,14 +22,14 @@ world_app = command_group("world", "World files: the simulated world that `btuf 
 FILE = typer.Argument(..., help="The world file (JSON, written by btuf).", metavar="FILE")
 
 
-def _simulator(name: str, gui: bool = False):
+def _simulator(name: str, pictures: bool = False):
     from btuf_cli.running.episodes import make_world, release
     from btuf_cli.plugins.registry import load_registry, warn_broken
     from btuf_cli.running.world import require
 
     registry = load_registry(state["no_plugins"])
     warn_broken(registry)
-    sim = make_world(registry, name, gui)
+    sim = make_world(registry, name, False, pictures=pictures)
     try:
         require(sim, name)
     except BaseException:
@@ -38,7 +38,7 @@ def _simulator(name: str, gui: bool = False):
     return registry, sim
 
 
-def _opened(path: Path):
+def _opened(path: Path, pictures: bool = False):
     """(doc, sim, scene path): the world a file holds, restored in a started simulator."""
     from btuf_cli.running import world as worlds
     from btuf_cli.running.episodes import release, resolve_scene
@@ -46,7 +46,7 @@ def _opened(path: Path):
     doc = worlds.read(path)
     if doc is None:
         raise BtufError(f"{path}: no such world file (make one with `btuf world new {path} --scene S`)")
-    registry, sim = _simulator(doc["simulator"])
+    registry, sim = _simulator(doc["simulator"], pictures)
     try:
         name, scene_path = resolve_scene(registry, doc["simulator"], doc["scene"])
         worlds.fits(doc, str(path), doc["simulator"], name, scene_path)
@@ -181,7 +181,7 @@ def snapshot_cmd(
     if output.resolve() == path.resolve():
         raise BtufError(f"{output}: is the world file itself; write the picture elsewhere")
     store.refuse_overwrite(output, path, "the picture")
-    doc, sim, _ = _opened(path)
+    doc, sim, _ = _opened(path, pictures=True)
     try:
         take = getattr(sim, "snapshot", None)
         if take is None:

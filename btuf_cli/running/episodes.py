@@ -60,15 +60,24 @@ def release(sim) -> None:
         close_world(sim)
 
 
-def make_world(registry, simulator: str, gui: bool, options: dict | None = None):
+def draws(spec: Spec) -> bool:
+    """Whether a run of ``spec`` takes pictures of its world (a window, snapshots, a video)."""
+    return bool(spec.gui or spec.snapshot or spec.video)
+
+
+def make_world(registry, simulator: str, gui: bool, options: dict | None = None, pictures: bool = True):
     """Start the simulator as ``factory(gui=gui, **options)`` (or hand out the one a session
     keeps): BtufError (exit 2) when it is not installed or refuses an option,
-    SimulatorError (exit 3) when it fails."""
+    SimulatorError (exit 3) when it fails. ``pictures=False`` tells a simulator that offers
+    the ``pictures`` attribute that nothing will be drawn, so it may load less; a session's
+    world is always drawable, as a later command may draw it."""
     if kept_worlds is not None and (simulator, gui) in kept_worlds:
         return kept_worlds[simulator, gui]
     sim = _start_world(registry, simulator, gui, options)
     if kept_worlds is not None:
         kept_worlds[simulator, gui] = sim
+    elif not pictures and hasattr(sim, "pictures"):
+        sim.pictures = False
     return sim
 
 
@@ -355,7 +364,8 @@ def worker_episode(task: tuple) -> dict:
         if "registry" not in _WORKER:
             registry = load_registry(spec.no_plugins)
             _WORKER["registry"], _WORKER["plans"] = registry, {}
-            _WORKER["sim"] = sim = make_world(registry, spec.simulator, False, spec.sim_options)
+            _WORKER["sim"] = sim = make_world(registry, spec.simulator, False, spec.sim_options,
+                                              pictures=any(draws(s) for s in _WORKER["specs"]))
             from multiprocessing.util import Finalize
 
             Finalize(None, close_world, (sim,), exitpriority=10)  # when the worker exits

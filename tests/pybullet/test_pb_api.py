@@ -76,3 +76,21 @@ def test_the_tutorial_shows_the_example_plugin_as_it_is():
     example = Path(ROOT) / "plugins" / "btuf-example-pybullet"
     for name in ("pyproject.toml", "btuf_example_pybullet/__init__.py", "btuf_example_pybullet/behaviours.py"):
         assert (example / name).read_text(encoding="utf-8") in chapter, name
+
+
+def test_a_world_built_for_no_pictures_refuses_them_until_the_next_reset_with_pictures(world):
+    from btuf_cli.errors import SimulatorError
+
+    try:
+        world.pictures = False
+        world.reset(PICK_PLACE, 0)
+        with pytest.raises(SimulatorError, match="without its visual meshes"):
+            world.frame("wide", 64, 48)
+        world.pictures = True  # takes effect at the next reset, not in the world already built
+        with pytest.raises(SimulatorError):
+            world.frame("wide", 64, 48)
+        world.reset(PICK_PLACE, 0)
+        width, height, rgb = world.frame("wide", 64, 48)
+        assert (width, height, len(rgb)) == (64, 48, 64 * 48 * 3)
+    finally:
+        world.pictures = True

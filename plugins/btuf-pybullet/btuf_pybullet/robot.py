@@ -51,14 +51,15 @@ class Panda:
     targets; a skill never resets a joint.
     """
 
-    def __init__(self, client: int, ik_client: int, urdf: str, base, grip_force: float):
+    def __init__(self, client: int, ik_client: int, urdf: str, base, grip_force: float, visuals: bool = True):
         self.client = client
         self.ik_client = ik_client
         self.grip_force = grip_force
-        flags = p.URDF_ENABLE_CACHED_GRAPHICS_SHAPES
+        # Parsing the visual meshes is most of a Panda's load (about 0.25 s the first time in
+        # a process, against 20 ms without them), so a world no one draws, and the IK twin,
+        # load none: they play no part in the physics.
+        flags = p.URDF_ENABLE_CACHED_GRAPHICS_SHAPES if visuals else p.URDF_IGNORE_VISUAL_SHAPES
         self.body = p.loadURDF(urdf, base, useFixedBase=True, flags=flags, physicsClientId=client)
-        # The IK twin is never drawn: without its visual meshes it loads in about 15 ms
-        # instead of 60-190 ms (parsing the meshes is most of a Panda's load).
         self.ik_body = p.loadURDF(urdf, base, useFixedBase=True, flags=p.URDF_IGNORE_VISUAL_SHAPES,
                                   physicsClientId=ik_client)
         # Couple the fingers so a held object stays centred (see PYBULLET_NOTES: gear constraint).

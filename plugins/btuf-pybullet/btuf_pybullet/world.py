@@ -126,6 +126,9 @@ class World:
     - :meth:`object_pose`, :meth:`body_speed`, :meth:`normal_force`, :meth:`closest`,
       :meth:`contact_force`, :meth:`state`.
 
+    ``pictures`` (True unless btuf's engine says a run takes none) decides whether the next
+    ``reset`` loads the visual meshes that ``frame`` and ``snapshot`` draw.
+
     Everything else (the guard, ``active_skill``, ``contacts``, ``set_guard``) is internal:
     :class:`~btuf_pybullet.skill_base.MotionSkill` drives it.
     """
@@ -145,6 +148,8 @@ class World:
             raise BtufError(f"pybullet simulator: unknown option(s) {', '.join(sorted(options))} "
                             "(it takes none: the scene file sets up the world)")
         self.gui = gui
+        self.pictures = True
+        self.drawable = False  # whether the world now loaded has its visual meshes
         self.client = p.connect(p.GUI if gui else p.DIRECT)
         if self.client < 0:
             raise SimulatorError("cannot connect to PyBullet (GUI needs a display)")
@@ -192,16 +197,20 @@ class World:
         p.setTimeStep(1.0 / rate, physicsClientId=c)
         p.setGravity(0, 0, -scene.physics.gravity, physicsClientId=c)
 
+        self.drawable = visuals = self.pictures or self.gui
+        unseen = 0 if visuals else p.URDF_IGNORE_VISUAL_SHAPES
         self.plane = p.loadURDF(scene.plane.urdf_path, physicsClientId=c)
         self.pedestal = self._box(scene.pedestal.size, scene.pedestal.position, 0.0, 0.0, 0.8, scene.pedestal.color)
-        self.table = p.loadURDF(scene.table.urdf_path, scene.table.position, useFixedBase=True, physicsClientId=c)
+        self.table = p.loadURDF(scene.table.urdf_path, scene.table.position, useFixedBase=True, flags=unseen,
+                                physicsClientId=c)
         p.changeDynamics(self.table, -1, lateralFriction=scene.table.friction, physicsClientId=c)
         lo, hi = p.getAABB(self.table, physicsClientId=c)
         self.table_top = hi[2]
         self.table_bottom = lo[2]
         self.table_footprint = (lo[0], hi[0], lo[1], hi[1])
 
-        self.robot = Panda(c, self.ik_client, scene.robot.urdf_path, scene.robot.base, scene.robot.grip_force)
+        self.robot = Panda(c, self.ik_client, scene.robot.urdf_path, scene.robot.base, scene.robot.grip_force,
+                           visuals=visuals)
         start = scene.robot.tucked if scene.robot.start == "tucked" else scene.robot.home
         self.robot.place_joints(start, 0.0 if scene.robot.start == "tucked" else 0.04)
 
@@ -644,6 +653,8 @@ class World:
         fingers close. TinyRenderer, so it works without a screen or a GPU."""
         if self.scene is None:
             raise SimulatorError("a picture before reset: no scene loaded")
+        if not self.drawable:
+            raise SimulatorError("a picture of a world loaded without its visual meshes (pictures = False)")
         self._require_connected()
         view, proj = self.camera_matrices(camera, width, height)
         w, h, rgba, _, _ = p.getCameraImage(width, height, view, proj, renderer=p.ER_TINY_RENDERER,
