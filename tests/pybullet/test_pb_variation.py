@@ -95,3 +95,38 @@ def test_the_operator_moves_the_cube(world):
     x, y, z = world.object_pose()[0]
     assert (x, y) == (pytest.approx(0.6, abs=0.005), pytest.approx(0.1, abs=0.005))
     assert z == pytest.approx(world.table_top + world.object_size / 2, abs=0.003)  # dropped onto the table
+
+
+def test_a_world_file_carries_its_disturbances_on_and_none_happens_twice(world, tmp_path):
+    """Saved after the obstacle appeared and during a slip, restored: the obstacle is there,
+    the grip is still slack until the slip ends, and only the impulse still to come happens."""
+    import json
+
+    from btuf_pybullet.world import SLIP_FORCE
+
+    scene = tmp_path / "s.toml"
+    scene.write_text(open(OBSTACLE).read().replace(
+        'description =', 'disturb = ["obstacle.appear@0.2", "object.slip=1.0@0.3", "object.impulse=0,0.1,0@2"]\n'
+                         'description ='))
+    world.reset(str(scene), 0)
+    grip = world.robot.grip_force
+    while world.time < 0.45:
+        world.step()
+    saved = json.loads(json.dumps(world.save()))
+    while world.time < 2.5:
+        world.step()
+    straight_on = world.object_pose()[0]
+    world.restore(str(scene), 0, saved)
+    assert world.obstacle is not None and world.robot.grip_force == SLIP_FORCE
+    assert [d.what for d in world.pending] == ["object.impulse"] and world.disturbed == []
+    while world.time < 1.4:
+        world.step()
+    assert world.robot.grip_force == grip
+    while world.time < 2.5:
+        world.step()
+    assert [d["what"] for d in world.disturbed] == ["object.impulse=0,0.1,0@2"]
+    assert max(abs(a - b) for a, b in zip(world.object_pose()[0], straight_on)) < 1e-3
+    world.reset(PICK_PLACE, 0)
+    old = {k: v for k, v in world.save().items() if k != "disturb"}  # a world file of btuf 0.1
+    world.restore(PICK_PLACE, 0, old)
+    assert world.pending == [] and world.robot.grip_force == grip

@@ -303,10 +303,7 @@ class World:
             if d.what == "obstacle.appear":
                 if self.hidden_obstacle is None:
                     continue  # the seed drew no obstacle
-                self.obstacle = self._box(*self.hidden_obstacle)
-                self.hidden_obstacle = None
-                self.obstacle_size = list(self.scene.obstacle.size)
-                self.names[self.obstacle] = "obstacle"
+                self._appear()
                 self.start["obstacle"] = self.object_pose(self.obstacle)[0]
             elif body is None:
                 continue
@@ -328,6 +325,13 @@ class World:
                 p.resetBasePositionAndOrientation(body, d.values, orn, physicsClientId=self.client)
                 p.resetBaseVelocity(body, [0, 0, 0], [0, 0, 0], physicsClientId=self.client)
             self.disturbed.append({"what": d.text, "time": round(self.time, 6)})
+
+    def _appear(self) -> None:
+        """Build the obstacle the scene keeps hidden until ``obstacle.appear``."""
+        self.obstacle = self._box(*self.hidden_obstacle)
+        self.hidden_obstacle = None
+        self.obstacle_size = list(self.scene.obstacle.size)
+        self.names[self.obstacle] = "obstacle"
 
     # -- running ----------------------------------------------------------
     def step(self) -> None:
@@ -471,7 +475,10 @@ class World:
         """The whole world as JSON-able data: PyBullet's own saved state (``saveBullet``:
         every body's pose, joint positions, velocities and the contact cache that warm-starts
         the solver), the clock, the last tick's contacts, the motor targets (which Bullet's
-        file does not hold) and the scene's start poses."""
+        file does not hold), the scene's start poses, and where its disturbances stand: those
+        still to come (by their place in the scene's ``disturb`` list), when each action first
+        took the arm, and a slip in progress. A disturbance that happened never happens again
+        in the same world."""
         import base64
         import tempfile
 
@@ -493,6 +500,12 @@ class World:
             "start": self.start,
             "removed": sorted(self.removed),
             "bodies": self.bodies(),
+            "disturb": {
+                "pending": [i for i, d in enumerate(self.scene.disturb) if any(d is q for q in self.pending)],
+                "appeared": self.hidden_obstacle is None and any(d.what == "obstacle.appear" for d in self.scene.disturb),
+                "started": dict(sorted(self.started.items())),
+                "slipping": list(self.slipping),
+            },
         }
 
     def restore(self, scene_path: str, seed: int, state: dict) -> None:
@@ -508,11 +521,27 @@ class World:
             arm, fingers = [float(v) for v in state["arm_target"]], float(state["finger_target"])
             start = {str(k): [float(v) for v in pos] for k, pos in state["start"].items()}
             removed = [str(name) for name in state.get("removed", [])]
+            disturb = state.get("disturb")  # absent from world files of btuf 0.1
+            if disturb is not None:
+                pending = [int(i) for i in disturb["pending"]]
+                appeared = bool(disturb["appeared"])
+                started = {str(k): float(v) for k, v in disturb["started"].items()}
+                slipping = [float(v) for v in disturb["slipping"]]
         except (KeyError, TypeError, ValueError, AttributeError, binascii.Error):
             raise BtufError("the saved PyBullet state is incomplete or damaged") from None
         if len(arm) != 7 or not set(removed) <= {"obstacle"}:
             raise BtufError("the saved PyBullet state does not fit this plugin's world")
         self.reset(scene_path, seed)
+        if disturb is not None:
+            if not set(pending) <= set(range(len(self.scene.disturb))) or len(slipping) not in (0, 2):
+                raise BtufError("the saved PyBullet state does not fit this plugin's world")
+            self.pending = [self.scene.disturb[i] for i in pending]
+            self.started = started
+            if appeared and self.hidden_obstacle is not None:
+                self._appear()
+            if slipping:
+                self.slipping = slipping
+                self.robot.grip_force = SLIP_FORCE
         for name in removed:
             self._remove(name)
         with tempfile.TemporaryDirectory(prefix="btuf-world-") as folder:
