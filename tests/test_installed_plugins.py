@@ -11,7 +11,7 @@ import zipfile
 
 import pytest
 
-from btuf_testing import PICK_INSPECT_PLACE, episode_counts
+from btuf_testing import build_phase2, episode_counts
 from venvkit import DEPENDENCIES, PLUGINS, btuf_source, build_wheel, check, fresh_env
 
 pytestmark = pytest.mark.slow
@@ -74,10 +74,7 @@ def env(tmp_path_factory):
 def phase2(env, tree, *extra):
     """The phase-2 tree with the Makefile's edits (and more edits after them)."""
     run, btuf = env["run"], env["btuf"]
-    check(run(btuf, "new", tree, "--name", "pick-inspect-place"), "new")
-    check(run(btuf, "add-condition", tree, "ObjectPlacedOnTable"), "add-condition")
-    for skill in PICK_INSPECT_PLACE:
-        check(run(btuf, "add-action", tree, skill), f"add-action {skill}")
+    build_phase2(lambda _folder, *args: check(run(btuf, *args), " ".join(args)), env["work"], tree)
     for args in extra:
         check(run(btuf, *args), " ".join(args))
     return env["work"] / tree

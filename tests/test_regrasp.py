@@ -67,6 +67,19 @@ def test_the_plain_tree_fails_and_the_chained_one_grasps_again(folder, disturb):
     assert chained["world"]["object"]["on_table"]
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [5, 14], ids=["rocking", "leaning"])
+def test_a_knocked_cube_that_rocks_or_leans_on_the_hand_is_grasped_again(folder, seed):
+    """Seed 5: the cube lands on an edge and topples back, its centre hardly moving; a reach
+    aimed at it then came down 3.1 cm short. Seed 14: it comes to rest leaning on the open
+    fingers, and falls flat only when the hand moves away. The second reach waits until the
+    cube has lain still, neither moving nor turning, and backs the hand off a cube that
+    leans on it."""
+    code, chained, trace = run(folder, REGRASP, KNOCK, seed)
+    assert code == 0, chained["reason"]
+    assert successes(trace, "a9") == 2 and chained["world"]["object"]["on_table"]
+
+
 def test_every_action_of_the_reactive_lists_but_the_last_is_guarded(folder):
     """btuf check finds no reactive restart: while the inspection runs, the list re-checks
     Lifted? and does not start the lift again while it holds."""

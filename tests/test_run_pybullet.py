@@ -7,22 +7,17 @@ import shlex
 
 import pytest
 
+from btuf_testing import build_phase2
+
 pytest.importorskip("btuf_pybullet")
 pytest.importorskip("pybullet")
 
 pytestmark = pytest.mark.slow
 
-PICK_INSPECT_PLACE = ("FreeArmFromUnderneathTable", "ReachObjectWithArm", "GraspObjectWithGripper",
-                      "LiftObjectFromTableWithArm", "InspectObjectWhileLiftedFromTable", "PlaceObjectOnTable")
-
-
 @pytest.fixture
 def pick(btuf, tmp_path):
     path = tmp_path / "pick.toml"
-    btuf("new", path, check=0)
-    btuf("add-condition", path, "ObjectPlacedOnTable", check=0)
-    for skill in PICK_INSPECT_PLACE:
-        btuf("add-action", path, skill, check=0)
+    build_phase2(lambda _folder, *args: btuf(*args, check=0), tmp_path, path)
     return path
 
 

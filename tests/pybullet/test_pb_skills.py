@@ -222,3 +222,37 @@ def test_world_errors_are_single_lines_and_the_world_recovers(world, tmp_path):
     assert world.steps == 8 and abs(world.time - 1 / 30) < 1e-12
     with pytest.raises(BtufError, match="unknown option"):
         World(colour="red")
+
+
+def _tilt_degrees(world) -> float:
+    """How far the cube is from lying on a face (degrees between its nearest axis and the vertical)."""
+    import math
+
+    m = p.getMatrixFromQuaternion(world.object_pose()[1])
+    return math.degrees(math.acos(min(1.0, max(abs(m[6]), abs(m[7]), abs(m[8])))))
+
+
+def test_settle_waits_for_a_cube_toppling_over_an_edge_until_it_lies_flat(world):
+    """Stood on an edge 3 degrees short of balance, the cube is still at first and its centre
+    barely moves as it falls back; a settle that looked at the centre's speed alone ended at
+    once, and a reach planned then aimed beside the cube."""
+    import math
+
+    from btuf_pybullet.motion import Settle, lies_still
+
+    world.reset(PICK_PLACE, 0)
+    (x, y, _), _ = world.object_pose()
+    theta, half = math.radians(42.0), world.object_size / 2
+    z = world.table_top + half * (math.cos(theta) + math.sin(theta))
+    p.resetBasePositionAndOrientation(world.object, [x, y, z], p.getQuaternionFromEuler([0, theta, 0]),
+                                      physicsClientId=world.client)
+    assert lies_still(world, world.object) and _tilt_degrees(world) > 40
+    settle, ticks, tilts, centre_speeds = Settle(world.object), 0, [], []
+    settle.start(world)
+    while settle.update(world) is None:
+        world.step()
+        ticks += 1
+        tilts.append(_tilt_degrees(world))
+        centre_speeds.append(world.body_speed(world.object))
+    assert ticks > 6 and max(tilts) > 30 and _tilt_degrees(world) < 1.0
+    assert min(centre_speeds[:3]) < 0.02  # what the old settle saw: a centre that hardly moved

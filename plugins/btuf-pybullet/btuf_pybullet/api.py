@@ -51,7 +51,7 @@ from .state import (
 from .world import World
 
 #: The version of this API (see the module's docstring for what it promises).
-API_VERSION = "1.0"
+API_VERSION = "1.1"
 
 __all__ = [
     "API_VERSION",

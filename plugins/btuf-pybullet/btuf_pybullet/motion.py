@@ -157,18 +157,30 @@ class Wait(Segment):
         return True if world.time - self.t0 >= self.duration else RUNNING
 
 
-class Settle(Segment):
-    """Wait until a body lies still (it was knocked, or slid out of the fingers): a plan made
-    while it moves would aim where it no longer is. Fails after ``max_time``."""
+def lies_still(world, body, speed=0.02, spin=0.1) -> bool:
+    """Whether ``body`` moves slower than ``speed`` (m/s) and turns slower than ``spin``
+    (rad/s): a cube toppling over an edge turns while its centre hardly moves."""
+    return world.body_speed(body) < speed and world.body_spin(body) < spin
 
-    def __init__(self, body, speed=0.02, max_time=3.0):
-        self.body, self.speed, self.max_time = body, speed, max_time
+
+class Settle(Segment):
+    """Wait until a body has lain still for ``hold`` seconds (it was knocked, or slid out of
+    the fingers): a plan made while it moves would aim where it no longer is, and a cube
+    rocking on an edge stops for an instant at the top of each swing. Fails after ``max_time``."""
+
+    def __init__(self, body, hold=0.2, max_time=3.0):
+        self.body, self.hold, self.max_time = body, hold, max_time
 
     def start(self, world):
         self.t0 = world.time
+        self.still_since = None
 
     def update(self, world):
-        if world.body_speed(self.body) < self.speed:
+        if not lies_still(world, self.body):
+            self.still_since = None
+        elif self.still_since is None:
+            self.still_since = world.time
+        elif world.time - self.still_since >= self.hold - 1e-9:
             return True
         if world.time - self.t0 > self.max_time:
             return f"it was still moving after {self.max_time:g} s"

@@ -11,14 +11,13 @@ from __future__ import annotations
 import math
 
 from . import board, geom, state
-from .motion import Check, Do, Grip, JointMove, LinearMove, Settle, Then
+from .motion import Check, Do, Grip, JointMove, LinearMove, Settle, Then, lies_still
 from .robot import FINGER_OPEN
 from .skill_base import NON_FINGER_LINKS, MotionSkill
 
 HOVER = 0.12        # m above the object's centre before the final descent
 IK_TOLERANCE = 0.005
 SWING_OUT = 1.6     # rad of joint 1 that takes the tucked arm out from under the table
-STILL = 0.02        # m/s: an object slower than this lies still
 
 
 def grasp_yaw(yaw: float) -> float:
@@ -98,8 +97,13 @@ class ReachObjectWithArm(MotionSkill):
 
     def plan(self):
         w = self.world
-        if w.body_speed(w.object) > STILL:  # knocked, or sliding out of the fingers: aim where it comes to rest
-            return [Do(lambda world: world.robot.grip(FINGER_OPEN)), Settle(w.object), Then(lambda world: self.approach())]
+        leaning = w.normal_force(w.robot.body, w.object) > 0.0  # fell out of the hand and rests against it
+        if leaning or not lies_still(w, w.object):  # knocked or slipping: aim where it comes to rest
+            segs = [Do(lambda world: world.robot.grip(FINGER_OPEN))]
+            if leaning:
+                ee, orn = w.robot.ee()
+                segs += retreat_up(w, orn, ee[2] + 0.05, self.speed)
+            return segs + [Settle(w.object), Then(lambda world: self.approach())]
         return self.approach()
 
     def approach(self):

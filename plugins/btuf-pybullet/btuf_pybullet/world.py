@@ -123,7 +123,7 @@ class World:
       top's faces), ``table_footprint`` (x0, x1, y0, y1);
     - ``object_start`` where the cube stood after the reset; ``scene`` the scene file as
       read, one attribute per section and key of the scene schema (``scene.robot.home``);
-    - :meth:`object_pose`, :meth:`body_speed`, :meth:`normal_force`, :meth:`closest`,
+    - :meth:`object_pose`, :meth:`body_speed`, :meth:`body_spin`, :meth:`normal_force`, :meth:`closest`,
       :meth:`contact_force`, :meth:`state`.
 
     ``pictures`` (True unless btuf's engine says a run takes none) decides whether the next
@@ -434,6 +434,11 @@ class World:
         """Linear speed of ``body`` in m/s."""
         lin, _ = p.getBaseVelocity(body, physicsClientId=self.client)
         return geom.norm(lin)
+
+    def body_spin(self, body) -> float:
+        """Angular speed of ``body`` in rad/s (a cube toppling over an edge barely moves its centre)."""
+        _, ang = p.getBaseVelocity(body, physicsClientId=self.client)
+        return geom.norm(ang)
 
     def normal_force(self, body_a, body_b, link_a=-2) -> float:
         """Summed normal force between two bodies at the current state."""
