@@ -107,6 +107,22 @@ def test_far_out_on_the_table_the_inspection_is_not_pre_empted_by_the_lift(folde
 
 
 @pytest.mark.slow
+def test_far_out_the_idler_ends_its_retreat_before_the_stretched_arm_nears_the_table(folder):
+    """13 cm further out, the arm is stretched after the place, and raising the hand there
+    lowers link 2 towards the table's edge: the guard stopped the Idler 0.6 cm from it. The
+    retreat now ends once the hand is 2 cm up and an arm link is within 2 cm of the table;
+    the joint move home lifts the links again, and the placed cube stays where it was put."""
+    proc = subprocess.run([btuf_executable(), "run", REGRASP, "--scene", "pick_place", "--seed", "13", "--json",
+                           "--vary", "object.position.x=0.131811", "--trace", "idler.trace.jsonl"],
+                          cwd=folder, capture_output=True, text=True)
+    result = json.loads(proc.stdout)
+    assert proc.returncode == 0 and result["goal_met"], result["reason"]
+    trace = [json.loads(line) for line in (folder / "idler.trace.jsonl").read_text().splitlines()]
+    assert [e["new"] for e in trace if e["node"] == "I1"] == ["RUNNING", "SUCCESS"]
+    assert result["world"]["object"]["on_table"] and result["world"]["object"]["position"][0] > 0.59
+
+
+@pytest.mark.slow
 @pytest.mark.acceptance
 @pytest.mark.parametrize("disturb", [KNOCK, SLIP], ids=["knock", "slip"])
 def test_acceptance_over_20_episodes(folder, disturb):

@@ -121,9 +121,9 @@ def test_disturbances_act_physically_in_a_run(folder):
 
 
 def test_far_out_on_the_table_the_idler_goes_home_after_a_short_retreat(folder):
-    """13 cm further out, the Idler's retreat after the place ends 1.6 cm below its target
-    height, at the edge of the arm's reach; a retreat is only a way clear of the table
-    before the joint move home, so it counts, and the run ends at home."""
+    """13 cm further out, the Idler's retreat after the place ends short of its target
+    height, at the edge of the arm's reach (it came 1.6 cm short); a retreat is only a way
+    clear of the table before the joint move home, so it counts, and the run ends at home."""
     proc = subprocess.run([btuf_executable(), "run", "pick_inspect_place.toml", "--scene", "pick_place", "--seed", "13",
                            "--vary", "object.position.x=0.131811", "--json", "--trace", "far.trace.jsonl"],
                           cwd=folder, capture_output=True, text=True)

@@ -12,7 +12,7 @@ import math
 
 from . import board, geom, state
 from .motion import Check, Do, Grip, JointMove, LinearMove, Settle, Then, lies_still
-from .robot import FINGER_OPEN
+from .robot import ARM, FINGER_OPEN
 from .skill_base import NON_FINGER_LINKS, MotionSkill
 
 HOVER = 0.12        # m above the object's centre before the final descent
@@ -377,6 +377,15 @@ class RemoveObstacleWithGripper(MotionSkill):
         board.publish(board.OBSTACLE_REMOVED, True)
 
 
+RETREAT_MIN = 0.02        # m: the Idler's retreat rises at least this far
+RETREAT_CLEARANCE = 0.02  # m: ... and then ends where an arm link comes this close to the table
+
+
+def arm_clearance(world) -> float:
+    """The smallest distance between the table and the arm's links (not the hand or fingers)."""
+    return min(world.closest(world.robot.body, world.table, 0.05, link_a=link) for link in ARM)
+
+
 class Idler(MotionSkill):
     """Back to rest: open the gripper, retreat straight up, go home.
 
@@ -406,8 +415,16 @@ class Idler(MotionSkill):
                 goal = [ee[0], ee[1], ee[2] + up]
                 if reach_ik(w, goal, orn, seed=w.robot.q())[1] is None:
                     # Only a way clear of the table before the joint move home: near the edge
-                    # of the arm's reach it may stop a few cm short, which is clear enough.
-                    segs.append(LinearMove(goal, orn, 0.6 * self.speed, label="retreat", miss=0.03))
+                    # of the arm's reach it may stop a few cm short, which is clear enough,
+                    # and there the stretched arm lowers its upper links as the hand rises,
+                    # so it ends the retreat once the hand is 2 cm up and an arm link is near
+                    # the table's edge (the joint move home lifts them again).
+                    def arm_near_table(world, start=ee[2]):
+                        return (world.robot.ee()[0][2] - start >= RETREAT_MIN
+                                and arm_clearance(world) < RETREAT_CLEARANCE)
+
+                    segs.append(LinearMove(goal, orn, 0.6 * self.speed, until=arm_near_table, label="retreat",
+                                           miss=0.03))
                     break
         segs.append(JointMove(list(w.scene.robot.home), self.speed, "home"))
         return segs
