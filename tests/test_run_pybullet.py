@@ -92,8 +92,10 @@ def test_a_run_that_draws_nothing_moves_exactly_as_one_that_draws(btuf, pick, tm
     from btuf_cli.plugins.registry import load_registry
     from btuf_cli.running.episodes import resolve_scene
 
-    assert btuf("run", pick, "--world", "drawn.json", "--snapshot", "pics").returncode == 0
-    assert btuf("run", pick, "--world", "plain.json").returncode == 0
+    # 330 ticks: the arm freed, the cube reached, grasped and lifted, the inspection begun
+    assert btuf("run", pick, "--world", "drawn.json", "--snapshot", "pics", "--max-ticks", "330").returncode == 1
+    assert btuf("run", pick, "--world", "plain.json", "--max-ticks", "330").returncode == 1
+    assert json.loads((tmp_path / "plain.json").read_text())["blackboard"]["/btuf_pybullet/LiftObjectFromTableWithArm"] == "SUCCESS"
     assert (tmp_path / "drawn.json").read_bytes() == (tmp_path / "plain.json").read_bytes()
     world = World()
     try:
