@@ -266,8 +266,32 @@ def test_results_of_an_earlier_or_other_sweep_are_not_overwritten(tree):
     code, _, err = run_btuf(*base)
     assert code == 2 and "add --resume to continue it" in err
     code, _, err = run_btuf(*base, "--resume")
-    assert code == 2 and "holds a different sweep" in err
+    assert code == 2 and "holds a different sweep (other trees; another simulator" in err
+    assert "written by an earlier btuf" in err and err.count("\n") == 1
     assert (tree.parent / "r.results.jsonl").read_bytes() == kept
+
+
+def test_a_results_file_names_the_scene_file_and_the_software_it_was_run_with(tmp_path):
+    """--resume must not pair episodes of an edited scene file, or of another version of a
+    plugin, with those already run: the header holds both, and the refusal says what differs."""
+    from btuf_cli.plugins.registry import PluginInfo
+
+    scene = tmp_path / "s.toml"
+    scene.write_text("format = 1\n")
+    registry = types.SimpleNamespace(plugins=[
+        PluginInfo("builtin", "btuf_cli.plugins.builtin", "btuf-cli", "0.1.0", builtin=True),
+        PluginInfo("pybullet", "btuf_pybullet.plugin", "btuf-pybullet", "0.1.0"),
+        PluginInfo("broken", "broken", "btuf-broken", "9", error="ImportError")])
+    then = results.provenance(str(scene), registry)
+    assert then["software"] == {"btuf-cli": "0.1.0", "btuf-pybullet": "0.1.0"}
+    assert results.provenance(str(scene), registry) == then
+    scene.write_text("format = 1\nname = 'edited'\n")
+    registry.plugins[1].version = "0.2.0"
+    now = results.provenance(str(scene), registry)
+    assert results.differences({"seed": 0, **then}, {"seed": 0, **now}) == (
+        "the scene file changed; btuf-pybullet 0.1.0 then, 0.2.0 now")
+    assert results.differences({"seed": 0, **now}, {"seed": 1, **now}) == "other seeds"
+    assert results.provenance(None, registry)["scene_sha256"] is None  # a simulator without scene files
 
 
 @pytest.mark.parametrize("args, words", [

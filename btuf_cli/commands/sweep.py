@@ -109,7 +109,8 @@ def sweep_cmd(
     meta = {"simulator": simulator, "scene": scene_name, "seed": seed, "episodes": episodes,
             "variation": variation.as_dict(), "max_ticks": max_ticks, "timeout": timeout}
     header = {"btuf_sweep": stored.FORMAT, **meta,
-              "trees": [{"tree": n, "fingerprint": fingerprint(t)} for n, t in zip(names, texts)]}
+              "trees": [{"tree": n, "fingerprint": fingerprint(t)} for n, t in zip(names, texts)],
+              **stored.provenance(scene_path, registry)}
     header = json.loads(json.dumps(header))  # as the file will hold it (tuples become lists)
     # episode-major order: an interrupted sweep holds paired results of every tree
     plan = [(t, c, e) for c in range(len(cells)) for e in range(episodes) for t in range(len(trees))]
@@ -119,7 +120,7 @@ def sweep_cmd(
         if found is not None and not resume:
             raise BtufError(f"{results}: holds an earlier sweep; add --resume to continue it, or remove it")
         if found is not None and found != header:
-            raise BtufError(f"{results}: holds a different sweep (other trees, scene, seeds or variation); "
+            raise BtufError(f"{results}: holds a different sweep ({stored.differences(found, header)}); "
                             "give another --results or remove it")
         done = {(r["tree"], r["cell"], r["episode"]) for r in records}
         todo = [key for key in plan if key not in done]

@@ -46,6 +46,41 @@ def read(path: Path) -> tuple[dict | None, list[dict], int]:
     return header, records, good
 
 
+def provenance(scene_path: str | None, registry) -> dict:
+    """What a results file records beyond the command: the scene file's bytes (its SHA-256)
+    and the versions of btuf and of every plugin loaded, so that ``--resume`` never pairs
+    episodes of an edited scene or of other software with those already run."""
+    import hashlib
+
+    scene = None
+    if scene_path is not None:
+        try:
+            scene = hashlib.sha256(Path(scene_path).read_bytes()).hexdigest()
+        except OSError as exc:
+            raise store.os_error(Path(scene_path), exc, "read the scene file") from None
+    software = {info.distribution or info.name: info.version for info in registry.plugins if not info.error}
+    return {"scene_sha256": scene, "software": dict(sorted(software.items()))}
+
+
+#: How a results file's header differs from this sweep's, part by part, in words.
+_PARTS = {"trees": "other trees", "simulator": "another simulator", "scene": "another scene",
+          "scene_sha256": "the scene file changed", "seed": "other seeds", "episodes": "another --episodes",
+          "variation": "another variation", "max_ticks": "another --max-ticks", "timeout": "another --timeout"}
+
+
+def differences(found: dict, wanted: dict) -> str:
+    """Why a results file's header is not this sweep's: ``other trees; btuf-pybullet 0.1.0
+    then, 0.2.0 now``."""
+    said = [words for key, words in _PARTS.items() if found.get(key) != wanted.get(key)]
+    if "software" not in found:
+        said.append("written by an earlier btuf")
+    else:
+        then, now = found["software"], wanted["software"]
+        said += [f"{name} {then.get(name) or 'absent'} then, {now.get(name) or 'absent'} now"
+                 for name in sorted(set(then) | set(now)) if then.get(name) != now.get(name)]
+    return "; ".join(said) or "its header differs"
+
+
 class Appender:
     """Appends records to an open results file (inside ``store.locked``)."""
 
