@@ -127,7 +127,9 @@ class World:
       :meth:`contact_force`, :meth:`state`.
 
     ``pictures`` (True unless btuf's engine says a run takes none) decides whether the next
-    ``reset`` loads the visual meshes that ``frame`` and ``snapshot`` draw.
+    ``reset`` loads the visual meshes that ``frame`` and ``snapshot`` draw; a skill that
+    renders camera images through ``client`` itself sees neither the Panda nor the table
+    without them.
 
     Everything else (the guard, ``active_skill``, ``contacts``, ``set_guard``) is internal:
     :class:`~btuf_pybullet.skill_base.MotionSkill` drives it.
