@@ -167,15 +167,38 @@ def test_executor_ray_without_ray_says_how_to_install(tree, monkeypatch):
     assert code == 2 and "pip install 'btuf-cli[ray]'" in err and err.count("\n") == 1
 
 
+SETTINGS_FRAME = b"\x00\x00\x00\x04\x00\x00\x00\x00\x00"  # what a gRPC server answers first
+
+
+def _answering(reply: bytes):
+    """A server on 127.0.0.1 that reads what it is sent, answers ``reply`` and hangs up."""
+    import socket
+    import threading
+
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen()
+
+    def serve():
+        while True:
+            try:
+                peer, _ = server.accept()
+            except OSError:
+                return
+            with peer:
+                peer.recv(64)
+                peer.sendall(reply)
+
+    threading.Thread(target=serve, daemon=True).start()
+    return server
+
+
 @pytest.fixture
 def listening():
-    """``ray://127.0.0.1:PORT`` of a socket that takes connections (and says nothing)."""
-    import socket
-
-    with socket.socket() as server:
-        server.bind(("127.0.0.1", 0))
-        server.listen()
-        yield f"ray://127.0.0.1:{server.getsockname()[1]}"
+    """``ray://127.0.0.1:PORT`` of a server that answers as gRPC does (an HTTP/2 SETTINGS frame)."""
+    server = _answering(SETTINGS_FRAME)
+    yield f"ray://127.0.0.1:{server.getsockname()[1]}"
+    server.close()
 
 
 @pytest.mark.parametrize("flag, env, address, cpus", [
@@ -221,6 +244,71 @@ def test_a_cluster_address_that_takes_no_connection_is_exit_2_at_once(tree, monk
                                 "--address", address)
         assert code == 2 and err == f"btuf: error: --executor ray: cannot reach Ray at {address}: Connection refused\n"
     assert same() and not (tree.parent / "r.results.jsonl").exists()
+
+
+@pytest.mark.parametrize("reply, words", [
+    (b"HTTP/1.0 400 Bad Request\r\nServer: web\r\n\r\n", "it answered 'HTTP/1.0 400 Bad Request'"),
+    (b"SSH-2.0-OpenSSH_9.2\r\n", "it answered 'SSH-2.0-OpenSSH_9.2'"),
+    (b"", "it closed the connection"),
+])
+def test_an_address_that_answers_but_not_as_ray_is_exit_2_at_once(tree, monkeypatch, reply, words):
+    """Ray retries such an address without end, and Ctrl-C cannot stop it while it does: a
+    web server on the port hung the sweep for 12 minutes, until kill -9."""
+    import time
+
+    calls = []
+    monkeypatch.setitem(sys.modules, "ray", types.SimpleNamespace(init=lambda **kw: calls.append(kw)))
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)
+    same = unchanged(tree)
+    server = _answering(reply)
+    try:
+        address = f"127.0.0.1:{server.getsockname()[1]}"
+        t0 = time.monotonic()
+        code, _, err = run_btuf("sweep", tree, "--episodes", "1", "-o", "r.json", "--executor", "ray",
+                                "--address", address)
+        assert time.monotonic() - t0 < 4
+    finally:
+        server.close()
+    assert code == 2 and err == f"btuf: error: --executor ray: {address} is not a Ray cluster: {words}\n"
+    assert calls == [] and same() and not (tree.parent / "r.results.jsonl").exists()
+
+
+def test_an_address_that_answers_in_http2_is_left_to_ray(tree, monkeypatch):
+    """A gRPC server (Ray's cluster, Ray's client server) answers the HTTP/2 greeting with a
+    SETTINGS frame, as a real Ray head did here (b"\\x00\\x00\\x18\\x04..."): Ray takes it from there."""
+    def init(**kwargs):
+        raise ConnectionError("no cluster here")
+
+    monkeypatch.setitem(sys.modules, "ray", types.SimpleNamespace(init=init))
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)
+    server = _answering(SETTINGS_FRAME)
+    try:
+        address = f"ray://127.0.0.1:{server.getsockname()[1]}"
+        code, _, err = run_btuf("sweep", tree, "--episodes", "1", "-o", "r.json", "--executor", "ray",
+                                "--address", address)
+    finally:
+        server.close()
+    assert code == 2 and err == f"btuf: error: --executor ray: cannot start or reach Ray at {address}: " \
+                                 "ConnectionError: no cluster here\n"
+
+
+def test_a_silent_address_is_left_to_ray(tree, monkeypatch):
+    """A peer that takes the connection and says nothing may be a cluster slow to answer."""
+    import socket
+
+    from btuf_cli.sweeps import executor
+
+    calls = []
+    monkeypatch.setitem(sys.modules, "ray", types.SimpleNamespace(init=lambda **kw: calls.append(kw) or 1 / 0))
+    monkeypatch.setattr(executor, "ANSWER_WAIT", 0.2)
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)
+    with socket.socket() as server:
+        server.bind(("127.0.0.1", 0))
+        server.listen()
+        address = f"127.0.0.1:{server.getsockname()[1]}"
+        code, _, err = run_btuf("sweep", tree, "--episodes", "1", "-o", "r.json", "--executor", "ray",
+                                "--address", address)
+    assert code == 2 and [c["address"] for c in calls] == [address] and "ZeroDivisionError" in err
 
 
 def test_ctrl_c_right_after_a_line_is_written_keeps_the_file(tmp_path, monkeypatch):

@@ -99,18 +99,57 @@ def ray_address(address: str | None) -> str:
     return address or os.environ.get("RAY_ADDRESS") or "local"
 
 
+#: The start of an HTTP/2 connection (RFC 9113, 3.4) and an empty SETTINGS frame: Ray's
+#: cluster and its client server speak gRPC, so they answer with a SETTINGS frame.
+_HTTP2_HELLO = b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n" + b"\x00\x00\x00\x04\x00\x00\x00\x00\x00"
+_SETTINGS = 0x04
+ANSWER_WAIT = 5.0  # s a peer may stay silent before it is left to Ray
+
+
 def check_reachable(address: str) -> None:
     """Exit 2 at once when a cluster's ``HOST:PORT`` (or ``ray://HOST:PORT``) takes no
-    connection: Ray itself retries such an address for minutes, logging as it goes."""
+    connection, or answers but not in gRPC's HTTP/2 (a web server, say). Ray itself
+    retries such an address without end, logging as it goes, and Ctrl-C cannot stop it
+    there. A peer that stays silent is left to Ray: it may be a cluster slow to answer."""
     import socket
 
     host, _, port = address.removeprefix("ray://").rpartition(":")
     if not host or not port.isdigit():
         return  # "auto", "local" or a form Ray resolves itself
     try:
-        socket.create_connection((host.strip("[]"), int(port)), timeout=5).close()
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=5) as peer:
+            answer = _first_answer(peer)
     except OSError as exc:
         raise BtufError(f"--executor ray: cannot reach Ray at {address}: {exc.strerror or exc}") from None
+    if answer is not None and not (len(answer) >= 9 and answer[3] == _SETTINGS):
+        said = answer.decode("ascii", "replace").strip().split("\n")[0][:60].strip()
+        raise BtufError(f"--executor ray: {address} is not a Ray cluster: "
+                        + (f"it answered {said!r}" if said else "it closed the connection"))
+
+
+def _first_answer(peer) -> bytes | None:
+    """The first bytes a peer sends after the HTTP/2 greeting (a frame header, or the start
+    of another protocol's first line), b"" when it closes the connection, None when it
+    says nothing for ``ANSWER_WAIT`` seconds."""
+    import socket
+
+    peer.sendall(_HTTP2_HELLO)
+    peer.settimeout(ANSWER_WAIT)
+    answer = b""
+    try:
+        while len(answer) < 9:
+            chunk = peer.recv(9 - len(answer))
+            if not chunk:
+                break
+            answer += chunk
+        if answer and answer[3:4] != bytes([_SETTINGS]):  # not HTTP/2: the rest of its first line
+            peer.settimeout(0.5)
+            answer += peer.recv(80)
+    except socket.timeout:
+        return answer or None
+    except ConnectionResetError:
+        pass
+    return answer
 
 
 def _ray(specs, tasks, jobs, on_done, address) -> bool:
