@@ -10,6 +10,11 @@ process, against the baseline every run pays anyway: building the scene
   beyond the scene build it includes (restore time minus reset time, medians).
 
 Each goal is a ratio to the reset: 0.1x (15 ms at a 150 ms reset; the ms are printed).
+
+A third row is the first scene build of a process, as every ``btuf run`` pays it, for a
+world no one draws (``World.pictures = False``: no visual meshes) against one that is
+drawn, each in a fresh process, interleaved; goal <= 0.5x.
+
 ``python bench/run.py world`` or ``python bench/bench_world.py``.
 """
 
@@ -46,6 +51,32 @@ def _world_mid_run():
         world.step()
     board.publish("FreeArmFromUnderneathTable", "SUCCESS")
     return world, scene
+
+
+FIRST_BUILD = """
+import sys, time
+sys.path[:0] = sys.argv[3:]
+from btuf_pybullet.world import World
+world = World()
+world.pictures = sys.argv[2] == "drawn"
+start = time.perf_counter()
+world.reset(sys.argv[1], 0)
+print(time.perf_counter() - start)
+"""
+
+
+def _first_builds(scene: str) -> tuple[float, float]:
+    """Medians of the first ``reset`` in a fresh process: (no pictures, drawn)."""
+    import subprocess
+
+    times: dict[str, list[float]] = {"plain": [], "drawn": []}
+    paths = [ROOT, os.path.join(ROOT, "plugins", "btuf-pybullet")]
+    for _ in range(ROUNDS):
+        for kind in times:
+            out = subprocess.run([sys.executable, "-c", FIRST_BUILD, scene, kind, *paths], capture_output=True,
+                                 text=True, check=True).stdout
+            times[kind].append(float(out.split()[-1]))
+    return statistics.median(times["plain"]), statistics.median(times["drawn"])
 
 
 def run() -> list[dict]:
@@ -85,11 +116,14 @@ def run() -> list[dict]:
     size = len(worlds.encode(doc))
     detail = (f"reset {med['reset'] * 1e3:.1f} ms, save {med['save'] * 1e3:.1f} ms, restore {med['restore'] * 1e3:.1f} "
               f"ms = reset + {extra * 1e3:.1f} ms; file {size / 1024:.0f} KiB; median of {ROUNDS}")
+    plain, drawn = _first_builds(scene)
     return [
         {"name": "save the pick-and-place world vs building its scene", "ratio": med["save"] / med["reset"],
          "goal": GOAL, "detail": detail},
         {"name": "restore it (beyond the scene build) vs building its scene", "ratio": extra / med["reset"],
          "goal": GOAL, "detail": ""},
+        {"name": "a process's first scene build, no pictures vs drawn", "ratio": plain / drawn, "goal": 0.5,
+         "detail": f"{plain * 1e3:.0f} ms vs {drawn * 1e3:.0f} ms; median of {ROUNDS} fresh processes each"},
     ]
 
 
