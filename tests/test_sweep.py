@@ -349,7 +349,8 @@ def test_ctrl_c_before_an_episode_finished_leaves_no_results_file(tree, monkeypa
 
 def test_results_of_an_earlier_or_other_sweep_are_not_overwritten(tree):
     base = ["sweep", tree, "--episodes", "1", "-o", "r.json", "--scene", "pick_place"]
-    (tree.parent / "r.results.jsonl").write_text(json.dumps({"btuf_sweep": 1, "other": True}) + "\n")
+    (tree.parent / "r.results.jsonl").write_text(json.dumps({"btuf_sweep": 1, "other": True}) + "\n"
+                                                 + json.dumps({"tree": 0, "cell": 0, "episode": 0}) + "\n")
     kept = (tree.parent / "r.results.jsonl").read_bytes()
     code, _, err = run_btuf(*base)
     assert code == 2 and "add --resume to continue it" in err
@@ -357,6 +358,18 @@ def test_results_of_an_earlier_or_other_sweep_are_not_overwritten(tree):
     assert code == 2 and "holds a different sweep (other trees; another simulator" in err
     assert "written by an earlier btuf" in err and err.count("\n") == 1
     assert (tree.parent / "r.results.jsonl").read_bytes() == kept
+
+
+def test_a_results_file_that_holds_no_episode_is_started_afresh(tree):
+    """A sweep killed (kill -9) before its first episode leaves the header alone: there is
+    nothing to resume and nothing to lose, so the next sweep starts over, saying so."""
+    assert run_btuf("new", "w.toml")[0] == 0 and run_btuf("add-action", "w.toml", "Wait")[0] == 0
+    (tree.parent / "r.results.jsonl").write_text(json.dumps({"btuf_sweep": 1, "other": True}) + "\n")
+    code, _, err = run_btuf("sweep", "w.toml", "--episodes", "1", "-o", "r.json", "--simulator", "null")
+    assert code == 0, err
+    assert "btuf: note: r.results.jsonl held no finished episode; starting it afresh" in err
+    header, records, _ = results.read(tree.parent / "r.results.jsonl")
+    assert "other" not in header and len(records) == 1
 
 
 def test_a_results_file_names_the_scene_file_and_the_software_it_was_run_with(tmp_path):

@@ -117,6 +117,13 @@ def sweep_cmd(
 
     with store.locked(store.target(results)):  # one sweep at a time writes a results file
         found, records, keep = stored.read(results)
+        if found is not None and not records:  # a sweep killed before its first episode: nothing to keep
+            try:
+                results.unlink()
+            except OSError as exc:
+                raise store.os_error(results, exc, "remove the results file") from None
+            print(f"btuf: note: {results} held no finished episode; starting it afresh", file=sys.stderr)
+            found, keep = None, 0
         if found is not None and not resume:
             raise BtufError(f"{results}: holds an earlier sweep; add --resume to continue it, or remove it")
         if found is not None and found != header:
