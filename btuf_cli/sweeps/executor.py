@@ -121,10 +121,15 @@ def check_reachable(address: str) -> None:
             answer = _first_answer(peer)
     except OSError as exc:
         raise BtufError(f"--executor ray: cannot reach Ray at {address}: {exc.strerror or exc}") from None
-    if answer is not None and not (len(answer) >= 9 and answer[3] == _SETTINGS):
+    if answer is not None and not _is_settings(answer):
         said = answer.decode("ascii", "replace").strip().split("\n")[0][:60].strip()
         raise BtufError(f"--executor ray: {address} is not a Ray cluster: "
                         + (f"it answered {said!r}" if said else "it closed the connection"))
+
+
+def _is_settings(answer: bytes) -> bool:
+    """Whether ``answer`` starts with the header of an HTTP/2 SETTINGS frame."""
+    return len(answer) >= 9 and answer[3] == _SETTINGS
 
 
 def _first_answer(peer) -> bytes | None:
@@ -142,7 +147,7 @@ def _first_answer(peer) -> bytes | None:
             if not chunk:
                 break
             answer += chunk
-        if answer and answer[3:4] != bytes([_SETTINGS]):  # not HTTP/2: the rest of its first line
+        if answer and not _is_settings(answer):  # not HTTP/2: the rest of its first line
             peer.settimeout(0.5)
             answer += peer.recv(80)
     except socket.timeout:

@@ -50,16 +50,10 @@ def provenance(scene_path: str | None, registry) -> dict:
     """What a results file records beyond the command: the scene file's bytes (its SHA-256)
     and the versions of btuf and of every plugin loaded, so that ``--resume`` never pairs
     episodes of an edited scene or of other software with those already run."""
-    import hashlib
+    from btuf_cli.running.world import scene_fingerprint
 
-    scene = None
-    if scene_path is not None:
-        try:
-            scene = hashlib.sha256(Path(scene_path).read_bytes()).hexdigest()
-        except OSError as exc:
-            raise store.os_error(Path(scene_path), exc, "read the scene file") from None
     software = {info.distribution or info.name: info.version for info in registry.plugins if not info.error}
-    return {"scene_sha256": scene, "software": dict(sorted(software.items()))}
+    return {"scene_sha256": scene_fingerprint(scene_path), "software": dict(sorted(software.items()))}
 
 
 #: How a results file's header differs from this sweep's, part by part, in words.

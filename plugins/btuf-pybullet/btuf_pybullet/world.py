@@ -509,7 +509,6 @@ class World:
             "bodies": self.bodies(),
             "disturb": {
                 "pending": [i for i, d in enumerate(self.scene.disturb) if any(d is q for q in self.pending)],
-                "appeared": self.hidden_obstacle is None and any(d.what == "obstacle.appear" for d in self.scene.disturb),
                 "started": dict(sorted(self.started.items())),
                 "slipping": list(self.slipping),
             },
@@ -531,7 +530,6 @@ class World:
             disturb = state.get("disturb")  # absent from world files of btuf 0.1
             if disturb is not None:
                 pending = [int(i) for i in disturb["pending"]]
-                appeared = bool(disturb["appeared"])
                 started = {str(k): float(v) for k, v in disturb["started"].items()}
                 slipping = [float(v) for v in disturb["slipping"]]
         except (KeyError, TypeError, ValueError, AttributeError, binascii.Error):
@@ -544,8 +542,8 @@ class World:
                 raise BtufError("the saved PyBullet state does not fit this plugin's world")
             self.pending = [self.scene.disturb[i] for i in pending]
             self.started = started
-            if appeared and self.hidden_obstacle is not None:
-                self._appear()
+            if self.hidden_obstacle is not None and not any(d.what == "obstacle.appear" for d in self.pending):
+                self._appear()  # it appeared before the world was saved
             if slipping:
                 self.slipping = slipping
                 self.robot.grip_force = SLIP_FORCE
