@@ -47,6 +47,11 @@ from btuf_cli.errors import BtufError, SimulatorError  # re-exported for plugins
 
 hookimpl = pluggy.HookimplMarker("btuf")
 
+#: The version of this plugin interface: a minor version adds optional fields (with
+#: defaults that keep what existing plugins meant), a major one changes what they mean.
+#: 1.1: ``Skill.skips_when_achieved``.
+API_VERSION = "1.1"
+
 #: A factory: a callable, or a lazy ``"package.module:attribute"`` reference.
 Factory = Union[str, Callable[..., Any]]
 
@@ -104,7 +109,13 @@ class Skill:
     """An action (a robot skill): a leaf that returns RUNNING while it works.
 
     ``requires``, ``achieves`` and ``violates`` name facts (condition names without
-    the ``?``) for run suggestions and static checks (Ögren's design criteria).
+    the ``?``, or ``Name(key=value, …)`` for a condition with parameters) for run
+    suggestions and static checks (Ögren's design criteria).
+
+    ``skips_when_achieved`` (API 1.1): True when the skill, its requirements met, succeeds
+    at once and changes nothing if every fact it ``achieves`` holds already; its
+    ``violates`` then happen only when it acts. False (the default) means they may happen
+    whenever it succeeds.
     """
 
     name: str
@@ -115,6 +126,7 @@ class Skill:
     requires: tuple[str, ...] = ()
     achieves: tuple[str, ...] = ()
     violates: tuple[str, ...] = ()
+    skips_when_achieved: bool = False
 
     kind = "action"
 
@@ -227,6 +239,7 @@ def hookspecs_module():
 
 
 __all__ = [
+    "API_VERSION",
     "BtufError",
     "Condition",
     "Factory",

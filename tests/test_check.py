@@ -9,6 +9,7 @@ import types
 
 import pytest
 
+import check_fixes
 import fact_world
 from btuf_cli.analysis import check
 from btuf_cli import cli
@@ -100,7 +101,7 @@ CASES = {
     "assumption": (guided("Peek"), guided(("chain", "LightOn", ["Lamp"]), "Peek"), "attic"),
     "branch-cannot-succeed": (guided(("chain", "BoxOpen", ["OpenBox"]), "FetchKey"),
                               guided("FetchKey", "UnlockDoor", "SwitchLightOn", ("chain", "BoxOpen", ["OpenBox"]))),
-    "always-holds": (guided("FetchKey", ("chain", "HasKey", ["FetchKey"])), guided(("chain", "HasKey", ["FetchKey"]))),
+    "always-holds": (None, None),  # built below
     "never-runs": (guided(("check", "DoorOpen"), "FetchKey"), guided("FetchKey", ("check", "HasKey"), "UnlockDoor")),
     "cannot-succeed": (guided(("check", "DoorOpen"), "FetchKey"), guided("FetchKey")),
     "goal-unachieved": (guided("FetchKey", goals=["LightOn"]), guided("FetchKey", goals=["HasKey"])),
@@ -139,6 +140,22 @@ def _self_preempt_trees():
 CASES["self-preempt"] = _self_preempt_trees()
 
 
+def _always_holds_trees():
+    """A fallback that checks HasKey? before UnlockDoor: after FetchKey it always holds."""
+    def build(first):
+        tree = edits.new_free("f")
+        if first:
+            tree, _ = edits.add_leaf(tree, "action", first, into="R0")
+        tree, (fallback,) = edits.add_node(tree, "fallback", into="R0", memory=True)
+        tree, _ = edits.add_leaf(tree, "condition", "HasKey", into=fallback)
+        tree, _ = edits.add_leaf(tree, "action", "FetchKey", into=fallback)
+        return tree
+    return build("FetchKey"), build(None)
+
+
+CASES["always-holds"] = _always_holds_trees()
+
+
 def test_every_rule_has_a_case():
     assert set(CASES) == set(check.RULES)
 
@@ -151,6 +168,20 @@ def test_rule_finds_the_mistake_and_only_the_mistake(rule, registry):
     assert found, [f.line() for f in findings(bad, registry, simulator)]
     assert all(f.severity == check.RULES[rule][0] for f in found)
     assert rule not in rules_of(good, registry, simulator), [f.line() for f in findings(good, registry, simulator)]
+
+
+@pytest.mark.parametrize("rule", sorted(CASES))
+def test_every_fix_of_a_rule_makes_its_finding_go_away_without_a_new_error(rule, registry):
+    bad, _, *simulator = CASES[rule]
+    simulator = simulator[0] if simulator else "null"
+    before = check.check(bad, registry, simulator)
+    tried = 0
+    for finding in before.findings:
+        for fix in finding.fixes:
+            after = check.check(check_fixes.apply(bad, fix), registry, simulator)
+            assert not check_fixes.fixed(before, after, finding), (finding.line(), fix, [f.line() for f in after.findings])
+            tried += 1
+    assert tried or not any(f.fixes for f in before.findings)
 
 
 def test_precondition_names_the_missing_step_as_the_fix(registry):
@@ -168,6 +199,15 @@ def test_violated_subgoal_names_the_violator_and_the_victim(registry):
 def test_assumption_fix_is_backward_chaining(registry):
     (finding,) = [f for f in findings(CASES["assumption"][0], registry, "attic") if f.rule == "assumption"]
     assert finding.fixes[0] == "btuf chain TREE --at 0 --condition LightOn --action Lamp"
+
+
+def test_a_guard_that_always_holds_is_a_note_that_keeps_it(registry):
+    """A chained branch's condition is the tree's robustness: where an earlier action (or the
+    scene) makes it hold, it is redundant here, not a mistake; removing it is never proposed."""
+    tree = guided("FetchKey", ("chain", "HasKey", ["FetchKey"]))
+    (finding,) = [f for f in findings(tree, registry) if f.rule == "always-holds"]
+    assert finding.severity == "note" and finding.node == "bc1" and finding.fixes == ()
+    assert "keeps the tree robust where FetchKey fails to achieve it" in finding.why
 
 
 def test_a_superfluous_branch_is_removed(registry):

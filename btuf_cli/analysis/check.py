@@ -29,7 +29,8 @@ RULES = {
     "violated-subgoal": ("error", "an action undoes a fact that held before it and that a later action needs"),
     "assumption": ("note", "an action relies on a fact the world decides at the start: nothing achieves or checks it"),
     "branch-cannot-succeed": ("error", "a chained branch whose actions cannot succeed where it stands"),
-    "always-holds": ("warning", "a condition that always holds where it is checked, so what it guards never runs"),
+    "always-holds": ("warning", "a condition that always holds where it is checked, so what it guards never runs "
+                                "(a note for a chained branch's guard: redundant here, robust elsewhere)"),
     "never-runs": ("warning", "a part of the tree that can never run"),
     "cannot-succeed": ("error", "by the declarations the tree can never succeed"),
     "goal-unachieved": ("warning", "a goal condition that its action list does not achieve"),
@@ -142,12 +143,12 @@ def _leaves(tree: Tree, registry, simulator: str, findings: list, target: str = 
                 findings.append(_finding("bad-param", node.id, str(exc), fixes=_param_fixes(registry, entry, node, target)))
         leaf = Leaf(node, entry)
         if node.kind == "condition":
-            params = ",".join(f"{k}={node.params[k]}" for k in sorted(node.params))
-            leaf.fact = f"{node.name}({params})" if params else node.name
+            leaf.fact = facts.canonical(registry, facts.write(node.name, dict(node.params)))
         elif entry is not None:
-            leaf.requires = tuple(literal(f) for f in entry.requires)
-            leaf.achieves = tuple(literal(f) for f in entry.achieves)
-            leaf.violates = tuple(literal(f) for f in entry.violates)
+            leaf.requires = tuple(literal(facts.canonical(registry, f)) for f in entry.requires)
+            leaf.achieves = tuple(literal(facts.canonical(registry, f)) for f in entry.achieves)
+            leaf.violates = tuple(literal(facts.canonical(registry, f)) for f in entry.violates)
+            leaf.skips = bool(entry.skips_when_achieved)
         leaves[node.id] = leaf
     return leaves
 
@@ -163,7 +164,7 @@ def check(tree: Tree, registry, simulator: str, scene: str | None = None, target
     walked = list(tree.walk())  # tick order, walked once
     leaves = _leaves(tree, registry, simulator, findings, target)
     known, closed = start_facts(registry, simulator, scene)
-    tracked = declared_facts(registry)
+    tracked = declared_facts(registry, [leaf.fact for leaf in leaves.values() if leaf.fact])
     start = {fact: Value(ONE[truth], START) for fact, truth in known.items()}
     default = Value(ONE[FAILS if closed else WORLD], START)
     analysis = Analysis(tree, leaves, start, default, tracked, walked)
@@ -173,7 +174,7 @@ def check(tree: Tree, registry, simulator: str, scene: str | None = None, target
         analysis.run(tree.root, ({}, None))
     finally:
         sys.setrecursionlimit(limit)
-    context = _Context(tree, registry, simulator, target, analysis, leaves, [node for node, _ in walked])
+    context = _Context(tree, registry, simulator, target, analysis, leaves, [node for node, _ in walked], scene)
     findings += _structure(context)
     findings += _facts(context)
     findings += _goals(context)
@@ -197,6 +198,7 @@ class _Context:
     analysis: Analysis
     leaves: dict
     nodes: list  # in tick order
+    scene: str | None = None
 
     def __post_init__(self):
         import shlex
@@ -231,12 +233,16 @@ class _Context:
         where = suggest._where(self.tree, node.id)
         if where is None:
             return ()
-        chained, added = [], []
+        moved, chained, added = [], [], []
         for skill in self.achievers(fact, want, exclude=node.name):
-            if want and self.has_condition(fact):
+            move = suggest._move_before(self.tree, self.target, skill, node.id, *where)
+            if move is not None:  # it comes later in the same list: misordered, not missing
+                moved.append(move[0])
+                continue
+            if want and suggest._condition(self.registry, self.simulator, fact):
                 chained.append(suggest._chain_before(self.tree, self.target, fact, skill, *where))
             added.append(suggest._add_action(self.tree, self.target, skill, *where))
-        return tuple(chained + added if check_first else added + chained)
+        return tuple(dict.fromkeys(moved + (chained + added if check_first else added + chained)))
 
 
 def _show(fact: str, want: bool) -> str:
@@ -393,7 +399,6 @@ def _facts(ctx: _Context) -> list[Finding]:
     """Preconditions, violated sub-goals, assumptions, unknown facts, branches that cannot succeed."""
     out: list[Finding] = []
     violated: dict = {}  # (violator, fact, want) → victims
-    conditions = ctx.registry.entries["conditions"]
     reported_facts: set = set()
     for node in ctx.nodes:
         leaf = ctx.leaves.get(node.id)
@@ -401,10 +406,11 @@ def _facts(ctx: _Context) -> list[Finding]:
             continue
         for text in (*leaf.entry.requires, *leaf.entry.achieves, *leaf.entry.violates):
             fact = literal(text)[0]
-            if fact not in conditions and (node.name, fact) not in reported_facts:
+            problem = _unknown_fact(ctx.registry, fact)
+            if problem and (node.name, fact) not in reported_facts:
                 reported_facts.add((node.name, fact))
-                out.append(_finding("unknown-fact", node.id, f"{node.name} declares the fact {fact!r}, which names "
-                                    "no known condition", _close(fact, conditions) + "the check cannot see it"))
+                out.append(_finding("unknown-fact", node.id, f"{node.name} declares the fact {fact!r}, "
+                                    f"which {problem[0]}", problem[1] + "the check cannot see it"))
         flow = ctx.analysis.inputs.get(node.id)
         if flow is None:
             continue
@@ -440,6 +446,21 @@ def _facts(ctx: _Context) -> list[Finding]:
             f"{names} still needs it later", ctx.establish(first, fact, want, check_first=False),
             related=tuple(dict.fromkeys(victims))))
     return _branches(ctx, out)
+
+
+def _unknown_fact(registry, fact: str) -> tuple[str, str] | None:
+    """(what is wrong, a hint) when a declared fact names no known condition, or gives that
+    condition a parameter it does not declare; None when the fact is fine."""
+    conditions = registry.entries["conditions"]
+    name = facts.condition_of(fact)
+    if name not in conditions:
+        return "names no known condition", _close(name, conditions)
+    unknown = facts.unknown_parameters(registry, fact)
+    if unknown:
+        declared = sorted({p["name"] for e in conditions[name] for p in e.params})
+        return (f"gives {name} the parameter {unknown[0]!r} it does not declare",
+                f"its parameters: {', '.join(declared) or 'none'}; ")
+    return None
 
 
 def _close(name: str, known) -> str:
@@ -549,11 +570,13 @@ def _goals(ctx: _Context) -> list[Finding]:
                 continue
             skills = ctx.achievers(fact, True)
             fixes = [f"btuf add-action {ctx.quoted} {skill}{place}" for skill in skills]
+            undoers = sorted({b for b in value.by if b and ctx.node(b).kind == "action"}
+                             | {b for b, _ in value.broke}, key=lambda b: ctx.order.get(b, -1))
+            why = (f"{', '.join(ctx.label(b) for b in undoers)} undoes it" if undoers else
+                   "no action there achieves it")
             out.append(_finding(
                 "goal-unachieved", check, f"{ctx.label(check)} is the goal of {node.id}, but it does not hold "
-                f"after the actions of {actions.id}",
-                "no action there achieves it" if WORLD in value.vals or not value.by - {""} else
-                "an action there undoes it", fixes))
+                f"after the actions of {actions.id}", why, fixes))
     return out
 
 
@@ -568,9 +591,17 @@ def _no_goal(ctx: _Context, node: Node, actions: Node, start, after) -> Finding:
                 latest = max(ctx.order.get(b, -1) for b in value.by)
                 candidates.append((-latest, fact))
     words = "" if (ctx.tree.guided and node.id == "F0") else f" --in {node.id}"
-    fixes = [f"btuf add-condition {ctx.quoted} {fact}{words}" for _, fact in sorted(candidates)]
+    fixes = [f"btuf add-condition {ctx.quoted} {_condition_words(fact)}{words}" for _, fact in sorted(candidates)]
     return _finding("no-goal", node.id, f"{node.id} has no goal condition before its actions {actions.id}",
                     "nothing checks whether their work is done, so every run does all of it again", fixes)
+
+
+def _condition_words(fact: str) -> str:
+    """``Near(margin=0.2)`` → ``Near --param margin=0.2``: the fact as `btuf add-condition` takes it."""
+    import shlex
+
+    name, params = facts.parse(fact)
+    return " ".join([name, *(f"--param {shlex.quote(f'{k}={facts.value_text(params[k])}')}" for k in sorted(params))])
 
 
 def _dead(ctx: _Context, findings: list[Finding]) -> list[Finding]:
@@ -631,14 +662,19 @@ def _always_holds(ctx: _Context, parent: Node, check: Node, value: Value) -> Fin
     checks = [s for s in sorted(value.by, key=lambda s: ctx.order.get(s, -1)) if s and s not in actions]
     if actions:
         why = f"{', '.join(ctx.label(s) for s in actions)} achieved it before"
+        robust = f"{' or '.join(ctx.node(s).name for s in actions)} fails to achieve it or the world undoes it"
     elif checks:
         why = f"{', '.join(ctx.label(s) for s in checks)} found it holding before, and nothing undid it since"
+        robust = "the world undoes it after that check"
     else:
-        why = "the run starts with it"
+        why = "the run starts with it" + ("" if ctx.scene is None else f" in scene {ctx.scene}")
+        robust = "a run starts without it"
     if parent.role == "chained":
+        # A guard is the thesis's robustness (3.2.4): redundant in this world, needed in others.
         return _finding("always-holds", parent.id, f"the condition {check.name}? of chained branch {parent.id} "
-                        "always holds where it stands, so its actions never run", why,
-                        (f"btuf remove {ctx.quoted} {parent.id}",))
+                        "always holds where it stands, so its actions never run here",
+                        f"{why}; redundant in this {'scene' if ctx.scene else 'world'}, it keeps the tree robust "
+                        f"where {robust}", severity="note")
     return _finding("always-holds", check.id, f"{ctx.label(check.id)} always holds here, so the rest of {parent.id} "
                     "never runs", why)
 
@@ -714,7 +750,6 @@ def check_plugins(registry) -> list[Finding]:
     def add(rule, subject, message, why=""):
         out.append(Finding(PLUGIN_RULES[rule][0], rule, subject, message, why))
 
-    conditions = registry.entries["conditions"]
     simulators = registry.entries["simulators"]
     for info in registry.broken():
         add("broken-plugin", info.name, f"plugin {info.name!r} is broken", info.error)
@@ -726,9 +761,10 @@ def check_plugins(registry) -> list[Finding]:
                 for field_name in ("requires", "achieves", "violates"):
                     for text in getattr(entry, field_name):
                         fact = literal(text)[0]
-                        if fact not in conditions:
-                            add("unknown-fact", subject, f"{what} {name} {field_name} {fact!r}, which names no "
-                                "known condition", _close(fact, conditions).rstrip() or "facts are condition names")
+                        problem = _unknown_fact(registry, fact)
+                        if problem:
+                            add("unknown-fact", subject, f"{what} {name} {field_name} {fact!r}, which {problem[0]}",
+                                problem[1].rstrip() or "facts are condition names, Name(key=value) with parameters")
                 both = {literal(t) for t in entry.achieves} & {literal(t) for t in entry.violates}
                 for fact, want in sorted(both):
                     add("fact-conflict", subject, f"skill {name} both achieves and violates {_show(fact, want)}")
@@ -744,7 +780,7 @@ def check_plugins(registry) -> list[Finding]:
     for name in registry.names("simulators"):
         for entry in simulators[name]:
             for text in entry.facts:
-                if literal(text)[0] not in conditions:
+                if _unknown_fact(registry, literal(text)[0]):
                     add("unknown-fact", f"{entry.plugin}:{name}", f"simulator {name} starts with {text!r}, which "
                         "names no known condition")
     for name in registry.names("scenes"):
@@ -753,7 +789,7 @@ def check_plugins(registry) -> list[Finding]:
                 add("unknown-simulator", f"{entry.plugin}:{name}", f"scene {name} is for simulator "
                     f"{entry.simulator!r}, which is not installed")
             for text in entry.facts:
-                if literal(text)[0] not in conditions:
+                if _unknown_fact(registry, literal(text)[0]):
                     add("unknown-fact", f"{entry.plugin}:{name}", f"scene {name} starts with {text!r}, which names "
                         "no known condition")
     return out

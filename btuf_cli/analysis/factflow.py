@@ -68,6 +68,7 @@ class Leaf:
     requires: tuple = ()
     achieves: tuple = ()
     violates: tuple = ()
+    skips: bool = False  # succeeds at once, changing nothing, where its achieves hold already
     fact: str = ""  # conditions: the fact it checks (name, with its parameters when it has any)
 
 
@@ -226,8 +227,31 @@ class Analysis:
             ok = self.refine(ok, fact, truth(want))
         return ok, bad, assumed
 
+    def acting(self, state, leaf: Leaf):
+        """The part of ``state`` where the action does its work: all of it, unless it skips
+        itself where its achieves hold already (then where one of them does not)."""
+        if state is None or not leaf.skips or not leaf.achieves:
+            return state
+        if len(leaf.achieves) == 1:
+            fact, want = leaf.achieves[0]
+            return self.refine(state, fact, truth(not want))
+        done = all(self.value(state, f).vals == ONE[truth(w)] for f, w in leaf.achieves)
+        return None if done else state  # some of them may not hold yet (not exact, sound)
+
+    def skipped(self, state, leaf: Leaf):
+        """The part of ``state`` where a skipping action succeeds at once (None: nowhere)."""
+        if state is None or not leaf.skips or not leaf.achieves:
+            return None
+        for fact, want in leaf.achieves:
+            state = self.refine(state, fact, truth(want))
+        return state
+
     def _apply(self, state, leaf: Leaf, node_id: str):
-        """The state after the action succeeded: its achieves hold, then its violates do not."""
+        """The state after the action succeeded: its achieves hold, then its violates do not;
+        a skipping action changes nothing where its achieves held already."""
+        return self.join_states(self.skipped(state, leaf), self._effects(self.acting(state, leaf), leaf, node_id))
+
+    def _effects(self, state, leaf: Leaf, node_id: str):
         if state is None:
             return None
         changed = dict(state)
@@ -383,10 +407,16 @@ _WORLD_VALUE = Value(ONE[WORLD], START)
 # --- what a run starts with ----------------------------------------------------------
 
 
-def declared_facts(registry) -> frozenset:
-    """Every fact a skill declares: the facts the check reasons about."""
-    return frozenset(literal(f)[0] for entries in registry.entries["skills"].values() for e in entries
-                     for f in (*e.requires, *e.achieves, *e.violates))
+def declared_facts(registry, checked=()) -> frozenset:
+    """Every fact a skill declares: the facts the check reasons about; and of the facts
+    ``checked`` by conditions, those whose condition some skill declares a fact of (with
+    other parameters, say): ``Near(margin=0.3)?`` is tracked when a skill achieves ``Near``."""
+    from btuf_cli.running.facts import canonical, condition_of
+
+    declared = frozenset(literal(canonical(registry, f))[0] for entries in registry.entries["skills"].values()
+                         for e in entries for f in (*e.requires, *e.achieves, *e.violates))
+    conditions = {condition_of(f) for f in declared}
+    return declared | {f for f in checked if condition_of(f) in conditions}
 
 
 def start_facts(registry, simulator: str, scene: str | None) -> tuple[dict, bool]:
@@ -394,19 +424,22 @@ def start_facts(registry, simulator: str, scene: str | None) -> tuple[dict, bool
 
     ``scene`` None means any of the simulator's registered scenes: a scene's fact counts
     only when every one of them agrees. A scene that is no registered name (a file) adds nothing."""
+    from btuf_cli.running.facts import canonical
+
     known: dict = {}
     closed = False
     for entry in registry.entries["simulators"].get(simulator, [])[:1]:
         closed = bool(entry.closed_world)
         for text in entry.facts:
-            fact, want = literal(text)
+            fact, want = literal(canonical(registry, text))
             known[fact] = truth(want)
     scenes = [e for entries in registry.entries["scenes"].values() for e in entries if e.simulator == simulator]
     if scene is not None:
         scenes = [e for e in scenes if e.name == scene][:1]
     if not scenes:
         return known, closed
-    per_scene = [dict((literal(t)[0], truth(literal(t)[1])) for t in e.facts) for e in scenes]
+    per_scene = [dict((literal(t)[0], truth(literal(t)[1])) for t in (canonical(registry, f) for f in e.facts))
+                 for e in scenes]
     for fact in set().union(*per_scene):
         values = {facts.get(fact) for facts in per_scene}
         if len(values) == 1 and None not in values:

@@ -39,7 +39,7 @@ HOOKS = {
     "simulators": "btuf_register_simulators",
     "scenes": "btuf_register_scenes",
 }
-CACHE_FORMAT = 2  # 2: start facts of simulators and scenes, parameter choices and bounds
+CACHE_FORMAT = 3  # 2: start facts of simulators and scenes, parameter choices and bounds; 3: skips_when_achieved
 
 
 def plugins_disabled() -> bool:
@@ -72,6 +72,7 @@ class Entry:
     requires: list = field(default_factory=list)
     achieves: list = field(default_factory=list)
     violates: list = field(default_factory=list)
+    skips_when_achieved: bool | None = None  # skills: does nothing when its achieves hold already
     path: str | None = None  # scenes
     simulator: str | None = None  # scenes
     facts: list = field(default_factory=list)  # simulators and scenes: what holds when a run starts
@@ -244,6 +245,8 @@ def _entry_from_record(kind: str, plugin: str, record) -> Entry:
         entry.requires = list(record.requires)
         entry.achieves = list(record.achieves)
         entry.violates = list(record.violates)
+    if kind == "skills":
+        entry.skips_when_achieved = bool(record.skips_when_achieved) or None
     return entry
 
 

@@ -30,17 +30,21 @@ def _achievers(registry, simulator: str, fact: str, exclude: str | None = None) 
     """The skills that achieve ``fact`` in ``simulator``, each as an edit would name it
     (``plugin:Name`` where the bare name would be ambiguous or mean another plugin's)."""
     names = []
+    fact = facts.canonical(registry, fact)
     for name, entries in sorted(registry.entries["skills"].items()):
         if name == exclude:
             continue
         for entry in entries:
-            if fact in entry.achieves and entry.works_with(simulator):
+            if entry.works_with(simulator) and fact in {facts.canonical(registry, f) for f in entry.achieves}:
                 names.append(registry.typed("skills", entry))
     return names
 
 
 def _condition(registry, simulator: str, fact: str) -> str | None:
-    """The condition that checks ``fact`` in ``simulator``, as an edit would name it; None if there is none."""
+    """The condition that checks ``fact`` in ``simulator``, as an edit would name it; None if there is
+    none, or the fact has parameters (`btuf chain --condition` takes none)."""
+    if facts.parse(fact)[1]:
+        return None
     try:
         entry = registry.find("conditions", fact, None, simulator)
     except Exception:  # noqa: BLE001 - no condition (or no clear one): nothing to chain on

@@ -33,18 +33,21 @@ def _skill(name, description, timeout, extra=(), **facts):
     )
 
 
+# skips_when_achieved: the skills whose done_already() is their goal succeed at once where it
+# holds (Inspect and the Places always act; the Idler achieves nothing and always may undo).
 SKILLS = (
     _skill("FreeArmFromUnderneathTable", "Swing the tucked arm out from under the table and unfold it to home.",
-           15.0, achieves=("!ArmBlockedByTable",)),
+           15.0, achieves=("!ArmBlockedByTable",), skips_when_achieved=True),
     _skill("ReachObjectWithArm", "Move the open gripper above the object and down around it.", 10.0,
            (Param("hover", float, 0.12, "height above the object before the final descent (m)", min=0.0),),
-           requires=("!ArmBlockedByTable", "ObstacleRemoved"), achieves=("ObjectReachedWithArm",)),
+           requires=("!ArmBlockedByTable", "ObstacleRemoved"), achieves=("ObjectReachedWithArm",),
+           skips_when_achieved=True),
     _skill("GraspObjectWithGripper", "Close the fingers on the object; fails when they close on nothing.", 4.0,
-           requires=("ObjectReachedWithArm",), achieves=("ObjectGraspedWithGripper",)),
+           requires=("ObjectReachedWithArm",), achieves=("ObjectGraspedWithGripper",), skips_when_achieved=True),
     _skill("LiftObjectFromTableWithArm", "Lift the grasped object straight up from the table.", 6.0,
            (Param("height", float, 0.15, "lift the object's bottom this far above the table (m)", min=0.0),),
            requires=("ObjectGraspedWithGripper",), achieves=("ObjectLiftedFromTable",),
-           violates=("ObjectPlacedOnTable",)),
+           violates=("ObjectPlacedOnTable",), skips_when_achieved=True),
     _skill("InspectObjectWhileLiftedFromTable", "Turn and tilt the lifted object in front of the inspection camera.",
            25.0, requires=("ObjectGraspedWithGripper", "ObjectLiftedFromTable"),
            achieves=("ObjectInspectedWhileLiftedFromTable",)),
@@ -62,7 +65,7 @@ SKILLS = (
     _skill("RemoveObstacleWithGripper", "Grasp the obstacle, carry it aside and put it down; at once if none.", 30.0,
            (Param("aside", float, 0.25, "how far sideways to carry the obstacle (m)"),),
            requires=("!ArmBlockedByTable",), achieves=("ObstacleRemoved",),
-           violates=("ObjectReachedWithArm",)),
+           violates=("ObjectReachedWithArm",), skips_when_achieved=True),
     _skill("Idler", "Back to rest: open the gripper, retreat upwards, go home (at once if at rest).", 20.0,
            violates=("ObjectReachedWithArm", "ObjectGraspedWithGripper", "ObjectLiftedFromTable")),
 )
