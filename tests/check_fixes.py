@@ -13,6 +13,10 @@ _REPEATED = ("--action", "--param", "--unset")
 _FLAGS = ("--memory", "--reactive")
 
 
+#: A fix that names no skill yet (an empty decorator's): a template for the user, not applied.
+TEMPLATE = " SKILL"
+
+
 def apply(tree, command: str):
     """The tree after one fix command (its TREE word is ignored)."""
     words = shlex.split(command)
@@ -47,12 +51,15 @@ def apply(tree, command: str):
     raise AssertionError(f"a fix the tests cannot apply: {command}")
 
 
-def fixed(before, after, finding) -> list[str]:
-    """What is wrong with a fix: the finding is still there, or an error is new (as lines)."""
+def fixed(tree, before, after, finding) -> list[str]:
+    """What is wrong with a fix: the finding is still there, or an error is new (as lines).
+    An error is new where the tree ran before the fix (or in a node the fix added): a part
+    that an earlier failure kept from running may show its own mistakes once reached."""
     def key(f):
-        return f.rule, f.node
+        return f.rule, f.node, f.message
 
     problems = [f"still there: {f.line()}" for f in after.findings if key(f) == key(finding)]
     old = {key(f) for f in before.findings if f.severity == "error"}
-    problems += [f"new error: {f.line()}" for f in after.findings if f.severity == "error" and key(f) not in old]
+    problems += [f"new error: {f.line()}" for f in after.findings if f.severity == "error" and key(f) not in old
+                 and (f.node in before.reached or f.node not in tree.nodes)]
     return problems

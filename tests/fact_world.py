@@ -2,7 +2,8 @@
 
 A skill fails (on any tick) unless every fact it ``requires`` holds; after ``ticks``
 RUNNING ticks it makes its ``achieves`` hold, then its ``violates`` stop holding, and
-succeeds. Each condition reads its fact. Where declarations are the truth like this,
+succeeds. A skill of ``SKIPPING`` (``skips_when_achieved``) succeeds on its first tick,
+changing nothing, where its ``achieves`` hold already. Each condition reads its fact. Where declarations are the truth like this,
 `btuf check` must be right: tests/test_check_soundness.py holds it to that.
 """
 
@@ -26,7 +27,10 @@ SKILLS = {
     "TidyUp": (("!BoxOpen",), (), ("ToyFound",)),
     "CloseBox": (("BoxOpen",), ("!BoxOpen",), ()),
     "Rest": ((), (), ()),
+    "GrabKey": ((), ("HasKey",), ("DoorOpen",)),  # snatches the key and lets the door fall shut
 }
+#: The skills that do nothing where their achieves hold already.
+SKIPPING = ("GrabKey",)
 
 
 def _holds(facts: dict, literal: str) -> bool:
@@ -54,6 +58,8 @@ class FactSkill(py_trees.behaviour.Behaviour):
         if missing:
             self.feedback_message = f"needs {', '.join(missing)}"
             return Status.FAILURE
+        if self.name in SKIPPING and all(_holds(self.world.facts, a) for a in self.achieves):
+            return Status.SUCCESS
         if self.count < self.ticks:
             self.count += 1
             return Status.RUNNING
@@ -86,7 +92,8 @@ def btuf_register_skills(register):
     for name, (requires, achieves, violates) in SKILLS.items():
         register(Skill(name, f"{name}, exactly as declared.", _skill_factory(name),
                        params=(Param("ticks", int, 1, "RUNNING ticks before it succeeds", min=1),),
-                       simulators=("null",), requires=requires, achieves=achieves, violates=violates))
+                       simulators=("null",), requires=requires, achieves=achieves, violates=violates,
+                       skips_when_achieved=name in SKIPPING))
 
 
 @hookimpl

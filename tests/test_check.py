@@ -177,11 +177,11 @@ def test_every_fix_of_a_rule_makes_its_finding_go_away_without_a_new_error(rule,
     before = check.check(bad, registry, simulator)
     tried = 0
     for finding in before.findings:
-        for fix in finding.fixes:
+        for fix in (f for f in finding.fixes if check_fixes.TEMPLATE not in f):
             after = check.check(check_fixes.apply(bad, fix), registry, simulator)
-            assert not check_fixes.fixed(before, after, finding), (finding.line(), fix, [f.line() for f in after.findings])
+            assert not check_fixes.fixed(bad, before, after, finding), (finding.line(), fix, [f.line() for f in after.findings])
             tried += 1
-    assert tried or not any(f.fixes for f in before.findings)
+    assert tried or not any(check_fixes.TEMPLATE not in fix for f in before.findings for fix in f.fixes)
 
 
 def test_precondition_names_the_missing_step_as_the_fix(registry):

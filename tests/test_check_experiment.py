@@ -77,3 +77,31 @@ def test_phase2_relies_on_the_world_and_the_obstacle_scene_breaks_it(folder):
     code, report = check(folder, "pick_inspect_place", "--scene", "pick_place_obstacle")
     assert code == 1 and [f["rule"] for f in report["findings"]] == ["precondition"]
     assert check(folder, "pick_inspect_place_obstacle", "--scene", "pick_place_obstacle")[1]["findings"] == []
+
+
+@pytest.mark.parametrize("scene", [None, "pick_place", "pick_place_obstacle"])
+@pytest.mark.parametrize("tree", ["pick_inspect_place_obstacle", "subtask1_fixed", "subtask2_fixed", "subtask3_fixed"])
+def test_no_fix_removes_a_branch_of_a_working_tree_in_any_scene(folder, tree, scene):
+    """The chained obstacle branch is the thesis's robustness: in the scene without an
+    obstacle its condition always holds, which is a note that keeps it, never `btuf remove`."""
+    _, report = check(folder, tree, *(("--scene", scene) if scene else ()))
+    assert not [fix for f in report["findings"] for fix in f["fixes"] if fix.startswith("btuf remove")], report
+    robust = tree in ("pick_inspect_place_obstacle", "subtask2_fixed")  # those with the obstacle branch
+    if robust or scene != "pick_place_obstacle":
+        assert report["errors"] == report["warnings"] == 0, report["findings"]
+    if scene == "pick_place" and robust:
+        (note,) = [f for f in report["findings"] if f["rule"] == "always-holds"]
+        assert note["severity"] == "note" and "keeps the tree robust where a run starts without it" in note["why"]
+
+
+def test_a_second_obstacle_removal_after_the_reach_undoes_nothing(folder):
+    """RemoveObstacleWithGripper skips itself where the obstacle is gone already, so the
+    one after the reach does not undo ObjectReachedWithArm: no violated-subgoal."""
+    env = dict(os.environ, BTUF_CACHE_DIR=str(folder / "cache"))
+    subprocess.run([btuf_executable(), "new", "twice.toml", "--from", "pick_inspect_place_obstacle.toml"],
+                   cwd=folder, check=True, capture_output=True, env=env)
+    subprocess.run([btuf_executable(), "add-action", "twice.toml", "RemoveObstacleWithGripper", "--at", "3"],
+                   cwd=folder, check=True, capture_output=True, env=env)
+    for scene in (None, "pick_place", "pick_place_obstacle"):
+        code, report = check(folder, "twice", *(("--scene", scene) if scene else ()))
+        assert code == 0 and report["errors"] == report["warnings"] == 0, report["findings"]

@@ -1,10 +1,12 @@
-"""Where declarations are the truth, `btuf check` is right.
+"""Where declarations are the truth, `btuf check` is right, and its advice is safe.
 
-200 random guided trees (seeded) are built from the leaves of tests/fact_world.py,
+500 random guided trees (seeded) are built from the leaves of tests/fact_world.py,
 whose skills do exactly what they declare, checked, and run in the null world in this
-process. Every tree the check passes without an error must succeed; every action a
-precondition error names must never succeed in the run (it fails, or the run never
-gets there); every part it calls dead must never be ticked.
+process. Every tree the check passes without an error must succeed, and no tree that
+succeeds gets an error; every action a precondition error names must never succeed in
+the run (it fails, or the run never gets there); every part it calls dead must never be
+ticked; and every fix of every finding, applied, makes that finding go away without a
+new error.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import random
 
 import pytest
 
+import check_fixes
 import fact_world
 from btuf_cli.analysis import check
 from btuf_cli.document import edits
@@ -21,7 +24,7 @@ from btuf_cli.running import compile as compiler
 from btuf_cli.plugins.builtin_behaviours import NullWorld
 from btuf_cli.plugins.registry import load_registry
 
-TREES = 200
+TREES = 500
 SKILLS = sorted(fact_world.SKILLS)
 
 
@@ -80,7 +83,7 @@ def run_in_null_world(tree, registry):
 
 def test_the_check_is_sound_where_declarations_are_the_truth(registry):
     rng = random.Random(1616)
-    passed = flagged = confirmed = 0
+    passed = flagged = confirmed = fixes = 0
     for number in range(TREES):
         tree = random_tree(rng)
         if rng.random() < 0.15:  # an alternative behaviour
@@ -97,6 +100,13 @@ def test_the_check_is_sound_where_declarations_are_the_truth(registry):
             else:
                 continue
             assert not any(n in ended for n in tree.subtree_ids(dead[0])), (finding.line(), where)
+        if result.result == "SUCCESS":
+            assert not errors, where
+        for finding in report.findings:
+            for fix in (f for f in finding.fixes if check_fixes.TEMPLATE not in f):
+                after = check.check(check_fixes.apply(tree, fix), registry, "null")
+                assert not check_fixes.fixed(tree, report, after, finding), (finding.line(), fix, where)
+                fixes += 1
         if not errors:
             passed += 1
             assert result.result == "SUCCESS", where
@@ -115,4 +125,4 @@ def test_the_check_is_sound_where_declarations_are_the_truth(registry):
                 assert "SUCCESS" not in ended.get(node, set()), (node, where)
                 confirmed += "FAILURE" in ended.get(node, set())
     # The trees are varied enough for both claims to be tested.
-    assert passed >= 40 and flagged >= 40 and confirmed >= 40, (passed, flagged, confirmed)
+    assert passed >= 100 and flagged >= 100 and confirmed >= 100 and fixes >= 500, (passed, flagged, confirmed, fixes)

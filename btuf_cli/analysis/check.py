@@ -15,7 +15,7 @@ imports py_trees, a simulator or the command line, so a check costs milliseconds
 from __future__ import annotations
 
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from btuf_cli.running import facts, suggest
 from btuf_cli.errors import BtufError
@@ -72,6 +72,7 @@ class Finding:
     why: str = ""
     fixes: tuple[str, ...] = ()
     related: tuple[str, ...] = ()  # other nodes it names (the action that fails, for violated-subgoal)
+    needs: tuple = field(default=(), compare=False, repr=False)  # (node, fact, want) the fixes establish
 
     def line(self) -> str:
         text = f"{self.severity} {self.node or '-'} [{self.rule}] {self.message}"
@@ -91,6 +92,7 @@ class Finding:
 class Report:
     findings: list[Finding] = field(default_factory=list)
     ignored: int = 0
+    reached: frozenset = frozenset()  # the nodes some path of the ideal flow reaches
 
     def count(self, severity: str) -> int:
         return sum(f.severity == severity for f in self.findings)
@@ -141,16 +143,24 @@ def _leaves(tree: Tree, registry, simulator: str, findings: list, target: str = 
                 registry.check_params(entry, dict(node.params))
             except BtufError as exc:
                 findings.append(_finding("bad-param", node.id, str(exc), fixes=_param_fixes(registry, entry, node, target)))
-        leaf = Leaf(node, entry)
         if node.kind == "condition":
-            leaf.fact = facts.canonical(registry, facts.write(node.name, dict(node.params)))
-        elif entry is not None:
-            leaf.requires = tuple(literal(facts.canonical(registry, f)) for f in entry.requires)
-            leaf.achieves = tuple(literal(facts.canonical(registry, f)) for f in entry.achieves)
-            leaf.violates = tuple(literal(facts.canonical(registry, f)) for f in entry.violates)
-            leaf.skips = bool(entry.skips_when_achieved)
+            leaf = Leaf(node, entry, fact=facts.canonical(registry, facts.write(node.name, dict(node.params))))
+        else:
+            leaf = _declared(registry, node, entry)
         leaves[node.id] = leaf
     return leaves
+
+
+def _declared(registry, node, entry) -> Leaf:
+    """An action as the analysis sees it: its skill's facts, each written the one way."""
+    if entry is None:
+        return Leaf(node, entry)
+
+    def declared(texts):
+        return tuple(literal(facts.canonical(registry, f)) for f in texts)
+
+    return Leaf(node, entry, declared(entry.requires), declared(entry.achieves), declared(entry.violates),
+                bool(entry.skips_when_achieved))
 
 
 # --- the check -------------------------------------------------------------------------
@@ -180,8 +190,10 @@ def check(tree: Tree, registry, simulator: str, scene: str | None = None, target
     findings += _goals(context)
     findings += _dead(context, findings)
     findings += _ignore_list(tree, ignore)
+    findings = [_recovered(context, f) for f in findings]
     ignore = tuple(tree.ignore) + tuple(ignore)
     report = _silenced(context.order, findings, ignore)
+    report.reached = frozenset(n for n, flow in analysis.inputs.items() if flow[0] is not None)
     if not report.count("error"):  # what is left says nothing of why the tree cannot succeed
         extra = _silenced(context.order, _cannot_succeed(context), ignore)
         report.findings += extra.findings
@@ -224,24 +236,119 @@ class _Context:
     def has_condition(self, fact: str) -> bool:
         return facts.has_condition(self.registry, self.simulator, fact)
 
-    def achievers(self, fact: str, want: bool, exclude: str | None = None) -> list[str]:
-        return suggest._achievers(self.registry, self.simulator, fact if want else f"!{fact}", exclude)
+    def plans(self, state, fact: str, want: bool, exclude: str | None = None, later=frozenset()) -> list[list[str]]:
+        """Skill sequences (as an edit names them), each ending in one that achieves ``fact``,
+        whose requirements are met in turn from ``state`` by the declarations and which undo
+        none of the facts (fact, want) in ``later`` that hold there: what a fix adds, so that
+        the fix brings no new error. Backward chaining, 3 deep."""
+        found = []
+        for entry in suggest.achieving(self.registry, self.simulator, fact if want else f"!{fact}", exclude):
+            plan = self._plan(state, fact, want, entry, 3)
+            if plan is not None and not self._undoes(state, plan, later):
+                found.append(plan)
+        return found
 
-    def establish(self, node: Node, fact: str, want: bool, check_first: bool) -> tuple[str, ...]:
+    def _undoes(self, state, plan: list[str], later) -> bool:
+        """Whether a step of ``plan``, run from ``state``, undoes a fact of ``later`` that held
+        before that step (at the start, or achieved by an earlier step)."""
+        for name in plan:
+            if state is None:
+                return False
+            held = {(f, w) for f, w in later if self.analysis.value(state, f).vals == ONE[truth(w)]}
+            state = self._after(state, name)
+            if any(truth(not w) in self.analysis.value(state, f).vals for f, w in held):
+                return True
+        return False
+
+    def needed_after(self, node_id: str | None) -> frozenset:
+        """The facts (fact, want) that actions after ``node_id`` in tick order require, and
+        that conditions there check: what a fix inserted there must leave as it is."""
+        start = self.order.get(node_id, -1) if node_id is not None else -1
+        needs = set()
+        for node in self.nodes[start + 1:]:
+            leaf = self.leaves.get(node.id)
+            if leaf is not None:
+                needs.update(leaf.requires if node.kind == "action" else ((leaf.fact, True),) if leaf.fact else ())
+        return frozenset(needs)
+
+    def runs_on(self, state, plan: list[str], rest: list[str]) -> bool:
+        """Whether ``plan``, then the leaves ``rest`` of a list, all succeed from ``state`` by the
+        declarations (False where a control node there leaves it unknown)."""
+        for name in plan:
+            state = self._after(state, name)
+        for node_id in rest:
+            node, leaf = self.node(node_id), self.leaves.get(node_id)
+            if state is None or leaf is None or (node.kind == "action" and leaf.entry is None):
+                return False
+            if node.kind == "condition":
+                state = self.analysis.refine(state, leaf.fact, HOLDS)
+            elif node.kind == "action":
+                if any(truth(not w) in self.analysis.value(state, f).vals for f, w in leaf.requires):
+                    return False
+                state = self.analysis._apply(state, leaf, node_id)
+            else:
+                return False
+        return state is not None
+
+    def _plan(self, state, fact: str, want: bool, entry, depth: int):
+        leaf = _declared(self.registry, None, entry)
+        steps = []
+        for need, wanted in leaf.requires:
+            if state is None or truth(not wanted) not in self.analysis.value(state, need).vals:
+                continue
+            if depth <= 1 or (need, wanted) == (fact, want):
+                return None
+            found = None
+            for other in suggest.achieving(self.registry, self.simulator, need if wanted else f"!{need}", entry.name):
+                found = self._plan(state, need, wanted, other, depth - 1)
+                if found is not None:
+                    break
+            if found is None:
+                return None
+            for name in found:
+                state = self._after(state, name)
+            steps += found
+        if state is not None and any(truth(not w) in self.analysis.value(state, f).vals for f, w in leaf.requires):
+            return None  # a later step undid what an earlier one achieved
+        return steps + [self.registry.typed("skills", entry)]
+
+    def _after(self, state, typed: str):
+        from btuf_cli.document.model import split_name
+
+        plugin, name = split_name(typed, "action")
+        entry = self.registry.find("skills", name, plugin, self.simulator)
+        return self.analysis._apply(state, _declared(self.registry, None, entry), "")
+
+    def establish(self, node: Node, fact: str, want: bool, check_first: bool, whole: bool = False) -> tuple[str, ...]:
         """Commands that establish ``fact`` before ``node``: backward chaining (check it first,
-        act only when it fails) when ``check_first``, else the achieving action before it."""
+        act only when it fails) when ``check_first``, else the achieving action before it;
+        a later achiever in the same list is moved instead, when it can run there. With
+        ``whole``, only those after which the rest of the list succeeds too."""
         where = suggest._where(self.tree, node.id)
         if where is None:
             return ()
+        rest = list(self.node(where[0]).children[where[1]:]) if whole else None
+        return self.add(self.ideal_in(node.id), fact, want, *where, check_first, exclude=node.name, before=node.id,
+                        rest=rest)
+
+    def add(self, state, fact: str, want: bool, parent: str, index: int | None, check_first: bool,
+            exclude: str | None = None, before: str | None = None, rest=None) -> tuple[str, ...]:
+        """Commands that make ``fact`` hold at ``index`` of list ``parent`` (None: its end)."""
         moved, chained, added = [], [], []
-        for skill in self.achievers(fact, want, exclude=node.name):
-            move = suggest._move_before(self.tree, self.target, skill, node.id, *where)
+        chainable = want and suggest._condition(self.registry, self.simulator, fact)
+        later = self.needed_after(before if before is not None else (self.tree.subtree_ids(parent) or [parent])[-1])
+        for plan in self.plans(state, fact, want, exclude, later):
+            move = suggest._move_before(self.tree, self.target, plan[-1], before, parent, index) if (
+                before is not None and len(plan) == 1) else None
+            if rest is not None and not self.runs_on(state, plan, [n for n in rest if move is None or n != move[1]]):
+                continue
             if move is not None:  # it comes later in the same list: misordered, not missing
                 moved.append(move[0])
                 continue
-            if want and suggest._condition(self.registry, self.simulator, fact):
-                chained.append(suggest._chain_before(self.tree, self.target, fact, skill, *where))
-            added.append(suggest._add_action(self.tree, self.target, skill, *where))
+            if chainable:
+                chained.append(suggest._chain_before(self.tree, self.target, fact, plan, parent, index))
+            if len(plan) == 1:
+                added.append(suggest._add_action(self.tree, self.target, plan[0], parent, index))
         return tuple(dict.fromkeys(moved + (chained + added if check_first else added + chained)))
 
 
@@ -263,8 +370,9 @@ def _param_fixes(registry, entry, node: Node, target: str) -> tuple[str, ...]:
     return tuple(f"btuf set {shlex.quote(target)} {node.id} --unset {key}" for key in bad)
 
 
-def _finding(rule: str, node: str | None, message: str, why: str = "", fixes=(), related=(), severity=None):
-    return Finding(severity or RULES[rule][0], rule, node, message, why, tuple(fixes), tuple(related))
+def _finding(rule: str, node: str | None, message: str, why: str = "", fixes=(), related=(), severity=None,
+             needs=()):
+    return Finding(severity or RULES[rule][0], rule, node, message, why, tuple(fixes), tuple(related), needs)
 
 
 def _structure(ctx: _Context) -> list[Finding]:
@@ -360,8 +468,8 @@ def _empty_actions(ctx: _Context, node: Node) -> Finding:
     goal = ctx.parents.get(node.id)
     wanted = [c for c in ctx.node(goal).children if ctx.node(c).kind == "condition"] if goal else []
     words = "" if (ctx.tree.guided and node.id == "S1") else f" --in {node.id}"
-    skills = [s for c in wanted for s in ctx.achievers(ctx.node(c).name, True)]
-    fixes = [f"btuf add-action {ctx.quoted} {skill}{words}" for skill in dict.fromkeys(skills)]
+    fixes = [fix for c in wanted for fix in ctx.add(ctx.ideal_in(node.id), ctx.leaves[c].fact, True, node.id, None,
+                                                    check_first=False)]
     return _finding("empty-actions", node.id, f"the action list {node.id} is empty",
                     "nothing can achieve its goal, so it fails whenever it runs",
                     fixes or (f"btuf add-action {ctx.quoted} SKILL{words}",))
@@ -444,7 +552,7 @@ def _facts(ctx: _Context) -> list[Finding]:
         out.append(_finding(
             "violated-subgoal", violator, f"{ctx.node(violator).name} undoes {_show(fact, want)}, which held before it",
             f"{names} still needs it later", ctx.establish(first, fact, want, check_first=False),
-            related=tuple(dict.fromkeys(victims))))
+            related=tuple(dict.fromkeys(victims)), needs=(first.id, fact, want)))
     return _branches(ctx, out)
 
 
@@ -485,7 +593,7 @@ def _precondition(ctx: _Context, node: Node, fact: str, want: bool, value: Value
     what = f"{node.name} needs {_show(fact, want)}, which " + (
         "does not hold here" if definite else "does not hold on every path that reaches it")
     return _finding("precondition", node.id, what, " and ".join(reasons),
-                    ctx.establish(node, fact, want, check_first=not definite))
+                    ctx.establish(node, fact, want, check_first=not definite), needs=(node.id, fact, want))
 
 
 def _branches(ctx: _Context, out: list[Finding]) -> list[Finding]:
@@ -505,8 +613,10 @@ def _branches(ctx: _Context, out: list[Finding]) -> list[Finding]:
         inner = [f.node for f in out if f.node in inside and f.rule == "branch-cannot-succeed"]
         checks = [c for c in node.children[:-1] if ctx.node(c).kind == "condition"]
         later = _later_achiever(ctx, node, [ctx.node(c).name for c in checks])
+        # What its one cause lacks fixes it, where the rest of its list then succeeds too.
         fixes = ((f"btuf remove {ctx.quoted} {node.id}",) if later else ()) + tuple(
-            fix for f in causes for fix in f.fixes)
+            fix for f in (causes if len(causes) + len(inner) == 1 else ()) if f.needs
+            for fix in ctx.establish(ctx.node(f.needs[0]), f.needs[1], f.needs[2], False, whole=True))
         why = "; ".join([f"{f.node}: {f.message} ({f.why})" for f in causes] +
                         [f"its branch {b} cannot succeed either" for b in inner]) or "its actions never succeed here"
         if later:
@@ -517,6 +627,30 @@ def _branches(ctx: _Context, out: list[Finding]) -> list[Finding]:
                             f"the actions of chained branch {node.id} ({node.name}?) cannot succeed where it stands",
                             why, fixes))
     return out
+
+
+#: Errors that say an action (or a branch's actions) never succeed where it stands.
+_FAILING = {"precondition": lambda f, ctx: [f.node], "violated-subgoal": lambda f, ctx: list(f.related),
+            "branch-cannot-succeed": lambda f, ctx: [ctx.node(f.node).children[-1]]}
+
+
+def _recovered(ctx: _Context, finding: Finding) -> Finding:
+    """An error whose failure a fallback above recovers from - a later child there (an
+    attached alternative, say) can still succeed - is a warning: the tree may succeed."""
+    if finding.severity != "error" or finding.rule not in _FAILING:
+        return finding
+    for failing in _FAILING[finding.rule](finding, ctx):
+        child, parent = failing, ctx.parents.get(failing)
+        while parent is not None:
+            above = ctx.node(parent)
+            if above.kind == "fallback":
+                later = above.children[above.children.index(child) + 1:]
+                rescue = next((c for c in later if ctx.node(c).role != "reset" and ctx.ideal_out(c)[0] is not None), None)
+                if rescue is not None:
+                    why = f"{finding.why}; when it fails, {ctx.label(rescue)} runs instead and can succeed"
+                    return replace(finding, severity="warning", why=why.lstrip("; "))
+            child, parent = parent, ctx.parents.get(parent)
+    return finding
 
 
 def _later_achiever(ctx: _Context, node: Node, facts: list[str]) -> tuple[str, str] | None:
@@ -555,7 +689,6 @@ def _goals(ctx: _Context) -> list[Finding]:
         if not actions.children:
             continue  # empty-actions says it
         start, (after, _) = ctx.ideal_in(actions.id), ctx.ideal_out(actions.id)
-        place = "" if (ctx.tree.guided and actions.id == "S1") else f" --in {actions.id}"
         if not checks and len(node.children) == 1:
             out.append(_no_goal(ctx, node, actions, start, after))
             continue
@@ -568,8 +701,7 @@ def _goals(ctx: _Context) -> list[Finding]:
             value = ctx.analysis.value(after, fact)
             if HOLDS in value.vals:
                 continue
-            skills = ctx.achievers(fact, True)
-            fixes = [f"btuf add-action {ctx.quoted} {skill}{place}" for skill in skills]
+            fixes = ctx.add(after, fact, True, actions.id, None, check_first=False)
             undoers = sorted({b for b in value.by if b and ctx.node(b).kind == "action"}
                              | {b for b, _ in value.broke}, key=lambda b: ctx.order.get(b, -1))
             why = (f"{', '.join(ctx.label(b) for b in undoers)} undoes it" if undoers else

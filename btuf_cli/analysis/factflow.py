@@ -200,10 +200,12 @@ class Analysis:
             return flow, flow  # unknown skill: anything may happen (and the run refuses it)
         ok_ideal, bad_ideal, assumed = self._requirements(flow[0], leaf, True)
         ok_recovery, bad_recovery, _ = self._requirements(flow[1], leaf, False)
-        ok = self._recheck((ok_ideal, ok_recovery), watches)
-        success = (self._apply(ok[0], leaf, node.id), self._apply(ok[1], leaf, node.id))
+        # Where it skips itself it succeeds on its first tick: no re-check, no effect.
+        skip = (self.skipped(ok_ideal, leaf), self.skipped(ok_recovery, leaf))
+        ok = self._recheck((self.acting(ok_ideal, leaf), self.acting(ok_recovery, leaf)), watches)
+        success = tuple(self.join_states(skip[part], self._effects(ok[part], leaf, node.id)) for part in (0, 1))
         # It may still fail for reasons no declaration names (physics), part-way through its effects.
-        faults = [self.join_states(s, self._apply(s, leaf, node.id)) for s in ok if s is not None]
+        faults = [self.join_states(s, self._effects(s, leaf, node.id)) for s in ok if s is not None]
         recovery_failure = bad_recovery
         for state in [assumed, *faults]:
             recovery_failure = self.join_states(recovery_failure, state)

@@ -29,15 +29,20 @@ def evaluate_facts(compiled, registry, simulator: str, sim, failure) -> None:
 def _achievers(registry, simulator: str, fact: str, exclude: str | None = None) -> list[str]:
     """The skills that achieve ``fact`` in ``simulator``, each as an edit would name it
     (``plugin:Name`` where the bare name would be ambiguous or mean another plugin's)."""
-    names = []
+    return [registry.typed("skills", entry) for entry in achieving(registry, simulator, fact, exclude)]
+
+
+def achieving(registry, simulator: str, fact: str, exclude: str | None = None) -> list:
+    """The registry entries of the skills that achieve ``fact`` in ``simulator``."""
+    found = []
     fact = facts.canonical(registry, fact)
     for name, entries in sorted(registry.entries["skills"].items()):
         if name == exclude:
             continue
         for entry in entries:
             if entry.works_with(simulator) and fact in {facts.canonical(registry, f) for f in entry.achieves}:
-                names.append(registry.typed("skills", entry))
-    return names
+                found.append(entry)
+    return found
 
 
 def _condition(registry, simulator: str, fact: str) -> str | None:
@@ -79,8 +84,10 @@ def _add_action(tree: Tree, target: str, skill: str, parent_id: str, index: int 
     return " ".join(shlex.quote(w) for w in words)
 
 
-def _chain_before(tree: Tree, target: str, fact: str, skill: str, parent_id: str, index: int) -> str:
-    words = ["btuf", "chain", target, *_placement(tree, parent_id, index), "--condition", fact, "--action", skill]
+def _chain_before(tree: Tree, target: str, fact: str, skill, parent_id: str, index: int | None) -> str:
+    """``btuf chain`` of ``fact`` with one skill, or a list of skills run in turn."""
+    actions = [w for s in ([skill] if isinstance(skill, str) else skill) for w in ("--action", s)]
+    words = ["btuf", "chain", target, *_placement(tree, parent_id, index), "--condition", fact, *actions]
     return " ".join(shlex.quote(w) for w in words)
 
 
