@@ -113,8 +113,8 @@ def test_a_goal_undone_after_it_held_is_unmet_even_when_declared(registry):
     data = run(registry, tree)
     assert data["result"] == "SUCCESS" and data["goal"] == {"c1": False} and data["goal_met"] is False
     assert data["goal_undone"] == {}
-    assert data["reason"] == "Done? does not hold after the run (Done does not hold); c1 held when F0 succeeded, " \
-                             "and something after undid it"
+    assert data["reason"] == "Done? does not hold after the run (Done does not hold); a9 Forget ran after F0 " \
+                             "succeeded and undoes Done"
 
 
 def test_goal_fallbacks_are_the_guided_goal_and_every_chained_branch():

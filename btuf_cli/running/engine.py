@@ -36,6 +36,7 @@ class Failure:
     tick: int = 0
     facts: dict = field(default_factory=dict)  # fact → holds (evaluated when it failed)
     goal: str | None = None  # for a failed goal: the goal fallback's id
+    undone_by: str | None = None  # for an unmet goal: the action that ran after and declares it undoes it
 
 
 @dataclass

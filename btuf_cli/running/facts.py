@@ -53,14 +53,16 @@ def value_text(value) -> str:
 
 def canonical(registry, fact: str) -> str:
     """``fact`` written the one way (module docstring): a parameter the condition declares
-    is typed as declared and left out at its default; others are kept as written."""
+    is typed as declared and left out at its default; others are kept as written (all of
+    them without a ``registry``)."""
     from btuf_cli.document.params import coerce
 
     name, negated = split(fact)
     condition, params = parse(name)
     if not params:
         return fact
-    declared = {p["name"]: p for e in registry.entries["conditions"].get(condition, []) for p in e.params}
+    found = registry.entries["conditions"].get(condition, []) if registry is not None else []
+    declared = {p["name"]: p for e in found for p in e.params}
     kept = {}
     for key, value in params.items():
         spec = declared.get(key)
@@ -73,6 +75,14 @@ def canonical(registry, fact: str) -> str:
                 continue
         kept[key] = value
     return ("!" if negated else "") + write(condition, kept)
+
+
+def undoes(entry, fact: str, registry=None) -> bool:
+    """Whether a skill declares that it makes ``fact`` stop holding (``violates`` it, or
+    ``achieves`` its negation)."""
+    fact = canonical(registry, fact)
+    return (fact in {canonical(registry, f) for f in entry.violates}
+            or f"!{fact}" in {canonical(registry, f) for f in entry.achieves})
 
 
 def unknown_parameters(registry, fact: str) -> list[str]:

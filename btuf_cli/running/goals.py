@@ -105,12 +105,16 @@ def check(compiled, tracker, ticks: int):
             node = tree.nodes[c]
             note = f" ({m})" if m else ""
             winner = _winner(compiled, fallback_id, succeeded_at)
-            if winner is not None and tree.nodes[winner].kind == "condition":
+            undone = _undone_by(compiled, [c], succeeded_at.get(fallback, -1), last_at) or {}
+            if c in undone:
+                action = tree.nodes[undone[c]]
+                why = f"{action.id} {action.display_name} ran after {fallback_id} succeeded and undoes {node.name}"
+            elif winner is not None and tree.nodes[winner].kind == "condition":
                 why = f"{winner} held when {fallback_id} succeeded, and something after undid it"
             else:
                 why = f"{fallback_id} succeeded because its actions did, but they did not achieve it"
             found.failure = Failure(c, f"{node.display_name} does not hold after the run{note}; {why}", "unmet",
-                                    ticks, goal=fallback_id)
+                                    ticks, goal=fallback_id, undone_by=undone.get(c))
     if found.failure is not None and found.failure.kind == "unmet":
         found.met = False
     else:
@@ -134,10 +138,11 @@ def _undone_by(compiled, conditions, succeeded_at: int, last_at: dict) -> dict |
     action that ran after the branch succeeded; else None."""
     undone = {}
     for condition_id in conditions:
-        name = compiled.tree.nodes[condition_id].name
+        node = compiled.tree.nodes[condition_id]
+        name = facts.write(node.name, dict(node.params))
         by = None
         for node_id, leaf in compiled.plan.leaves.items():
-            if leaf.node.kind == "action" and name in leaf.entry.violates:
+            if leaf.node.kind == "action" and facts.undoes(leaf.entry, name):
                 if last_at.get(compiled.behaviour_of[node_id], -1) > succeeded_at:
                     by = node_id
                     break

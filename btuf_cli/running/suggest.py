@@ -11,7 +11,7 @@ from __future__ import annotations
 import shlex
 
 from btuf_cli.running import facts
-from btuf_cli.document.model import Tree
+from btuf_cli.document.model import STRUCTURAL_ROLES, Tree
 
 
 def evaluate_facts(compiled, registry, simulator: str, sim, failure) -> None:
@@ -198,6 +198,8 @@ def suggest(tree: Tree, target: str, registry, simulator: str, failure, run_opti
                                 f"{node.display_name} does not hold; {skill} achieves it: run it before the check"))
         if not achievers:
             out.append(("btuf skills", f"no installed skill declares that it achieves {node.name}; pick one by hand"))
+    elif failure.kind == "unmet" and node is not None and failure.undone_by in tree.nodes:
+        out += _undone(tree, target, registry, simulator, node, failure)
     elif failure.kind == "unmet" and node is not None and failure.goal in tree.nodes:
         # The run succeeded, but its goal does not hold: the actions did not achieve it.
         goal = tree.nodes[failure.goal]
@@ -223,6 +225,32 @@ def suggest(tree: Tree, target: str, registry, simulator: str, failure, run_opti
         out.append((_run_again(target, run_options, "--debug", "run"),
                     f"{node.display_name} raised an exception or returned no valid status; --debug prints where"))
     return out
+
+
+def _undone(tree: Tree, target: str, registry, simulator: str, check, failure) -> list[tuple[str, str]]:
+    """A goal that held and that a later action undid, as it declares: adding an achiever
+    would not help. Where the undoer comes after the achiever in one list, run it before."""
+    undoer = tree.nodes[failure.undone_by]
+    cause = (f"{check.display_name} does not hold after the run: {undoer.id} {undoer.display_name} ran after "
+             f"{failure.goal} succeeded and undoes {check.name}")
+    where = _where(tree, undoer.id)
+    if where is not None and undoer.role not in STRUCTURAL_ROLES:
+        siblings = tree.nodes[where[0]].children
+        for index, sibling in enumerate(siblings[:where[1]]):
+            runs = [tree.nodes[i] for i in tree.subtree_ids(sibling) if tree.nodes[i].kind == "action"]
+            if any(registry.typed("skills", e) in _achievers(registry, simulator, check.name)
+                   for n in runs for e in _entries(registry, n, simulator)):
+                command = " ".join(shlex.quote(w) for w in ("btuf", "move", target, undoer.id, "--at", str(index)))
+                return [(command, f"{cause}; run it before {sibling}, which achieves it")]
+    return [(f"btuf show {shlex.quote(target)}", f"{cause}; no added action would keep it: change the goal, "
+                                                 f"or what runs after {failure.goal}")]
+
+
+def _entries(registry, node, simulator: str) -> list:
+    try:
+        return [registry.find("skills", node.name, node.plugin, simulator)]
+    except Exception:  # noqa: BLE001 - advice must never break a run
+        return []
 
 
 def _without(words, flag: str) -> list[str]:
