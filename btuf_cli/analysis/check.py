@@ -136,6 +136,9 @@ def _leaves(tree: Tree, registry, simulator: str, findings: list, target: str = 
         if key not in looked_up:
             looked_up[key] = _lookup(registry, kind, node.name, node.plugin, simulator)
         entry, problem = looked_up[key]
+        missing = registry.missing(node.plugin, node.id) if problem is not None else None
+        if missing is not None:
+            problem = ("unknown-leaf", missing, "")
         if problem is not None:
             findings.append(_finding(problem[0], node.id, problem[1], problem[2]))
         if entry is not None and problem is None and node.params:

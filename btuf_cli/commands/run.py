@@ -230,6 +230,7 @@ def _run(tree, scene, simulator, seed, gui, repeat, episodes, jobs, max_ticks, t
         video_fps=fps,
         video_camera=camera,
         run_options=_run_options(simulator, scene, repeat, max_ticks, timeout),
+        debug=state["debug"],
     )
     console = None
     if sys.stderr.isatty():

@@ -106,6 +106,22 @@ class Registry:
         idlers = self.entries["skills"].get("Idler", [])
         return [name for name in self.names("simulators") if not any(e.works_with(name) for e in idlers)]
 
+    def missing(self, plugin: str | None, node_id: str) -> str | None:
+        """Why the plugin a leaf records cannot serve it (not installed, or broken), naming
+        the leaf, and the distribution to install where btuf remembers it; None if it can."""
+        if plugin is None:
+            return None
+        found = [p for p in self.plugins if p.name == plugin]
+        if found and found[0].error:
+            return f"plugin {plugin!r} is broken (the tree's leaf {node_id} needs it): {found[0].error}"
+        if found:
+            return None
+        message = f"plugin {plugin!r} is not installed (the tree's leaf {node_id} needs it)"
+        distribution = remembered_distributions().get(plugin)
+        if distribution:
+            message += f"; it comes with the distribution {distribution}: pip install {distribution}"
+        return message
+
     def find(self, kind: str, name: str, plugin: str | None = None, simulator: str | None = None) -> Entry:
         """The one entry a tree's name means; BtufError (exit 2) with close names otherwise."""
         return self.choices(kind, name, plugin, simulator)[0]
@@ -408,12 +424,27 @@ def registry_cached(no_plugins: bool | None = None) -> Registry:
     from btuf_cli.plugins.learned import watched
 
     files = _plugin_files(registry) + watched()
+    known = {**remembered_distributions(no_plugins),
+             **{p.name: p.distribution for p in registry.plugins if p.distribution and not p.builtin}}
     data = {"format": CACHE_FORMAT, "for": _cache_for(no_plugins), "fingerprint": _fingerprint(files),
-            "files": files, **_to_json(registry)}
+            "files": files, "distributions": known, **_to_json(registry)}
     from btuf_cli.document.cache import write_json
 
     write_json(path, data)
     return registry
+
+
+def remembered_distributions(no_plugins: bool | None = None) -> dict:
+    """Plugin → the distribution it came with, for every plugin the registry cache has seen
+    installed (kept when a plugin is uninstalled, so that a message can say what to install)."""
+    if no_plugins is None:
+        no_plugins = plugins_disabled()
+    try:
+        data = json.loads(_cache_path(no_plugins).read_text(encoding="utf-8"))
+        known = data.get("distributions", {})
+        return {str(k): str(v) for k, v in known.items()} if isinstance(known, dict) else {}
+    except (OSError, ValueError, AttributeError):
+        return {}
 
 
 def _plugin_files(registry: Registry) -> list[str]:

@@ -44,6 +44,7 @@ from btuf_cli.document.model import Node, Tree
 
 SUCCESS, FAILURE, RUNNING, INVALID = Status.SUCCESS, Status.FAILURE, Status.RUNNING, Status.INVALID
 _LEAF_KIND = {"action": "skills", "condition": "conditions"}
+_LEAF_WHAT = {"action": "skill", "condition": "condition"}
 
 
 # --- control nodes py_trees lacks ------------------------------------------
@@ -275,7 +276,10 @@ def plan(tree: Tree, registry, simulator: str) -> Plan:
                             f"cannot run (imported with --allow-unknown); replace it (`btuf remove TREE {node.id}`)")
         if node.is_leaf:
             kind = _LEAF_KIND[node.kind]
-            what = "skill" if node.kind == "action" else "condition"
+            what = _LEAF_WHAT[node.kind]
+            missing = registry.missing(node.plugin, node.id)
+            if missing is not None:
+                raise BtufError(missing)
             if node.name not in registry.entries[kind]:
                 known_elsewhere = node.name in registry.entries["conditions" if kind == "skills" else "skills"]
                 if known_elsewhere:
@@ -374,21 +378,22 @@ def build(the_plan: Plan, sim) -> Compiled:
     def leaf(node: Node) -> Behaviour:
         lp = the_plan.leaves[node.id]
         key = id(lp.entry)
+        what = f"{_LEAF_WHAT[node.kind]} {node.name!r} of plugin {lp.entry.plugin!r}"  # messages name the plugin
         if key not in factories:
             factories[key] = resolve_factory(lp.entry.record.factory if lp.entry.record else lp.entry.factory,
-                                             f"node {node.id} ({node.name})")
+                                             f"node {node.id} ({what})")
         try:
             behaviour = factories[key](sim, **lp.params)
         except BtufError as exc:
-            raise BtufError(f"node {node.id} ({node.name}): {exc}", exc.code, exc.details) from None
+            raise BtufError(f"node {node.id} ({what}): {exc}", exc.code, exc.details) from None
         except Exception as exc:  # noqa: BLE001
             raise BtufError(
-                f"node {node.id}: {node.kind} {node.name!r} could not be built: {_describe_exception(exc)}", INTERNAL,
+                f"node {node.id}: {what} could not be built: {_describe_exception(exc)}", INTERNAL,
                 traceback.format_exc(),
             ) from None
         if not isinstance(behaviour, Behaviour):
             raise BtufError(
-                f"node {node.id}: the factory of {node.name!r} returned {type(behaviour).__name__}, "
+                f"node {node.id}: the factory of {what} returned {type(behaviour).__name__}, "
                 "not a py_trees Behaviour (a plugin bug)",
                 INTERNAL,
             )

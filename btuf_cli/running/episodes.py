@@ -43,6 +43,7 @@ class Spec:
     video_fps: float = 10.0
     video_camera: str = "wide"
     run_options: tuple = ()  # the run's options as words, kept in the `btuf run` commands it suggests
+    debug: bool = False  # --debug is on: tracebacks are printed, so it is not suggested
 
 
 #: Simulators kept alive between runs (``btuf session``: one world and its window), by
@@ -240,7 +241,7 @@ def episode(spec: Spec, seed: int, registry, sim, plan, live=None, index: int | 
                 data["failed_node"], data["reason"] = failure.node, failure.reason
             data["broken_promises"] = promised.broken if promised is not None else []
             advice = suggest.suggest(tree, spec.tree_where, registry, spec.simulator, failure,
-                                     (*spec.run_options, "--seed", str(seed)))
+                                     (*spec.run_options, "--seed", str(seed)), debug=spec.debug)
             data["suggestions"] = [command for command, _ in advice]
             data["hints"] = [why for _, why in advice]
             data["facts"] = dict(result.failure.facts) if result.failure else {}

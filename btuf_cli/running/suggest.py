@@ -129,11 +129,13 @@ def _run_again(target: str, run_options, *words: str) -> str:
     return " ".join(shlex.quote(w) for w in ("btuf", *words, target, *run_options))
 
 
-def suggest(tree: Tree, target: str, registry, simulator: str, failure, run_options=()) -> list[tuple[str, str]]:
+def suggest(tree: Tree, target: str, registry, simulator: str, failure, run_options=(),
+            debug: bool = False) -> list[tuple[str, str]]:
     """``[(command, why), …]`` for a failed run (or a success whose goal does not hold);
     empty when there is nothing concrete to say.
     ``run_options`` are the run's own words (``--simulator null --seed 3`` …), kept in
-    the `btuf run` commands it suggests."""
+    the `btuf run` commands it suggests; with ``debug`` the run printed its tracebacks
+    already, so ``--debug`` is not suggested."""
     if failure is None:
         return []
     quote = shlex.quote
@@ -177,9 +179,8 @@ def suggest(tree: Tree, target: str, registry, simulator: str, failure, run_opti
                                f"--action {quote(skill)} --action {quote(this)}")
                     out.append((command, f"{need}; backward chaining: when {posts[0]}? does not hold, "
                                          f"run {skill} and then {node.name}"))
-        if not out and failure.kind == "error":
-            out.append((_run_again(target, run_options, "--debug", "run"),
-                        f"{node.display_name} raised an exception or returned no valid status; --debug prints where"))
+        if not out and failure.kind == "error" and not debug:
+            out.append(_debug_again(target, run_options, node))
         out += _reset_params(tree, target, node, entry)
     elif failure.kind in ("goal", "condition") and node is not None and node.kind == "condition":
         achievers = _achievers(registry, simulator, node.name)
@@ -221,10 +222,19 @@ def suggest(tree: Tree, target: str, registry, simulator: str, failure, run_opti
         kept = _without(run_options, flag)
         out.append((_run_again(target, kept, "run") + f" {flag} N",
                     f"the run hit its {flag} limit; give it longer if the running action was making progress"))
-    if failure.kind == "error" and node is not None and not out:  # a condition or control node that raised
-        out.append((_run_again(target, run_options, "--debug", "run"),
-                    f"{node.display_name} raised an exception or returned no valid status; --debug prints where"))
+    if failure.kind == "error" and node is not None and not out and not debug:  # a condition or control node that raised
+        out.append(_debug_again(target, run_options, node))
     return out
+
+
+def _debug_again(target: str, run_options, node) -> tuple[str, str]:
+    return (_run_again(target, run_options, "--debug", "run"),
+            f"{node.display_name}{_of_plugin(node)} raised an exception or returned no valid status; --debug prints where")
+
+
+def _of_plugin(node) -> str:
+    """`` (plugin P)`` for a leaf that records its plugin: messages name where a leaf comes from."""
+    return f" (plugin {node.plugin})" if node.is_leaf and node.plugin else ""
 
 
 def _undone(tree: Tree, target: str, registry, simulator: str, check, failure) -> list[tuple[str, str]]:
