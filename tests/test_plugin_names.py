@@ -106,3 +106,24 @@ def test_a_run_with_debug_suggests_no_debug_run(tmp_path):
         assert run_btuf(*args)[0] == 0
     code, out, _ = run_btuf("--debug", "run", tree, *NULL, "--json")
     assert "--debug" not in " ".join(json.loads(out)["suggestions"])
+
+
+ELSEWHERE = types.ModuleType("elsewhere")
+
+
+@hookimpl
+def _elsewhere_skills(register):
+    register(Skill("Open", "Needs the key.", "x:y", simulators=("null",), requires=("Done",)))
+
+
+ELSEWHERE.btuf_register_skills = _elsewhere_skills
+
+
+def test_findings_and_failures_name_a_third_party_plugin():
+    registry = load_registry(no_plugins=True, extra=[("null_promises", null_promises), ("elsewhere", ELSEWHERE)])
+    tree, _ = edits.add_leaf(edits.new_guided("t"), "action", "elsewhere:Open")
+    (finding,) = [f for f in check.check(tree, registry, "null").findings if f.rule == "precondition"]
+    assert finding.message.startswith("elsewhere:Open needs Done")
+    failure = Failure("a1", "elsewhere:Open failed", "action", facts={"Done": False})
+    (_, why), *_ = suggest.suggest(tree, "t.toml", registry, "null", failure)
+    assert why.startswith("elsewhere:Open needs Done, which did not hold when it failed")

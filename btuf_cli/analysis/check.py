@@ -234,7 +234,7 @@ class _Context:
 
     def label(self, node_id: str) -> str:
         node = self.tree.nodes[node_id]
-        return f"{node_id} {node.display_name if node.is_leaf else (node.label or node.name)}"
+        return f"{node_id} {node.shown_name if node.is_leaf else (node.label or node.name)}"
 
     def has_condition(self, fact: str) -> bool:
         return facts.has_condition(self.registry, self.simulator, fact)
@@ -498,9 +498,9 @@ def _self_preempt(ctx: _Context, node: Node) -> list[Finding]:
                     state = "hold" if ends[1] else "stop holding"
                     out.append(_finding(
                         "self-preempt", node.id,
-                        f"{node.name} makes {check.name} {state} as a side effect, and {ctx.label(earlier)} above it "
+                        f"{node.shown_name} makes {check.name} {state} as a side effect, and {ctx.label(earlier)} above it "
                         f"in {above.kind} {above.id} is re-checked every tick",
-                        f"{node.name} can pre-empt itself mid-motion; keep the check out of the reactive part "
+                        f"{node.shown_name} can pre-empt itself mid-motion; keep the check out of the reactive part "
                         f"(memory) or check it before", related=(earlier,)))
         child, parent = parent, ctx.parents.get(parent)
     return out
@@ -520,7 +520,7 @@ def _facts(ctx: _Context) -> list[Finding]:
             problem = _unknown_fact(ctx.registry, fact)
             if problem and (node.name, fact) not in reported_facts:
                 reported_facts.add((node.name, fact))
-                out.append(_finding("unknown-fact", node.id, f"{node.name} declares the fact {fact!r}, "
+                out.append(_finding("unknown-fact", node.id, f"{node.shown_name} declares the fact {fact!r}, "
                                     f"which {problem[0]}", problem[1] + "the check cannot see it"))
         flow = ctx.analysis.inputs.get(node.id)
         if flow is None:
@@ -539,14 +539,14 @@ def _facts(ctx: _Context) -> list[Finding]:
                     out.append(_precondition(ctx, node, fact, want, value))
                 elif WORLD in value.vals:
                     fixes = ctx.establish(node, fact, want, check_first=True)
-                    out.append(_finding("assumption", node.id, f"{node.name} needs {_show(fact, want)}, which nothing "
+                    out.append(_finding("assumption", node.id, f"{node.shown_name} needs {_show(fact, want)}, which nothing "
                                         "before it achieves or checks",
                                         "it relies on the world to start that way", fixes))
             elif recovery is not None:
                 value = ctx.analysis.value(recovery, fact)
                 if truth(not want) in value.vals:
                     out.append(_finding(
-                        "precondition", node.id, f"{node.name} needs {_show(fact, want)}, which is not established "
+                        "precondition", node.id, f"{node.shown_name} needs {_show(fact, want)}, which is not established "
                         "when it runs", "it runs only after an earlier action failed, and then that may not hold",
                         ctx.establish(node, fact, want, check_first=True), severity="warning"))
     for (violator, fact, want), victims in violated.items():
@@ -593,7 +593,7 @@ def _precondition(ctx: _Context, node: Node, fact: str, want: bool, value: Value
             reasons.append(f"{ctx.label(source)} leaves it {'false' if want else 'true'}")
     if definite and "" in value.by and len(value.by) == 1:
         reasons.append("nothing before it achieves it")
-    what = f"{node.name} needs {_show(fact, want)}, which " + (
+    what = f"{node.shown_name} needs {_show(fact, want)}, which " + (
         "does not hold here" if definite else "does not hold on every path that reaches it")
     return _finding("precondition", node.id, what, " and ".join(reasons),
                     ctx.establish(node, fact, want, check_first=not definite), needs=(node.id, fact, want))

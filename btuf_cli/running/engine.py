@@ -132,7 +132,7 @@ def blame(compiled: Compiled, behaviour) -> Failure:
                     note = f" ({c.feedback_message})" if c.feedback_message else ""
                     return Failure(
                         node.id,
-                        f"{node.display_name} does not hold{note} and nothing in {goal} achieves it "
+                        f"{node.shown_name} does not hold{note} and nothing in {goal} achieves it "
                         f"(its action list {compiled.node_of[chosen]} is empty)",
                         "goal",
                         goal=goal,
@@ -148,10 +148,10 @@ def blame(compiled: Compiled, behaviour) -> Failure:
     if node is None:
         return Failure(node_id, message or f"{b.name} failed", "control")
     if node.kind == "condition":
-        reason = f"{node.display_name} does not hold" + (f" ({message})" if message else "")
+        reason = f"{node.shown_name} does not hold" + (f" ({message})" if message else "")
         return Failure(node.id, reason, "condition")
     if node.kind == "action":
-        return Failure(node.id, f"{node.name} failed" + (f": {message}" if message else ""), "action")
+        return Failure(node.id, f"{node.shown_name} failed" + (f": {message}" if message else ""), "action")
     what = node.label or node.name
     return Failure(node.id, f"{node.kind} {what} failed" + (f": {message}" if message else ""), "control")
 

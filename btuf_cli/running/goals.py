@@ -108,7 +108,7 @@ def check(compiled, tracker, ticks: int):
             undone = _undone_by(compiled, [c], succeeded_at.get(fallback, -1), last_at) or {}
             if c in undone:
                 action = tree.nodes[undone[c]]
-                why = f"{action.id} {action.display_name} ran after {fallback_id} succeeded and undoes {node.name}"
+                why = f"{action.id} {action.shown_name} ran after {fallback_id} succeeded and undoes {node.name}"
             elif winner is not None and tree.nodes[winner].kind == "condition":
                 why = f"{winner} held when {fallback_id} succeeded, and something after undid it"
             else:

@@ -157,13 +157,13 @@ def suggest(tree: Tree, target: str, registry, simulator: str, failure, run_opti
             if holds is not None and holds != negated:
                 continue  # the requirement was met
             state = "unknown" if holds is None else ("held" if holds else "did not hold")
-            need = f"{node.name} needs {'not ' if negated else ''}{fact}, which {state} when it failed"
+            need = f"{node.shown_name} needs {'not ' if negated else ''}{fact}, which {state} when it failed"
             check = None if negated else _condition(registry, simulator, fact)
             for skill in _achievers(registry, simulator, requirement, exclude=node.name):
                 moved = _move_before(tree, target, skill, node.id, *where) if where is not None else None
                 if moved is not None:
                     out.append((moved[0], f"{need}; {skill} ({moved[1]}) achieves {requirement} but runs after "
-                                          f"{node.name}: move it before"))
+                                          f"{node.shown_name}: move it before"))
                     continue
                 if where is not None and check is not None:
                     # The thesis's way (3.2.4): a condition-action pair before the action,
@@ -178,7 +178,7 @@ def suggest(tree: Tree, target: str, registry, simulator: str, failure, run_opti
                     command = (f"btuf chain {quote(target)} --replace {quote(node.id)} --condition {quote(posts[0])} "
                                f"--action {quote(skill)} --action {quote(this)}")
                     out.append((command, f"{need}; backward chaining: when {posts[0]}? does not hold, "
-                                         f"run {skill} and then {node.name}"))
+                                         f"run {skill} and then {node.shown_name}"))
         if not out and failure.kind == "error" and not debug:
             out.append(_debug_again(target, run_options, node))
         out += _reset_params(tree, target, node, entry)
@@ -191,12 +191,12 @@ def suggest(tree: Tree, target: str, registry, simulator: str, failure, run_opti
                 if not (tree.guided and goal.role == "goal" and goal.id == "F0"):
                     words += ["--in", goal.id]
                 out.append((" ".join(quote(w) for w in words),
-                            f"{node.display_name} does not hold and no action achieves it; {skill} does"))
+                            f"{node.shown_name} does not hold and no action achieves it; {skill} does"))
             else:
                 where = _where(tree, node.id)
                 if where is not None:
                     out.append((_add_action(tree, target, skill, *where),
-                                f"{node.display_name} does not hold; {skill} achieves it: run it before the check"))
+                                f"{node.shown_name} does not hold; {skill} achieves it: run it before the check"))
         if not achievers:
             out.append(("btuf skills", f"no installed skill declares that it achieves {node.name}; pick one by hand"))
     elif failure.kind == "unmet" and node is not None and failure.undone_by in tree.nodes:
@@ -211,7 +211,7 @@ def suggest(tree: Tree, target: str, registry, simulator: str, failure, run_opti
             if not (tree.guided and goal.role == "goal" and goal.id == "F0"):
                 words += ["--in", goal.id]
             out.append((" ".join(quote(w) for w in words),
-                        f"{node.display_name} does not hold after the run, and no action of {goal.id} achieves it; "
+                        f"{node.shown_name} does not hold after the run, and no action of {goal.id} achieves it; "
                         f"{skill} does (with the actions it requires before it)"))
         if not achievers:
             out.append(("btuf skills", f"no installed skill declares that it achieves {node.name}; pick one by hand"))
@@ -229,19 +229,14 @@ def suggest(tree: Tree, target: str, registry, simulator: str, failure, run_opti
 
 def _debug_again(target: str, run_options, node) -> tuple[str, str]:
     return (_run_again(target, run_options, "--debug", "run"),
-            f"{node.display_name}{_of_plugin(node)} raised an exception or returned no valid status; --debug prints where")
-
-
-def _of_plugin(node) -> str:
-    """`` (plugin P)`` for a leaf that records its plugin: messages name where a leaf comes from."""
-    return f" (plugin {node.plugin})" if node.is_leaf and node.plugin else ""
+            f"{node.shown_name} raised an exception or returned no valid status; --debug prints where")
 
 
 def _undone(tree: Tree, target: str, registry, simulator: str, check, failure) -> list[tuple[str, str]]:
     """A goal that held and that a later action undid, as it declares: adding an achiever
     would not help. Where the undoer comes after the achiever in one list, run it before."""
     undoer = tree.nodes[failure.undone_by]
-    cause = (f"{check.display_name} does not hold after the run: {undoer.id} {undoer.display_name} ran after "
+    cause = (f"{check.shown_name} does not hold after the run: {undoer.id} {undoer.shown_name} ran after "
              f"{failure.goal} succeeded and undoes {check.name}")
     where = _where(tree, undoer.id)
     if where is not None and undoer.role not in STRUCTURAL_ROLES:
