@@ -256,3 +256,52 @@ def test_settle_waits_for_a_cube_toppling_over_an_edge_until_it_lies_flat(world)
         centre_speeds.append(world.body_speed(world.object))
     assert ticks > 6 and max(tilts) > 30 and _tilt_degrees(world) < 1.0
     assert min(centre_speeds[:3]) < 0.02  # what the old settle saw: a centre that hardly moved
+
+
+def test_each_skill_declares_truthfully_whether_it_skips_itself_where_its_goal_holds(world):
+    """skips_when_achieved, skill by skill, along one pick-inspect-place: with the skill's goal
+    holding, a skill that declares it succeeds on its first tick and leaves the facts it may
+    undo as they were; one that does not declare it (Inspect, the Places) would act again."""
+    from btuf_pybullet.plugin import SKILLS
+
+    declared = {s.name: s for s in SKILLS}
+
+    def facts_now():
+        return {name: check(world, name) for name in ("ObjectReachedWithArm", "ObjectGraspedWithGripper",
+                                                      "ObjectLiftedFromTable", "ObjectPlacedOnTable",
+                                                      "ObstacleRemoved")}
+
+    def again(name):
+        """Run ``name`` once more with its goal holding, and check what it declares."""
+        skill = getattr(skills, name)(world)
+        goals = [g.lstrip("!") for g in declared[name].achieves]
+        assert all(check(world, g) != declared[name].achieves[i].startswith("!") for i, g in enumerate(goals)), name
+        if not declared[name].skips_when_achieved:
+            assert not skill.done_already(), f"{name} skips itself but does not declare it"
+            return
+        before = facts_now()
+        assert tick_once(world, skill) == Status.SUCCESS, (name, skill.feedback_message)
+        undone = [f for f in declared[name].violates if before.get(f) and not facts_now()[f]]
+        assert not undone, (name, undone)
+
+    def done(name, **params):
+        status, _ = treekit.tick_until_done(world, getattr(skills, name)(world, **params))
+        assert status == Status.SUCCESS, name
+
+    world.reset(PICK_PLACE, 4)
+    done("FreeArmFromUnderneathTable")
+    again("FreeArmFromUnderneathTable")
+    done("ReachObjectWithArm")
+    again("ReachObjectWithArm")
+    again("RemoveObstacleWithGripper")  # no obstacle: it does nothing, and the reach stays
+    done("GraspObjectWithGripper")
+    again("GraspObjectWithGripper")
+    done("LiftObjectFromTableWithArm")
+    again("LiftObjectFromTableWithArm")
+    done("InspectObjectWhileLiftedFromTable")
+    again("InspectObjectWhileLiftedFromTable")
+    done("PlaceObjectOnTable")
+    again("PlaceObjectOnTable")
+    again("PlaceObjectFurtherAwayOnTable")
+    assert {n for n, s in declared.items() if s.skips_when_achieved} | {"InspectObjectWhileLiftedFromTable",
+            "PlaceObjectOnTable", "PlaceObjectFurtherAwayOnTable", "Idler"} == set(declared)
