@@ -121,7 +121,8 @@ def test_example_plugin_install_use_uninstall(env):
     if has_run:  # the tree still names Knock (and Knocked): run refuses it by name
         gone = run(btuf, "run", tree, "--simulator", "null")
         assert gone.returncode == 2, f"expected exit 2, got {gone.returncode}:\n{gone.stdout}\n{gone.stderr}"
-        assert "'Knock'" in gone.stderr or "'Knocked'" in gone.stderr, gone.stderr
+        assert "plugin 'example' is not installed (the tree's leaf" in gone.stderr, gone.stderr
+        assert " Knock needs it" in gone.stderr or " Knocked? needs it" in gone.stderr, gone.stderr
         assert "Traceback" not in gone.stderr, gone.stderr
 
 

@@ -113,7 +113,7 @@ def test_a_recorded_plugin_decides_what_a_run_builds():
         assert compiled.plan.leaves["a1"].entry.plugin == plugin_name
         assert outcome.result == result
     # The recorded plugin uninstalled: refused by name, never replaced by another plugin's skill.
-    with pytest.raises(BtufError, match="^plugin 'addon' is not installed \\(the tree's leaf a1 needs it\\)$"):
+    with pytest.raises(BtufError, match="^plugin 'addon' is not installed \\(the tree's leaf a1 Wave needs it\\)$"):
         compiler.plan(addon, registry(HOME), "home")
 
 

@@ -43,11 +43,11 @@ def test_a_recorded_plugin_that_is_gone_is_named_with_its_distribution(tmp_path)
     shutil.rmtree(site)
     proc = cli("run", "t.toml", *NULL)
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
-    assert proc.stderr == ("btuf: error: plugin 'null_promises' is not installed (the tree's leaf c1 needs it); "
+    assert proc.stderr == ("btuf: error: plugin 'null_promises' is not installed (the tree's leaf c1 Done? needs it); "
                            "it comes with the distribution null_promises: pip install null_promises\n")
     proc = cli("check", "t.toml", *NULL, "--json")
     messages = [f["message"] for f in json.loads(proc.stdout)["findings"] if f["rule"] == "unknown-leaf"]
-    assert "plugin 'null_promises' is not installed (the tree's leaf a1 needs it)" in messages[-1]
+    assert "plugin 'null_promises' is not installed (the tree's leaf a1 Do needs it)" in messages[-1]
     assert (tmp_path / "t.toml").read_bytes() == before
 
 
@@ -56,7 +56,7 @@ def test_a_missing_plugin_btuf_never_saw_is_named_without_a_guess():
     tree, _ = edits.add_leaf(edits.new_guided("t"), "action", "Wait")
     tree = tree.with_nodes({"a1": replace(tree.nodes["a1"], plugin="edgepush")})
     (finding,) = [f for f in check.check(tree, registry, "null").findings if f.rule == "unknown-leaf"]
-    assert finding.message == "plugin 'edgepush' is not installed (the tree's leaf a1 needs it)"
+    assert finding.message == "plugin 'edgepush' is not installed (the tree's leaf a1 Wait needs it)"
 
 
 BROKEN = types.ModuleType("shaky")

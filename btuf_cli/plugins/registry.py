@@ -106,17 +106,18 @@ class Registry:
         idlers = self.entries["skills"].get("Idler", [])
         return [name for name in self.names("simulators") if not any(e.works_with(name) for e in idlers)]
 
-    def missing(self, plugin: str | None, node_id: str) -> str | None:
+    def missing(self, plugin: str | None, leaf: str) -> str | None:
         """Why the plugin a leaf records cannot serve it (not installed, or broken), naming
-        the leaf, and the distribution to install where btuf remembers it; None if it can."""
+        the leaf (``"a1 Knock"``), and the distribution to install where btuf remembers it;
+        None if it can."""
         if plugin is None:
             return None
         found = [p for p in self.plugins if p.name == plugin]
         if found and found[0].error:
-            return f"plugin {plugin!r} is broken (the tree's leaf {node_id} needs it): {found[0].error}"
+            return f"plugin {plugin!r} is broken (the tree's leaf {leaf} needs it): {found[0].error}"
         if found:
             return None
-        message = f"plugin {plugin!r} is not installed (the tree's leaf {node_id} needs it)"
+        message = f"plugin {plugin!r} is not installed (the tree's leaf {leaf} needs it)"
         distribution = remembered_distributions().get(plugin)
         if distribution:
             message += f"; it comes with the distribution {distribution}: pip install {distribution}"
