@@ -409,6 +409,20 @@ _WORLD_VALUE = Value(ONE[WORLD], START)
 # --- what a run starts with ----------------------------------------------------------
 
 
+def declared_leaf(registry, node, entry) -> Leaf:
+    """An action as the analysis sees it: its skill's facts, each written the one way."""
+    from btuf_cli.running.facts import canonical
+
+    if entry is None:
+        return Leaf(node, entry)
+
+    def declared(texts):
+        return tuple(literal(canonical(registry, f)) for f in texts)
+
+    return Leaf(node, entry, declared(entry.requires), declared(entry.achieves), declared(entry.violates),
+                bool(entry.skips_when_achieved))
+
+
 def declared_facts(registry, checked=()) -> frozenset:
     """Every fact a skill declares: the facts the check reasons about; and of the facts
     ``checked`` by conditions, those whose condition some skill declares a fact of (with
