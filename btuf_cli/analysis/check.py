@@ -332,8 +332,9 @@ def _guarding(ctx: _Context, node_id: str, later: str) -> tuple[str, ...]:
     if node.kind != "action" or leaf is None:
         return ()
     undone = _undone(ctx, later)
-    return tuple(f"btuf chain {ctx.quoted} --replace {node_id} --condition {fact} --action {node.name}"
-                 for fact, want in leaf.achieves if want and fact not in undone)
+    skill = ctx.registry.typed("skills", leaf.entry) if leaf.entry is not None else node.name  # the same plugin's
+    return tuple(f"btuf chain {ctx.quoted} --replace {node_id} --condition {fact} --action {skill}"
+                 for fact, want in leaf.achieves if want and fact not in undone and not facts.parse(fact)[1])
 
 
 def _undone(ctx: _Context, node_id: str) -> set:
