@@ -199,3 +199,14 @@ def test_a_goal_a_later_action_undid_is_explained_not_re_achieved(clash):
     assert data["suggestions"] == ["btuf move t.toml a9 --at 0"]
     (hint,) = data["hints"]
     assert "a9 Forget ran after F0 succeeded and undoes Done" in hint and "achieves it" not in hint.split(";")[0]
+
+
+def test_skills_show_which_skills_skip_themselves(capsys):
+    from btuf_cli.commands.view import print_skills, skills_json
+
+    registry = load_registry(no_plugins=True, extra=[("facts", fact_world)])
+    (grab,) = [s for s in skills_json(registry, "null")["actions"] if s["name"] == "GrabKey"]
+    assert grab["skips_when_achieved"] is True
+    print_skills(registry, "null")
+    out = capsys.readouterr().out
+    assert "violates DoorOpen; does nothing where its achieves hold already" in out

@@ -240,6 +240,8 @@ def print_skills(registry, simulator: str | None = None) -> None:
                 console.print(f"      [cyan]{escape(p['name'])}[/]: {escape(p['type'])} = {escape(repr(p['default']))}"
                               f"{escape(allowed)}{escape(help_text)}")
             facts = "; ".join(f"{key} {', '.join(item[key])}" for key in ("requires", "achieves", "violates") if item.get(key))
+            if item.get("skips_when_achieved"):
+                facts += "; does nothing where its achieves hold already"
             if facts:
                 console.print(f"      [dim]{escape(facts)}[/]", soft_wrap=True)
 
