@@ -4,6 +4,7 @@ or neither — and a failure is one line, exit 2, with every byte kept."""
 
 from __future__ import annotations
 
+import json
 import shutil
 from pathlib import Path
 
@@ -11,7 +12,7 @@ import pytest
 
 import faults
 from btuf_cli import cli
-from btuf_cli.document import history, transaction
+from btuf_cli.document import history, store, transaction
 from btuf_cli.document.cache import fingerprint
 
 COMMANDS = {
@@ -32,6 +33,8 @@ COMMANDS = {
     "redo": ["redo", "{r}"],
     "redo --force": ["redo", "{r}", "--force"],
     "run": ["run", "{t}", "--simulator", "null"],
+    "run --world": ["run", "{t}", "--world", "{d}/w.json"],
+    "run --world (a new world)": ["run", "{t}", "--simulator", "null", "--world", "{d}/fresh.json"],
 }
 
 
@@ -51,6 +54,7 @@ def base(tmp_path_factory):
     for argv in (["new", t], ["add-action", t, "Wait"], ["add-condition", t, "FactHolds"], ["add-action", t, "SetFact"],
                  ["new", o], ["add-action", o, "SetFact"], ["new", r], ["add-action", r, "Wait"], ["undo", r]):
         assert cli.run([str(a) for a in argv]) == 0
+    assert cli.run(["run", str(t), "--simulator", "null", "--world", str(folder / "w.json")]) in (0, 1)
     return folder
 
 
@@ -66,8 +70,8 @@ def _restore(folder: Path, state: dict) -> None:
 
 
 def _view(folder: Path) -> dict:
-    """What a reader sees: every tree's bytes and its history's entries (times aside)."""
-    seen = {}
+    """What a reader sees: every tree's bytes and its history's entries (times aside), every world file."""
+    seen = {path.name: path.read_bytes() for path in sorted(folder.glob("*.json"))}
     for path in sorted(folder.glob("*.toml")):
         entries = [{k: v for k, v in e.items() if k not in ("time", "wall_time")} for e in history.entries(path)]
         seen[path.name] = (path.read_bytes(), entries)
@@ -80,6 +84,9 @@ def _agree(folder: Path) -> None:
         changes = [e for e in history.entries(path) if e.get("op") in history.CHANGES]
         assert changes, f"{path.name} has no recorded creation"
         assert changes[-1]["after"] == fingerprint(path.read_text()), f"{path.name} and its history disagree"
+    runs = [Path(e["world"]["file"]).name for e in history.entries(folder / "t.toml") if e.get("op") == "run" and "world" in e]
+    for world in folder.glob("*.json"):  # a world file counts the runs the history records with it
+        assert json.loads(world.read_text())["runs"] == runs.count(world.name), f"{world.name} and the history disagree"
 
 
 @pytest.mark.parametrize("name", list(COMMANDS))
@@ -115,5 +122,8 @@ def test_every_write_fails_or_dies_cleanly(base, tmp_path, name):
                 log = history.path_for(tree)
                 raw = log.read_text().splitlines() if log.exists() else []
                 assert len(raw) == len(history.entries(tree)), f"{where}: a dropped entry is still in the file"
+            for world in ("w.json", "fresh.json"):  # the next run of a world removes its stale temporary files
+                with store.locked(folder / world):
+                    pass
             assert _view(folder) == view, where
             assert not [p for p in folder.iterdir() if p.name.endswith(".tmp")], f"{where}: temporary files left"

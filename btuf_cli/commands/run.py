@@ -172,6 +172,7 @@ def _run(tree, scene, simulator, seed, gui, repeat, episodes, jobs, max_ticks, t
         from btuf_cli.running import world as worlds
 
         saved = worlds.read(world)
+        worlds.refuse_read_only(world)
         if saved is not None:  # the world file says where it came from; options may only agree
             if "seed" in given and seed != saved["seed"]:
                 raise BtufError(f"{world}: a world of seed {saved['seed']}, not {seed} (leave out --seed)")
@@ -255,24 +256,22 @@ def _run(tree, scene, simulator, seed, gui, repeat, episodes, jobs, max_ticks, t
         _write_trace(trace, results, btlog, document, registry)
         raise
     wall = time.perf_counter() - wall_start
-    if world is not None and results and "world_file" in results[0]:
-        from btuf_cli.running import world as worlds
-
-        worlds.write(world, results[0]["world_file"])  # also after a failure, a limit or Ctrl-C
+    summary = None
+    if results:
+        summary = _summary(results, count, repeat, wall, goals.has_goal(document))
+        summary.update({"tree": str(tree), "simulator": simulator, "scene": scene_name, "seed": seed})
+        if required:
+            summary["goal_required"] = True
+        if interrupted:
+            summary["interrupted"] = True
+        saved_world = results[0].get("world_file") if world is not None else None
+        _record(tree, summary, count, repeat, None if saved_world is None else (world, saved_world))
     _write_trace(trace, results, btlog, document, registry)
     if not results:
         print("btuf: interrupted", file=sys.stderr)
         raise typer.Exit(130)
     if demo_node is not None:
         _write_demo(demo_path, results[0], document.nodes[demo_node], str(tree), simulator, scene_name, seed)
-
-    summary = _summary(results, count, repeat, wall, goals.has_goal(document))
-    summary.update({"tree": str(tree), "simulator": simulator, "scene": scene_name, "seed": seed})
-    if required:
-        summary["goal_required"] = True
-    if interrupted:
-        summary["interrupted"] = True
-    _record(tree, summary, count, repeat)
     if as_json:
         print(json.dumps(summary, ensure_ascii=False))
     required_by = "--require-goal" if require_goal else "the tree's require-goal setting"
@@ -484,7 +483,10 @@ def _write_trace(path: Optional[Path], results: list[dict], btlog=None, document
         raise BtufError(f"cannot write the trace: {exc}", BAD_INPUT) from None
 
 
-def _record(tree: Path, summary: dict, count: int, repeat: int) -> None:
+def _record(tree: Path, summary: dict, count: int, repeat: int, world: tuple | None = None) -> None:
+    """Record the run in the tree's history; with ``world`` (its file, the world the run left),
+    save the world file with it, so that both count the run or neither does (also after a
+    failure, a limit or Ctrl-C)."""
     from btuf_cli.document import history
 
     entry = {k: summary.get(k) for k in ("result", "ticks", "sim_time", "wall_time", "failed_node", "reason",
@@ -496,8 +498,18 @@ def _record(tree: Path, summary: dict, count: int, repeat: int) -> None:
         entry.update(repeat=repeat, successes=summary.get("successes"), goals=summary.get("goals"))
     if summary.get("interrupted"):
         entry["interrupted"] = True
-    from btuf_cli.document.transaction import append_locked
+    from btuf_cli.document.transaction import append_locked, record_run
 
+    if world is not None:
+        from btuf_cli.document import store
+        from btuf_cli.running import world as worlds
+
+        path, doc = world
+        try:
+            record_run(tree, history.run_entry(entry), store.target(path), worlds.encode(doc))
+        except BtufError as exc:
+            raise BtufError(f"the run was not saved (neither {path} nor the tree's history changed): {exc}") from None
+        return
     try:
         append_locked(tree, history.run_entry(entry))
     except (OSError, BtufError) as exc:

@@ -50,7 +50,7 @@ def _opened(path: Path, pictures: bool = False):
     try:
         name, scene_path = resolve_scene(registry, doc["simulator"], doc["scene"])
         worlds.fits(doc, str(path), doc["simulator"], name, scene_path)
-        worlds.restore(sim, doc, scene_path, str(path))
+        worlds.restore(sim, doc, scene_path, str(path), state["no_plugins"])
     except BaseException:
         release(sim)
         raise
@@ -71,7 +71,7 @@ def new_cmd(
 
     real = store.target(path)
     with store.locked(real):
-        if path.exists() or path.is_symlink():
+        if path.exists():  # a link that points nowhere: the world is made where it points
             raise BtufError(f"{path}: exists already; remove it first, or continue it with `btuf run TREE --world {path}`")
         registry, sim = _simulator(simulator)
         try:
@@ -154,6 +154,7 @@ def set_cmd(
     from btuf_cli.running.episodes import release
 
     with store.locked(store.target(path)):
+        worlds.refuse_read_only(path)
         doc, sim, scene_path = _opened(path)
         try:
             change = getattr(sim, "change", None)

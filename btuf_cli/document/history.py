@@ -21,6 +21,7 @@ what could be redone (``stacks``). The history and the file move together throug
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import time
@@ -116,6 +117,8 @@ def _unlanded(lines: list[_Line], current: str | None) -> int | None:
     """The index of a last change that never reached the file (or a torn last line)."""
     if lines and lines[-1].entry is None:
         return len(lines) - 1
+    if lines and lines[-1].entry.get("op") == "run" and _world_unlanded(lines[-1].entry.get("world")):
+        return len(lines) - 1
     for index in range(len(lines) - 1, -1, -1):
         entry = lines[index].entry
         if entry.get("op") in CHANGES:
@@ -123,6 +126,12 @@ def _unlanded(lines: list[_Line], current: str | None) -> int | None:
                 return index
             return None
     return None
+
+
+def _world_unlanded(world) -> bool:
+    """Whether a run with ``--world`` died before its world file was installed: the new
+    world it prepared is still waiting beside the file (``transaction.record_run``)."""
+    return isinstance(world, dict) and isinstance(world.get("pending"), str) and os.path.lexists(world["pending"])
 
 
 def _settled(lines: list[_Line], cut: int | None) -> list[dict]:
@@ -151,11 +160,18 @@ def recover(tree_path: Path) -> list[dict]:
         return []
     cut = _unlanded(lines, _fingerprint_of(tree_path))
     if cut is not None and cut == len(lines) - 1:
+        world = (lines[cut].entry or {}).get("world")
         if lines[cut].offset == 0:  # an empty history is no history: as before that command
             _remove(path_for(tree_path))
+            lines = []
+        else:
+            truncate(tree_path, lines[cut].offset)
+            lines.pop()
+        if _world_unlanded(world):  # only after the cut: dying here leaves the run dropped all the same
+            with contextlib.suppress(OSError):
+                os.unlink(world["pending"])
+        if not lines:
             return []
-        truncate(tree_path, lines[cut].offset)
-        lines.pop()
         cut = None
     elif not lines[-1].complete:
         _write_end(tree_path, b"\n")

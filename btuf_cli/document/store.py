@@ -10,6 +10,7 @@ import contextlib
 import errno
 import fcntl
 import os
+import stat
 from pathlib import Path
 
 from btuf_cli.document import cache
@@ -198,6 +199,17 @@ def target(path: Path) -> Path:
     if path.is_symlink():
         return Path(os.path.realpath(path))
     return path
+
+
+def refuse_read_only(path: Path, shown: Path, to: str) -> None:
+    """A file without write permission is kept as it is (also for root, whom the kernel
+    would let write): the mode says someone wanted it left alone."""
+    try:
+        mode = path.stat().st_mode
+    except OSError:
+        return
+    if not mode & (stat.S_IWUSR | stat.S_IWGRP | stat.S_IWOTH):
+        raise BtufError(f"{shown} is read-only; make it writable (chmod u+w) to {to}")
 
 
 def os_error(path: Path | str, exc: OSError, doing: str) -> BtufError:

@@ -24,7 +24,8 @@ after any failure, either the change happened and is recorded, or neither.
 from __future__ import annotations
 
 import contextlib
-import stat
+import os
+import zlib
 from pathlib import Path
 from typing import Callable, Optional
 
@@ -84,6 +85,41 @@ def append_locked(path: Path, entry: dict) -> None:
         history.append(real, entry)
 
 
+def record_run(path: Path, entry: dict, world: Path, text: str) -> None:
+    """Record a run of ``--world`` and install the world file it left, as one change (the
+    caller holds the world's lock). The new world is written beside its file; then, under
+    the tree's lock, renamed to the tree's pending world (``.WORLD.CRC.pending``, named
+    after the tree), the entry (naming that file) appended to the tree's history, and the
+    pending file renamed over the world. A crash before that last rename leaves an entry
+    whose pending file still exists, which readers and the next writer drop (removing the
+    file): the history counts a run exactly when the world file does, whatever happens to
+    the world file later."""
+    real = store.target(path)
+    world = Path(os.path.abspath(world))
+    pending = str(world.with_name(f".{world.name}.{zlib.crc32(os.fsencode(os.path.abspath(real))):08x}.pending"))
+    entry = {**entry, "world": {"file": str(world), "pending": pending}}
+    tmp = store.prepare(world, text)
+    try:
+        with store.locked(real):
+            history.recover(real)  # drops an entry of a run that died, and its pending world
+            try:
+                os.replace(tmp, pending)  # also over one left by a run that died before its entry
+            except OSError as exc:
+                raise store.os_error(world, exc, "write the world file") from None
+            mark = None
+            try:
+                mark = history.append(real, entry)
+                store.install(pending, world)
+            except BaseException:
+                if mark is not None:
+                    history.take_back(real, mark)  # should this fail, the pending file keeps the entry dropped
+                store.discard(pending)
+                raise
+    except BaseException:
+        store.discard(tmp)
+        raise
+
+
 def settle(path: Path) -> None:
     """What the next writer does first: settle what a crashed one left (for tests and tools)."""
     real = store.target(path)
@@ -99,11 +135,4 @@ def _read_as(path: Path, shown: Path) -> str:
 
 
 def _refuse_read_only(path: Path, shown: Path) -> None:
-    """A tree without write permission is kept as it is (also for root, whom the kernel
-    would let write): the mode says someone wanted it left alone."""
-    try:
-        mode = path.stat().st_mode
-    except OSError:
-        return
-    if not mode & (stat.S_IWUSR | stat.S_IWGRP | stat.S_IWOTH):
-        raise BtufError(f"{shown} is read-only; make it writable (chmod u+w) to edit it")
+    store.refuse_read_only(path, shown, "edit it")

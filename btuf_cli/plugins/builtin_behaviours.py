@@ -41,14 +41,27 @@ class NullWorld:
         return {"time": self.time, "steps": self.steps, "facts": dict(sorted(self.facts.items())),
                 "bodies": {}}
 
+    @staticmethod
+    def check_state(state: dict) -> None:
+        """Refuse a saved state that ``save`` could not have written, naming the field."""
+        unknown = sorted(set(state) - {"time", "steps", "facts", "bodies"})
+        if unknown:
+            raise BtufError(f"the saved null world has an unknown field {unknown[0]!r}")
+        facts, steps, clock = state.get("facts"), state.get("steps"), state.get("time", 0.0)
+        if not isinstance(facts, dict) or not all(isinstance(v, bool) for v in facts.values()):
+            raise BtufError("the saved null world's facts must be an object of true or false")
+        if type(steps) is not int or not 0 <= steps < 2 ** 63:
+            raise BtufError("the saved null world's steps must be a count (a whole number, 0 or more)")
+        if type(clock) not in (int, float) or not 0 <= clock < float("inf"):  # also refuses nan
+            raise BtufError("the saved null world's time must be a finite number of seconds, 0 or more")
+        if state.get("bodies", {}) != {}:
+            raise BtufError("the saved null world's bodies must be {} (the null world has none)")
+
     def restore(self, scene: str | None, seed: int, state: dict) -> None:
+        self.check_state(state)
         self.reset(scene, seed)
-        facts, steps = state.get("facts"), state.get("steps")
-        if not isinstance(facts, dict) or not all(isinstance(v, bool) for v in facts.values()) or not isinstance(
-                steps, int) or isinstance(steps, bool) or steps < 0:
-            raise BtufError("the saved null world is damaged (facts must be true or false, steps a count)")
-        self.steps, self.facts = steps, dict(facts)
-        self.time = steps * self.tick_period
+        self.steps, self.facts = state["steps"], dict(state["facts"])
+        self.time = self.steps * self.tick_period
 
     def change(self, setting: str, value: str | None) -> None:
         kind, _, fact = setting.partition(".")

@@ -166,7 +166,7 @@ def episode(spec: Spec, seed: int, registry, sim, plan, live=None, index: int | 
 
     saved = spec.world["doc"] if spec.world else None
     if saved is not None:
-        worlds.restore(sim, saved, spec.scene, spec.world["where"])  # the world as the last run left it
+        worlds.restore(sim, saved, spec.scene, spec.world["where"], spec.no_plugins)  # the world as the last run left it
     else:
         worlds.start(sim, spec.scene, seed, overrides)
     compiled = compiler.build(plan, sim)

@@ -17,10 +17,12 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
 import traceback
 from pathlib import Path
 
 from btuf_cli.document import store
+from btuf_cli.running import world_key
 from btuf_cli.errors import BtufError
 
 MAGIC = "btuf_world"
@@ -39,45 +41,185 @@ def scene_fingerprint(scene_path: str | None) -> str | None:
         raise BtufError(f"{scene_path}: cannot read the scene file: {exc.strerror}") from None
 
 
+def _body(doc: dict) -> bytes:
+    """The canonical bytes the checksum and the mark cover: everything but themselves."""
+    body = {k: v for k, v in doc.items() if k not in ("checksum", "mark")}
+    return json.dumps(body, sort_keys=True, separators=(",", ":")).encode()
+
+
 def _checksum(doc: dict) -> str:
-    body = {k: v for k, v in doc.items() if k != "checksum"}
-    return hashlib.sha256(json.dumps(body, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+    return hashlib.sha256(_body(doc)).hexdigest()
 
 
 def encode(doc: dict) -> str:
-    """The world file's text: canonical JSON (the same world, the same bytes) with a checksum."""
+    """The world file's text: canonical JSON (the same world, the same bytes) with a
+    checksum, and this machine's mark (``world_key``) where it has a key."""
     doc = {MAGIC: FORMAT, **{k: doc[k] for k in KEYS}}
-    doc["checksum"] = _checksum(doc)
+    body = _body(doc)
+    doc["checksum"] = hashlib.sha256(body).hexdigest()
+    mark = world_key.mark(body)
+    if mark is not None:
+        doc["mark"] = mark
     return json.dumps(doc, sort_keys=True, separators=(",", ":"), allow_nan=False) + "\n"
 
 
 def decode(text: str, where: str) -> dict:
-    """Parse and check a world file's text; every problem is one BtufError line."""
+    """Parse and check a world file's text; every problem is one BtufError line that
+    names the file and the field."""
     try:
         doc = json.loads(text)
+    except RecursionError:
+        field = _deep_field(text)
+        raise BtufError(f"{where}: the world file's {field or 'data'} is nested too deeply "
+                        f"(more than {MAX_DEPTH} levels)") from None
     except ValueError:
         doc = None
     if not isinstance(doc, dict) or MAGIC not in doc:
         raise BtufError(f"{where}: not a btuf world file (truncated, or another file; make one with "
                         f"`btuf world new {where} --scene S`)")
-    if doc[MAGIC] != FORMAT:
+    if type(doc[MAGIC]) is not int or doc[MAGIC] != FORMAT:  # True == 1 in Python: a bool is no format
         raise BtufError(f"{where}: world file format {doc[MAGIC]!r}; this btuf reads format {FORMAT}")
     missing = [k for k in (*KEYS, "checksum") if k not in doc]
     if missing:
         raise BtufError(f"{where}: the world file has no {missing[0]!r}")
+    unknown = sorted(set(doc) - {MAGIC, *KEYS, "checksum", "mark"})
+    if unknown:
+        raise BtufError(f"{where}: the world file has an unknown field {unknown[0]!r}")
+    for key in ("checksum", "mark"):
+        if key in doc and not _is_hex(doc[key]):
+            raise BtufError(f"{where}: the world file's {key} must be 64 hexadecimal digits")
     if doc["checksum"] != _checksum(doc):
         raise BtufError(f"{where}: the world file is damaged (its checksum does not match; was it edited?)")
-    if not isinstance(doc["simulator"], str) or not isinstance(doc["state"], dict) or not isinstance(
-            doc["blackboard"], dict):
-        raise BtufError(f"{where}: the world file's simulator, state or blackboard has the wrong type")
+    _check_fields(doc, where)
     return doc
+
+
+def marked(doc: dict) -> bool:
+    """Whether this machine wrote the world file (its mark is this machine's): only such
+    a file's simulator state is restored without a check in a child process."""
+    return "mark" in doc and world_key.verify(_body(doc), doc["mark"])
+
+
+# --- the schema ---------------------------------------------------------------------------
+
+#: How deep the blackboard and the simulator's state may nest (skills publish flat values).
+MAX_DEPTH = 32
+#: Seeds, counters: what a 64-bit signed integer holds.
+LIMIT = 2 ** 63
+
+
+def _is_hex(value) -> bool:
+    return isinstance(value, str) and len(value) == 64 and all(c in "0123456789abcdef" for c in value)
+
+
+def _is_count(value, low: int = 0) -> bool:
+    return type(value) is int and low <= value < LIMIT
+
+
+def _is_number(value) -> bool:
+    return (type(value) is float and math.isfinite(value)) or (type(value) is int and abs(value) < LIMIT)
+
+
+def _check_fields(doc: dict, where: str) -> None:
+    def wrong(field: str, should: str):
+        raise BtufError(f"{where}: the world file's {field} must be {should}")
+
+    if not isinstance(doc["simulator"], str) or not doc["simulator"]:
+        wrong("simulator", "a simulator's name")
+    if doc["scene"] is not None and not isinstance(doc["scene"], str):
+        wrong("scene", "a scene's name or null")
+    if doc["scene_sha256"] is not None and not _is_hex(doc["scene_sha256"]):
+        wrong("scene_sha256", "64 hexadecimal digits or null")
+    if not _is_count(doc["seed"], -LIMIT):
+        wrong("seed", "a whole number (a 64-bit integer)")
+    if not _is_count(doc["runs"]):
+        wrong("runs", "a count (a whole number, 0 or more)")
+    if not _is_number(doc["time"]) or doc["time"] < 0:
+        wrong("time", "a finite number of seconds, 0 or more")
+    for key in ("blackboard", "state"):
+        if not isinstance(doc[key], dict):
+            wrong(key, "an object")
+        problem = data_problem(doc[key], key)
+        if problem:
+            raise BtufError(f"{where}: the world file's {problem}")
+    _check_shown(doc["state"], wrong)
+
+
+def data_problem(value, field: str, depth: int = 0) -> str | None:
+    """What is wrong with JSON data (``field problem``), or None: no number that is not
+    finite (JSON has none; Python's parser reads NaN and Infinity), no nesting beyond MAX_DEPTH."""
+    if depth > MAX_DEPTH:
+        return f"{field} is nested too deeply (more than {MAX_DEPTH} levels)"
+    if isinstance(value, float) and not math.isfinite(value):
+        return f"{field} must be a finite number, not {value}"
+    items = value.items() if isinstance(value, dict) else enumerate(value) if isinstance(value, list) else ()
+    for key, item in items:
+        problem = data_problem(item, f"{field}[{key!r}]" if isinstance(key, str) else f"{field}[{key}]", depth + 1)
+        if problem:
+            return problem
+    return None
+
+
+def _check_shown(state: dict, wrong) -> None:
+    """The parts of a simulator's state that `btuf world show` prints without the simulator."""
+    if "facts" in state and not (isinstance(state["facts"], dict)
+                                 and all(isinstance(v, bool) for v in state["facts"].values())):
+        wrong("state['facts']", "an object of true or false")
+    bodies = state.get("bodies", {})
+    if not isinstance(bodies, dict):
+        wrong("state['bodies']", "an object")
+    for name, body in bodies.items():
+        field = f"state['bodies'][{name!r}]"
+        if not isinstance(body, dict):
+            wrong(field, "an object")
+        for key in ("position", "orientation", "joints", "gripper", "fingers"):
+            if key in body and not (isinstance(body[key], list) and all(map(_is_number, body[key]))):
+                wrong(f"{field}[{key!r}]", "a list of finite numbers")
+        if "moved" in body and not _is_number(body["moved"]):
+            wrong(f"{field}['moved']", "a finite number")
+        if "removed" in body and not isinstance(body["removed"], bool):
+            wrong(f"{field}['removed']", "true or false")
+
+
+def _deep_field(text: str) -> str | None:
+    """The top-level field of a world file's text where nesting first goes beyond MAX_DEPTH."""
+    depth, key, last, inside, escaped, start = 0, None, None, False, False, 0
+    for i, ch in enumerate(text):
+        if inside:
+            if escaped:
+                escaped = False
+            elif ch == "\\":
+                escaped = True
+            elif ch == '"':
+                inside = False
+                last = text[start + 1:i] if depth == 1 else last
+        elif ch == '"':
+            inside, start = True, i
+        elif ch == ":" and depth == 1:
+            key = last
+        elif ch in "[{":
+            depth += 1
+            if depth > MAX_DEPTH:
+                return key
+        elif ch in "]}":
+            depth -= 1
+    return key
 
 
 def read(path: Path) -> dict | None:
     """The world a file holds, or None when there is no such file (a new world)."""
-    if not (path.exists() or path.is_symlink()):
+    if path.is_symlink() and not path.exists():
+        raise BtufError(f"{path}: a symbolic link to {os.readlink(path)}, which does not exist (fix the link, or "
+                        f"make the world it points at with `btuf world new {path} --scene S`)")
+    if not path.exists():
         return None
-    return decode(store.read_text(path, "world"), str(path))
+    hint = f"make one with `btuf world new {path} --scene S`"
+    return decode(store.read_text(path, "world", hint), str(path))
+
+
+def refuse_read_only(path: Path) -> None:
+    """A world file without write permission is kept as it is, like a read-only tree."""
+    store.refuse_read_only(path, path, "continue or change the world")
 
 
 def write(path: Path, doc: dict) -> None:
@@ -139,12 +281,19 @@ def capture(sim, simulator: str, scene_name: str | None, scene_path: str | None,
             "blackboard": blackboard(), "state": state}
 
 
-def restore(sim, doc: dict, scene_path: str | None, where: str) -> None:
-    """Put ``sim`` and the blackboard in the world ``doc`` holds (after a cleared blackboard)."""
+def restore(sim, doc: dict, scene_path: str | None, where: str, no_plugins: bool = False) -> None:
+    """Put ``sim`` and the blackboard in the world ``doc`` holds (after a cleared blackboard).
+    A file this machine did not write is checked first: by the simulator's own
+    ``check_state`` (optional), then by restoring it in a child process (``world_check``)."""
     from py_trees.blackboard import Blackboard
 
     from btuf_cli.errors import SimulatorError
 
+    if not marked(doc):
+        from btuf_cli.running import world_check
+
+        check_state(sim, doc, where)
+        world_check.check(doc, scene_path, where, no_plugins)
     Blackboard.clear()
     try:
         sim.restore(scene_path, doc["seed"], doc["state"])
@@ -157,6 +306,19 @@ def restore(sim, doc: dict, scene_path: str | None, where: str) -> None:
                              traceback.format_exc()) from None
     for key, value in doc["blackboard"].items():
         Blackboard.set(key, value)
+
+
+def check_state(sim, doc: dict, where: str) -> None:
+    """The simulator's own check of its saved state (``check_state``, optional), as one line."""
+    check = getattr(sim, "check_state", None)
+    if not callable(check):
+        return
+    try:
+        check(doc["state"])
+    except BtufError as exc:
+        raise BtufError(f"{where}: {exc}") from None
+    except Exception as exc:  # noqa: BLE001 - a state the check cannot even look at is damaged
+        raise BtufError(f"{where}: the simulator's saved state is damaged ({type(exc).__name__})") from None
 
 
 def start(sim, scene_path: str | None, seed: int, overrides: dict | None = None) -> None:

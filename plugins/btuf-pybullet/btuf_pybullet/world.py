@@ -16,7 +16,7 @@ from types import SimpleNamespace
 
 from btuf_cli.api import BtufError, SimulatorError
 
-from . import board, geom, png
+from . import board, geom, png, saved
 from .quiet_pybullet import p
 from .robot import Panda
 from .scene import DISTURBANCES, VARIABLES, bounds, load_scene
@@ -514,41 +514,34 @@ class World:
             },
         }
 
+    @staticmethod
+    def check_state(state: dict) -> None:
+        """Refuse a saved state that ``save`` could not have written (btuf_pybullet.saved)."""
+        saved.check(state)
+
     def restore(self, scene_path: str, seed: int, state: dict) -> None:
         """Rebuild the world from its scene and seed, then put back what ``save`` returned."""
-        import base64
-        import binascii
         import tempfile
 
-        try:
-            blob = base64.b64decode(state["bullet"], validate=True)
-            clock, steps = float(state["time"]), int(state["steps"])
-            contacts = {(int(b), int(k)): float(f) for b, k, f in state["contacts"]}
-            arm, fingers = [float(v) for v in state["arm_target"]], float(state["finger_target"])
-            start = {str(k): [float(v) for v in pos] for k, pos in state["start"].items()}
-            removed = [str(name) for name in state.get("removed", [])]
-            disturb = state.get("disturb")  # absent from world files of btuf 0.1
-            if disturb is not None:
-                pending = [int(i) for i in disturb["pending"]]
-                started = {str(k): float(v) for k, v in disturb["started"].items()}
-                slipping = [float(v) for v in disturb["slipping"]]
-        except (KeyError, TypeError, ValueError, AttributeError, binascii.Error):
-            raise BtufError("the saved PyBullet state is incomplete or damaged") from None
-        if len(arm) != 7 or not set(removed) <= {"obstacle"}:
-            raise BtufError("the saved PyBullet state does not fit this plugin's world")
+        values = saved.check(state)
+        disturb = values["disturb"]
         self.reset(scene_path, seed)
         if disturb is not None:
-            if not set(pending) <= set(range(len(self.scene.disturb))) or len(slipping) not in (0, 2):
-                raise BtufError("the saved PyBullet state does not fit this plugin's world")
-            self.pending = [self.scene.disturb[i] for i in pending]
-            self.started = started
+            if not set(disturb["pending"]) <= set(range(len(self.scene.disturb))):
+                raise BtufError("the saved PyBullet state's disturb.pending does not fit the scene's disturb list")
+            self.pending = [self.scene.disturb[i] for i in disturb["pending"]]
+            self.started = disturb["started"]
             if self.hidden_obstacle is not None and not any(d.what == "obstacle.appear" for d in self.pending):
                 self._appear()  # it appeared before the world was saved
-            if slipping:
-                self.slipping = slipping
+            if disturb["slipping"]:
+                self.slipping = disturb["slipping"]
                 self.robot.grip_force = SLIP_FORCE
-        for name in removed:
+        for name in values["removed"]:
             self._remove(name)
+        if set(values["start"]) != set(self._movables()):
+            raise BtufError(f"the saved PyBullet state's start must hold the start positions of "
+                            f"{' and '.join(sorted(self._movables()))}")
+        blob = values["blob"]
         with tempfile.TemporaryDirectory(prefix="btuf-world-") as folder:
             path = os.path.join(folder, "world.bullet")
             with open(path, "wb") as handle:
@@ -558,9 +551,10 @@ class World:
             except p.error as exc:
                 raise BtufError(f"PyBullet cannot restore the saved state ({exc}): it holds other bodies "
                                 "than the scene builds, or is damaged") from None
-        self.robot.command(arm)
-        self.robot.grip(fingers)
-        self.time, self.steps, self.contacts, self.start = clock, steps, contacts, start
+        self.robot.command(values["arm"])
+        self.robot.grip(values["fingers"])
+        self.time, self.steps, self.contacts = values["time"], values["steps"], values["contacts"]
+        self.start = values["start"]
 
     def change(self, setting: str, value: str | None) -> None:
         """Change the world between runs, as the operator in the thesis's experiment did."""
