@@ -128,6 +128,60 @@ def test_random_command_lines_never_crash_or_change_files_on_failure(built, tmp_
         assert files(folder) == before, argv
 
 
+# --- world files ------------------------------------------------------------------------
+
+JSON_VALUES = st.recursive(
+    st.none() | st.booleans() | st.integers() | st.integers(min_value=2 ** 63 - 2) | st.floats() | TEXT,
+    lambda inner: st.lists(inner, max_size=3) | st.dictionaries(TEXT, inner, max_size=3), max_leaves=8)
+WORLD_FIELDS = ["btuf_world", "simulator", "scene", "scene_sha256", "seed", "runs", "time", "blackboard", "state",
+                "checksum", "mark", "extra"]
+STATE_FIELDS = ["time", "steps", "facts", "bodies", "extra"]
+
+
+@st.composite
+def world_files(draw):
+    """A null world file changed the way a person or an attacker could: fields replaced,
+    added or removed (also inside its state), then the checksum and this machine's mark
+    made again (or not), or the text cut short."""
+    doc = {"btuf_world": 1, "simulator": "null", "scene": None, "scene_sha256": None, "seed": 0, "runs": 1,
+           "time": 0.05, "blackboard": {}, "state": {"time": 0.05, "steps": 3, "facts": {"done": True}, "bodies": {}}}
+    for _ in range(draw(st.integers(0, 3))):
+        field = draw(st.sampled_from(WORLD_FIELDS + ["state." + f for f in STATE_FIELDS]))
+        where, key = (doc["state"], field[6:]) if field.startswith("state.") and isinstance(doc.get("state"), dict) \
+            else (doc, field)
+        if draw(st.booleans()):
+            where[key] = draw(JSON_VALUES)
+        else:
+            where.pop(key, None)
+    from btuf_cli.running import world as worlds, world_key
+
+    if draw(st.booleans()):
+        try:
+            body = worlds._body(doc)
+        except (TypeError, ValueError):
+            body = None
+        if body is not None:
+            doc["checksum"] = worlds.hashlib.sha256(body).hexdigest()
+            doc["mark"] = world_key.mark(body)
+    text = json.dumps(doc, sort_keys=True)
+    return text[:draw(st.integers(0, len(text)))] if draw(st.integers(0, 9)) == 0 else text
+
+
+@given(text=world_files())
+def test_any_world_file_is_used_or_refused_in_one_line(built, tmp_path_factory, text):
+    folder = tmp_path_factory.mktemp("fuzz-world")
+    shutil.copytree(built, folder, dirs_exist_ok=True)
+    world = folder / "w.json"
+    world.write_text(text)
+    for argv in (["world", "show", world], ["run", folder / "t.toml", "--world", world, "--max-ticks", "20"]):
+        before = files(folder)
+        code, out, err = run_btuf(*argv)
+        check(code, out, err)
+        assert code in ((0, 2) if argv[0] == "world" else (0, 1, 2)), (argv, code, err)  # 1: the tree failed
+        if code == 2:
+            assert files(folder) == before, argv
+
+
 # --- a stateful editor --------------------------------------------------------------
 
 
