@@ -264,14 +264,16 @@ def _run(tree, scene, simulator, seed, gui, repeat, episodes, jobs, max_ticks, t
             summary["goal_required"] = True
         if interrupted:
             summary["interrupted"] = True
-        saved_world = results[0].get("world_file") if world is not None else None
-        _record(tree, summary, count, repeat, None if saved_world is None else (world, saved_world))
+        if world is not None and "world_file" in results[0]:  # first: also after a failure, a limit or Ctrl-C
+            _record(tree, summary, count, repeat, (world, results[0]["world_file"]))
     _write_trace(trace, results, btlog, document, registry)
     if not results:
         print("btuf: interrupted", file=sys.stderr)
         raise typer.Exit(130)
     if demo_node is not None:
         _write_demo(demo_path, results[0], document.nodes[demo_node], str(tree), simulator, scene_name, seed)
+    if world is None:
+        _record(tree, summary, count, repeat)
     if as_json:
         print(json.dumps(summary, ensure_ascii=False))
     required_by = "--require-goal" if require_goal else "the tree's require-goal setting"

@@ -5,8 +5,15 @@ fails, the operator adapts it, and the next run continues where the last one lef
 world. A world file holds that world between btuf commands: which simulator, scene
 (and the scene file's fingerprint) and seed it came from, the simulator's own saved
 state (``save()``/``restore()``, optional in the simulator interface), the blackboard,
-and a checksum. It is JSON, written like tree files (a temporary file renamed over
-it, under the file's lock), with no history: the tree's history records the runs.
+a checksum, and the mark of the machine that wrote it (``world_key``). It is JSON,
+written like tree files (a temporary file renamed over it, under the file's lock), with
+no history: the tree's history records the runs, together with the world file
+(``transaction.record_run``).
+
+A world file may come from someone else, so ``decode`` checks every field (types,
+finite numbers, ranges, nesting), the simulator checks its own state (``check_state``),
+and a file without this machine's mark is restored in a child process first
+(``world_check``): a damaged or crafted file is one line, exit 2, never a crash.
 
 Only the standard library is imported here; py_trees only inside the functions that
 move the blackboard, which run next to a simulator anyway.
