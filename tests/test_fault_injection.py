@@ -78,15 +78,18 @@ def _view(folder: Path) -> dict:
     return seen
 
 
-def _agree(folder: Path) -> None:
-    """The invariant: each tree's last recorded change left exactly the file there is."""
+def _agree(folder: Path, runs: bool = False) -> None:
+    """The invariant: each tree's last recorded change left exactly the file there is; after
+    ``runs``, each world file counts the runs t.toml's history records with it."""
     for path in folder.glob("*.toml"):
         changes = [e for e in history.entries(path) if e.get("op") in history.CHANGES]
         assert changes, f"{path.name} has no recorded creation"
         assert changes[-1]["after"] == fingerprint(path.read_text()), f"{path.name} and its history disagree"
-    runs = [Path(e["world"]["file"]).name for e in history.entries(folder / "t.toml") if e.get("op") == "run" and "world" in e]
-    for world in folder.glob("*.json"):  # a world file counts the runs the history records with it
-        assert json.loads(world.read_text())["runs"] == runs.count(world.name), f"{world.name} and the history disagree"
+    if not runs:  # `new --force` starts a fresh history: the world's runs are not in it any more
+        return
+    recorded = [Path(e["world"]["file"]).name for e in history.entries(folder / "t.toml") if "world" in e]
+    for world in folder.glob("*.json"):
+        assert json.loads(world.read_text())["runs"] == recorded.count(world.name), f"{world.name} and the history disagree"
 
 
 @pytest.mark.parametrize("name", list(COMMANDS))
@@ -116,7 +119,7 @@ def test_every_write_fails_or_dies_cleanly(base, tmp_path, name):
                 assert _state(folder) == start, f"{where}: a failed command changed a file"
             view = _view(folder)
             assert view in (before, after), where
-            _agree(folder)
+            _agree(folder, runs=name.startswith("run"))
             for tree in TREES(folder):  # the next writer settles what the dead one left
                 transaction.settle(tree)
                 log = history.path_for(tree)
