@@ -89,8 +89,11 @@ def test_a_world_file_with_a_wrong_field_is_one_line_naming_it(world, tree, name
     assert str(world) in refused(world, "world", "set", world, "fact.done=true", says=says)
 
 
-def test_100000_nested_lists_are_one_line_naming_the_field(world, tree):
-    text = forged(good(world)).replace('"blackboard":{}', '"blackboard":{"/x":' + "[" * 100_000 + "]" * 100_000 + "}")
+@pytest.mark.parametrize("depth", [980, 100_000])  # 980: parsed, but deeper than a checksum can encode
+def test_deeply_nested_lists_are_one_line_naming_the_field(world, tree, depth):
+    doc = good(world)
+    doc["blackboard"] = {"/x": 0}
+    text = forged(doc).replace('"blackboard":{"/x":0}', '"blackboard":{"/x":' + "[" * depth + "]" * depth + "}")
     world.write_text(text)
     refused(world, "world", "show", world, says="blackboard is nested too deeply")
     refused(world, "run", tree, "--world", world, says="blackboard is nested too deeply")

@@ -95,6 +95,10 @@ def decode(text: str, where: str) -> dict:
     for key in ("checksum", "mark"):
         if key in doc and not _is_hex(doc[key]):
             raise BtufError(f"{where}: the world file's {key} must be 64 hexadecimal digits")
+    for key in doc:  # before the checksum, which would nest as deep as the data
+        problem = data_problem(doc[key], key)
+        if problem:
+            raise BtufError(f"{where}: the world file's {problem}")
     if doc["checksum"] != _checksum(doc):
         raise BtufError(f"{where}: the world file is damaged (its checksum does not match; was it edited?)")
     _check_fields(doc, where)
@@ -146,22 +150,20 @@ def _check_fields(doc: dict, where: str) -> None:
     for key in ("blackboard", "state"):
         if not isinstance(doc[key], dict):
             wrong(key, "an object")
-        problem = data_problem(doc[key], key)
-        if problem:
-            raise BtufError(f"{where}: the world file's {problem}")
     _check_shown(doc["state"], wrong)
 
 
-def data_problem(value, field: str, depth: int = 0) -> str | None:
+def data_problem(value, field: str, depth: int = 0, top: str | None = None) -> str | None:
     """What is wrong with JSON data (``field problem``), or None: no number that is not
     finite (JSON has none; Python's parser reads NaN and Infinity), no nesting beyond MAX_DEPTH."""
+    top = top or field
     if depth > MAX_DEPTH:
-        return f"{field} is nested too deeply (more than {MAX_DEPTH} levels)"
+        return f"{top} is nested too deeply (more than {MAX_DEPTH} levels)"
     if isinstance(value, float) and not math.isfinite(value):
         return f"{field} must be a finite number, not {value}"
     items = value.items() if isinstance(value, dict) else enumerate(value) if isinstance(value, list) else ()
     for key, item in items:
-        problem = data_problem(item, f"{field}[{key!r}]" if isinstance(key, str) else f"{field}[{key}]", depth + 1)
+        problem = data_problem(item, f"{field}[{key!r}]" if isinstance(key, str) else f"{field}[{key}]", depth + 1, top)
         if problem:
             return problem
     return None

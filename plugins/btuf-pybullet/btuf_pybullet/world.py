@@ -538,7 +538,7 @@ class World:
                 self.robot.grip_force = SLIP_FORCE
         for name in values["removed"]:
             self._remove(name)
-        if set(values["start"]) != set(self._movables()):
+        if not set(self._movables()) <= set(values["start"]):  # a removed body keeps its start
             raise BtufError(f"the saved PyBullet state's start must hold the start positions of "
                             f"{' and '.join(sorted(self._movables()))}")
         blob = values["blob"]
