@@ -133,11 +133,11 @@ def checked(text: str, scene: str) -> str:
     return "ok"
 
 
-@pytest.mark.slow
-def test_hundreds_of_damaged_world_files_are_restored_or_refused(made):
+def restored_or_refused(made, count: int) -> None:
+    """``count`` seeded corruptions of a world file: each restores or is refused in one line."""
     _, text, scene = made
     with ThreadPoolExecutor(2) as pool:  # the children's time is mostly Python's start
-        outcomes = list(pool.map(lambda seed: checked(corrupt(text, seed), scene), range(300)))
+        outcomes = list(pool.map(lambda seed: checked(corrupt(text, seed), scene), range(count)))
     crashed = [o for o in outcomes if "crashed a test process" in o]
     assert crashed, "no corruption crashed PyBullet: this test no longer shows the child check's worth"
     assert all(o == "ok" or o.startswith(("w.json: ", "damaged world file w.json: ")) for o in outcomes)
@@ -145,11 +145,21 @@ def test_hundreds_of_damaged_world_files_are_restored_or_refused(made):
 
 
 @pytest.mark.slow
+def test_damaged_world_files_are_restored_or_refused(made):
+    restored_or_refused(made, 60)  # a third of them reach the child process (about 10 s)
+
+
+@pytest.mark.acceptance
+def test_hundreds_of_damaged_world_files_are_restored_or_refused(made):
+    restored_or_refused(made, 300)  # make acceptance (1.5-3.5 min)
+
+
+@pytest.mark.slow
 def test_a_handful_of_crafted_world_files_through_btuf(made, btuf, tmp_path):
     folder, text, scene = made
     btuf("new", "t.toml", check=0)
     btuf("add-action", "t.toml", "FreeArmFromUnderneathTable", check=0)
-    seeds = [seed for seed in range(4, 200, 6) if "crashed" in checked(corrupt(text, seed), scene)][:3] + [1, 5]
+    seeds = [seed for seed in range(4, 100, 6) if "crashed" in checked(corrupt(text, seed), scene)][:3] + [1, 5]
     for seed in seeds:
         world = tmp_path / f"w{seed}.json"
         world.write_text(corrupt(text, seed))
