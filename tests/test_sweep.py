@@ -111,7 +111,7 @@ def test_results_file_survives_a_torn_last_line(tmp_path):
     out = results.Appender(path, header, keep)
     out.add(record(0, 1, False))
     out.close()
-    assert [r["episode"] for r in results.read(path)[1]] == [0, 1]
+    assert [r["episode"] for _, r in results.read(path)[1]] == [0, 1]
     assert path.read_bytes().count(b"\n") == 3
 
 
@@ -329,7 +329,7 @@ def test_ctrl_c_right_after_a_line_is_written_keeps_the_file(tmp_path, monkeypat
         appender.add({"episode": 0})
     monkeypatch.setattr(os, "fsync", real)
     appender.close()
-    assert [r["episode"] for r in results.read(path)[1]] == [0]
+    assert [r["episode"] for _, r in results.read(path)[1]] == [0]
     empty = results.Appender(tmp_path / "e.results.jsonl", {"btuf_sweep": results.FORMAT}, 0)
     empty.close()  # created, no episode: removed
     assert not (tmp_path / "e.results.jsonl").exists()
@@ -419,3 +419,139 @@ def test_commands_import_no_sweep_machinery():
             " if m in sys.modules))")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert proc.returncode == 0 and proc.stdout.strip() == "", proc.stdout + proc.stderr
+
+
+# --- --resume with a results file that cannot be trusted ----------------------------
+
+
+SWEPT = ["sweep", "w.toml", "--simulator", "null", "--episodes", "10", "-o", "r.json"]
+
+
+@pytest.fixture(scope="module")
+def finished_sweep(tmp_path_factory):
+    import os
+
+    folder = tmp_path_factory.mktemp("swept")
+    cwd = os.getcwd()
+    os.chdir(folder)  # the tree is named as a person names it, relative to the folder
+    try:
+        for argv in (["new", "w.toml"], ["add-action", "w.toml", "Wait"], SWEPT):
+            assert run_btuf(*argv)[0] == 0
+    finally:
+        os.chdir(cwd)
+    return folder
+
+
+@pytest.fixture
+def swept(finished_sweep, tmp_path, monkeypatch):
+    """A finished sweep of 10 episodes in the null world: (its command line, its results
+    file: the header on line 1, episode N on line N + 2)."""
+    import shutil
+
+    shutil.copytree(finished_sweep, tmp_path, dirs_exist_ok=True)
+    monkeypatch.chdir(tmp_path)
+    return SWEPT, tmp_path / "r.results.jsonl"
+
+
+def folder_files(folder) -> dict:
+    return {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()}
+
+
+def test_a_repeated_line_counts_once_with_a_note(swept):
+    argv, path = swept
+    lines = path.read_text().splitlines(keepends=True)
+    path.write_text("".join(lines + lines[1:6]))  # episodes 0-4 again, the same
+    code, _, err = run_btuf(*argv, "--resume")
+    assert code == 0, err
+    assert "line 12 repeats line 2 (and 4 more); each episode counts once" in err
+    assert "resuming: 10 of 10 episodes done, 0 to run" in err and "10 of 10 succeeded" in err
+    report = json.loads((path.parent / "r.json").read_text())
+    assert report["finished_episodes"] == 10 and report["summary"][0]["episodes"] == 10
+
+
+def _replace(number, **fields):
+    """The results file with fields of line ``number`` changed."""
+    def change(lines):
+        lines[number - 1] = json.dumps({**json.loads(lines[number - 1]), **fields}) + "\n"
+        return lines
+    return change
+
+
+def _line(number, text):
+    def change(lines):
+        lines[number - 1] = text
+        return lines
+    return change
+
+
+@pytest.mark.parametrize("change, words", [
+    (lambda lines: lines + [json.dumps({**json.loads(lines[4]), "result": "FAILURE"}) + "\n"],
+     "line 12: episode 3 of tree 0 is already on line 5, with other results"),
+    (_replace(11, episode=12), "line 11: episode: 12 is out of range (0 to 9)"),
+    (_replace(11, cell=1), "line 11: cell: 1 is out of range (0 to 0)"),
+    (_replace(6, tree=[0]), "line 6: tree: [0] is not a whole number"),
+    (_replace(6, seed=99), "line 6: seed: 99 is not the seed of episode 4 (4)"),
+    (_replace(6, vary={"object.mass": 1.0}), "line 6: vary: {'object.mass': 1.0} is not what episode 4 draws"),
+    (_replace(6, result="WON"), "line 6: result: 'WON' is not one of SUCCESS, FAILURE"),
+    (_replace(6, ticks=-1), "line 6: ticks: -1 is out of range (at least 0)"),
+    (_replace(6, sim_time=float("nan")), "line 6: sim_time: not a finite number"),
+    (_replace(6, world=[]), "line 6: world: [] is not a JSON object"),
+    (_replace(6, extra=1), "line 6: unknown field 'extra'"),
+    (_line(5, "not json\n"), "line 5: not JSON (Expecting value)"),
+    (_line(6, "[]\n"), "line 6: not a JSON object ([])"),
+    (_line(6, "{}\n"), "line 6: no field 'tree'"),
+    (_line(6, "\n"), "line 6: an empty line"),
+    (lambda lines: _line(6, lines[5].replace('"ticks":2', '"ticks":' + "9" * 5000))(lines),
+     "line 6: ticks: not a finite number"),
+    (lambda lines: _line(6, lines[5].replace('"world":null', '"world":' + "[" * 100000 + "]" * 100000))(lines),
+     "line 6: nested too deeply"),
+])
+def test_a_line_that_cannot_be_trusted_is_refused_with_its_number(swept, change, words):
+    """Never counted, never silently dropped (with the lines after it): exit 2, one line,
+    every file as it was."""
+    argv, path = swept
+    path.write_text("".join(change(path.read_text().splitlines(keepends=True))))
+    before = folder_files(path.parent)
+    code, out, err = run_btuf(*argv, "--resume")
+    assert code == 2 and out == "" and err.count("\n") == 1, err
+    assert err.startswith(f"btuf: error: r.results.jsonl {words}"), err
+    assert folder_files(path.parent) == before
+
+
+def test_a_torn_last_line_is_run_again(swept):
+    argv, path = swept
+    path.write_bytes(path.read_bytes()[:-20])  # the last episode's line lost its end
+    code, _, err = run_btuf(*argv, "--resume")
+    assert code == 0, err
+    assert "resuming: 9 of 10 episodes done, 1 to run" in err
+    _, lines, _ = results.read(path)
+    assert [r["episode"] for _, r in lines] == list(range(10))
+
+
+def test_a_file_that_is_no_results_file_is_left_alone(swept):
+    argv, path = swept
+    notes = path.parent / "notes.txt"
+    for text in (b"my notes\nsecond line\n", b"one line, no newline", b"\x89PNG\r\n\x1a\n\x00"):
+        notes.write_bytes(text)
+        code, _, err = run_btuf(*argv, "--results", "notes.txt", "--resume")
+        assert code == 2 and err == "btuf: error: notes.txt: not a btuf sweep results file\n"
+        assert notes.read_bytes() == text
+
+
+def test_a_sweep_writes_no_line_that_resume_would_refuse():
+    plan = results.Plan(trees=1, cells=1, episodes=2, seed=0, drawn=lambda c, e: {})
+    good = {"tree": 0, "cell": 0, "episode": 1, "seed": 1, "vary": {}, "result": "SUCCESS", "ticks": 3,
+            "sim_time": 0.1, "failed_node": None, "reason": None, "goal_met": None, "world": None}
+    assert results.written(good, plan) == good
+    blown_up = results.written({**good, "world": {"object": [float("nan"), 0.0, 0.0]}}, plan)
+    assert blown_up["world"] == {"error": "the end state holds a number that is not finite"}
+    with pytest.raises(BtufError, match="episode with seed 1: cannot be recorded: .*sim_time: not a finite") as caught:
+        results.written({**good, "sim_time": float("inf")}, plan)
+    assert caught.value.code == 3  # the simulator's fault, not the user's
+
+
+def test_a_header_with_unreadable_software_versions_is_one_line():
+    said = results.differences({"software": "0.1.0"}, {"software": {"btuf-cli": "0.1.0"}})
+    assert said.endswith("no readable software versions")
+    said = results.differences({"software": {"btuf-cli": "0.1\n0"}}, {"software": {"btuf-cli": "0.1.0"}})
+    assert "\n" not in said and "'0.1\\n0' then, 0.1.0 now" in said

@@ -115,9 +115,18 @@ def sweep_cmd(
     # episode-major order: an interrupted sweep holds paired results of every tree
     plan = [(t, c, e) for c in range(len(cells)) for e in range(episodes) for t in range(len(trees))]
 
+    def overrides(cell: int, episode: int) -> dict | None:
+        return variation.overrides(seed + episode, cells[cell])
+
+    def drawn(cell: int, episode: int) -> dict:
+        """The values a results line records: the overrides less the disturbances."""
+        return {k: v for k, v in (overrides(cell, episode) or {}).items() if k != "disturb"}
+
+    expect = stored.Plan(len(trees), len(cells), episodes, seed, drawn, max_ticks)
+
     with store.locked(store.target(results)):  # one sweep at a time writes a results file
-        found, records, keep = stored.read(results)
-        if found is not None and not records:  # a sweep killed before its first episode: nothing to keep
+        found, lines, keep = stored.read(results)
+        if found is not None and not lines:  # a sweep killed before its first episode: nothing to keep
             try:
                 results.unlink()
             except OSError as exc:
@@ -129,9 +138,15 @@ def sweep_cmd(
         if found is not None and found != header:
             raise BtufError(f"{results}: holds a different sweep ({stored.differences(found, header)}); "
                             "give another --results or remove it")
+        records, repeats = stored.finished(results, lines, expect)
+        if repeats:
+            number, first = repeats[0]
+            more = f" (and {len(repeats) - 1} more)" if len(repeats) > 1 else ""
+            print(f"btuf: note: {results} line {number} repeats line {first}{more}; each episode counts once",
+                  file=sys.stderr)
         done = {(r["tree"], r["cell"], r["episode"]) for r in records}
         todo = [key for key in plan if key not in done]
-        tasks = [(t, seed + e, e, variation.overrides(seed + e, cells[c])) for t, c, e in todo]
+        tasks = [(t, seed + e, e, overrides(c, e)) for t, c, e in todo]
         if resume and records:
             print(f"btuf: resuming: {len(done)} of {len(plan)} episodes done, {len(todo)} to run", file=sys.stderr)
         appender = stored.Appender(results, header, keep)
@@ -148,10 +163,10 @@ def sweep_cmd(
             if data.get("stopped") == "interrupted" or data.get("skipped"):
                 return  # stopped halfway: run again on --resume
             t, c, e = todo[n]
-            vary_values = {k: v for k, v in (data.get("vary") or {}).items() if k != "disturb"}
-            record = {"tree": t, "cell": c, "episode": e, "seed": data["seed"], "vary": vary_values,
+            record = {"tree": t, "cell": c, "episode": e, "seed": data["seed"], "vary": drawn(c, e),
                       **{k: data.get(k) for k in ("result", "ticks", "sim_time", "failed_node", "reason",
                                                   "goal_met", "world")}}
+            record = stored.written(record, expect)
             appender.add(record)
             records.append(record)
             progress.done_one(data)
@@ -174,7 +189,8 @@ def sweep_cmd(
     for line in reports.lines(report):
         print(line, file=sys.stderr)
     if interrupted:
-        kept = len(stored.read(results)[1])  # the file's word: Ctrl-C may land between a write and the list
+        # the file's word: Ctrl-C may land between a line's write and the list
+        kept = len(stored.finished(results, stored.read(results)[1], expect)[0])
         if kept:
             print(f"btuf: interrupted: {kept} of {len(plan)} episodes are in {results}; "
                   "run the same command with --resume to finish", file=sys.stderr)

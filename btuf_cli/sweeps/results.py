@@ -4,7 +4,9 @@ that says which sweep it belongs to.
 Append-only under the file's lock (``store.locked``: one sweep writes it at a time, and
 the kernel drops the lock of a killed one); each line is written in one ``write`` and
 synced, so a crash (kill -9, power loss) leaves at most a torn last line, which reading
-ignores and the next append cuts off. ``--resume`` reads what is there and runs the rest.
+ignores and the next append cuts off. ``--resume`` reads what is there and runs the rest:
+the file is not trusted, so every other line is checked against the sweep's plan, and one
+that cannot be trusted is refused with its line number rather than counted or dropped.
 """
 
 from __future__ import annotations
@@ -12,38 +14,129 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
-from btuf_cli.document import store
-from btuf_cli.errors import BtufError
+from btuf_cli.document import schema, store
+from btuf_cli.errors import BtufError, SimulatorError
 
 FORMAT = 1
 
 
-def read(path: Path) -> tuple[dict | None, list[dict], int]:
-    """(header, records, length of the intact part in bytes); (None, [], 0) for no file."""
+#: A finished episode's line: every field, as the sweep writes it.
+FIELDS = ("tree", "cell", "episode", "seed", "vary", "result", "ticks", "sim_time", "failed_node", "reason",
+          "goal_met", "world")
+RESULTS = ("SUCCESS", "FAILURE")
+_HEADER_START = b'{"btuf_sweep":'  # how every header line starts (its keys are sorted)
+
+
+def read(path: Path) -> tuple[dict | None, list[tuple[int, dict]], int]:
+    """(header, [(line number, record)], length of the intact part in bytes); (None, [], 0)
+    for no file or an empty one. Every complete line must be JSON (the records are checked
+    against the sweep by ``finished``); only a last line without its newline, torn by a
+    crash mid-write, is left out, for the next append to cut off."""
     try:
         data = path.read_bytes()
     except FileNotFoundError:
         return None, [], 0
     except OSError as exc:
         raise store.os_error(path, exc, "read the results file") from None
-    header, records, good = None, [], 0
-    for line in data.splitlines(keepends=True):
-        if not line.endswith(b"\n"):
-            break  # torn by a crash
-        try:
-            item = json.loads(line)
-        except (ValueError, UnicodeDecodeError):
-            break
-        if header is None:
-            if not isinstance(item, dict) or item.get("btuf_sweep") != FORMAT:
-                raise BtufError(f"{path}: not a btuf sweep results file")
-            header = item
-        else:
-            records.append(item)
-        good += len(line)
-    return header, records, good
+    *complete, torn = data.split(b"\n")
+    if not complete:  # one line, torn: the header of a sweep killed as it started, or another file
+        if torn[:len(_HEADER_START)] != _HEADER_START[:len(torn)]:
+            raise BtufError(f"{path}: not a btuf sweep results file")
+        return None, [], 0
+    try:
+        header = schema.json_value(complete[0], str(path))
+    except BtufError:
+        header = None
+    if not isinstance(header, dict) or header.get("btuf_sweep") != FORMAT:
+        raise BtufError(f"{path}: not a btuf sweep results file")
+    lines = []
+    for number, line in enumerate(complete[1:], 2):
+        if not line:
+            raise BtufError(f"{path} line {number}: an empty line (each line after the header is one finished episode)")
+        lines.append((number, schema.json_value(line, f"{path} line {number}")))
+    return header, lines, len(data) - len(torn)
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What a sweep's records may say: how many trees, grid cells and episodes, each
+    episode's seed (``seed`` + its index), the scene values a cell's episode draws
+    (``drawn(cell, episode)``) and ``--max-ticks``."""
+
+    trees: int
+    cells: int
+    episodes: int
+    seed: int
+    drawn: Callable[[int, int], dict]
+    max_ticks: int | None = None
+
+
+def check_record(item, plan: Plan, at: str) -> dict:
+    """One finished episode, checked field by field against the sweep's plan."""
+    schema.fields(item, at, FIELDS)
+    schema.whole(item["tree"], f"{at}: tree", 0, plan.trees - 1)
+    cell = schema.whole(item["cell"], f"{at}: cell", 0, plan.cells - 1)
+    episode = schema.whole(item["episode"], f"{at}: episode", 0, plan.episodes - 1)
+    of = f"episode {episode}" + (f" of cell {cell}" if plan.cells > 1 else "")
+    seed = item["seed"]
+    if not isinstance(seed, int) or isinstance(seed, bool) or seed != plan.seed + episode:
+        raise BtufError(f"{at}: seed: {schema.shown(seed)} is not the seed of {of} ({plan.seed + episode})")
+    vary = item["vary"]
+    if not isinstance(vary, dict) or not all(map(schema.is_number, vary.values())) or vary != plan.drawn(cell, episode):
+        raise BtufError(f"{at}: vary: {schema.shown(vary)} is not what {of} draws")
+    schema.choice(item["result"], f"{at}: result", RESULTS)
+    schema.whole(item["ticks"], f"{at}: ticks", 0, plan.max_ticks)
+    schema.number(item["sim_time"], f"{at}: sim_time", 0.0)
+    schema.text(item["failed_node"], f"{at}: failed_node", none=True)
+    schema.text(item["reason"], f"{at}: reason", none=True)
+    schema.flag(item["goal_met"], f"{at}: goal_met", none=True)
+    world = item["world"]
+    if world is not None and not isinstance(world, dict):
+        raise BtufError(f"{at}: world: {schema.shown(world)} is not a JSON object")
+    if not schema.finite_data(world):
+        raise BtufError(f"{at}: world: holds a number that is not finite")
+    return item
+
+
+def finished(path: Path, lines: list[tuple[int, dict]], plan: Plan) -> tuple[list[dict], list[tuple[int, int]]]:
+    """The finished episodes ``lines`` (``read``'s) hold, each once, and the (line, earlier
+    line) of every line that repeats an earlier one exactly; a line that cannot be trusted
+    (a field wrong, an episode outside the plan, an episode again with another result) is
+    a BtufError naming the file and the line."""
+    seen: dict[tuple, tuple[int, dict]] = {}
+    repeats = []
+    for number, item in lines:
+        at = f"{path} line {number}"
+        check_record(item, plan, at)
+        key = (item["tree"], item["cell"], item["episode"])
+        if key in seen:
+            first, earlier = seen[key]
+            if earlier != item:
+                cell = f" in cell {key[1]}" if plan.cells > 1 else ""
+                raise BtufError(f"{at}: episode {key[2]} of tree {key[0]}{cell} is already on line {first}, "
+                                "with other results")
+            repeats.append((number, first))
+            continue
+        seen[key] = (number, item)
+    return [item for _, item in seen.values()], repeats
+
+
+def written(record: dict, plan: Plan) -> dict:
+    """``record`` as the sweep appends it, checked as ``--resume`` will read it back, so that
+    btuf never writes a line it would refuse: an end state of the world that holds a number
+    that is not finite (a simulation blown up) is kept as an error in its place; anything
+    else wrong is the simulator's fault (exit 3)."""
+    plain = json.loads(json.dumps(record))
+    if not schema.finite_data(plain["world"]):
+        plain["world"] = {"error": "the end state holds a number that is not finite"}
+    try:
+        return check_record(plain, plan, "the episode's results")
+    except BtufError as exc:
+        raise SimulatorError(f"episode with seed {record.get('seed')}: cannot be recorded: {exc}") from None
 
 
 def provenance(scene_path: str | None, registry) -> dict:
@@ -68,11 +161,20 @@ def differences(found: dict, wanted: dict) -> str:
     said = [words for key, words in _PARTS.items() if found.get(key) != wanted.get(key)]
     if "software" not in found:
         said.append("written by an earlier btuf")
+    elif not isinstance(found["software"], dict):
+        said.append("no readable software versions")
     else:
         then, now = found["software"], wanted["software"]
-        said += [f"{name} {then.get(name) or 'absent'} then, {now.get(name) or 'absent'} now"
+        said += [f"{_word(name)} {_word(then.get(name))} then, {_word(now.get(name))} now"
                  for name in sorted(set(then) | set(now)) if then.get(name) != now.get(name)]
     return "; ".join(said) or "its header differs"
+
+
+def _word(value) -> str:
+    """A name or version from a header, as one line says it."""
+    if not value:
+        return "absent"
+    return value if isinstance(value, str) and value.isprintable() else schema.shown(value)
 
 
 class Appender:
