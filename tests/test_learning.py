@@ -50,12 +50,47 @@ def test_demo_round_trip_and_fingerprint(tmp_path):
     (demo_text([dict(r, t=1.0) for r in reach_samples()]), "time does not increase"),
     ('{"format": "something"}\n', "must be the header"),
     (demo_text().replace('"orientation":[1.0,0.0,0.0,0.0]', '"orientation":[2.0,0.0,0.0,0.0]', 1), "no unit quaternion"),
-    (demo_text().replace('"gripper":0.08,', '', 3).replace('"position":', '"place":', 1), "position must be"),
+    (demo_text().replace('"gripper":0.08,', '', 3).replace('"position":', '"place":', 1), "line 1: bodies.object: no field 'position'"),
 ])
 def test_bad_demonstrations_are_refused_naming_why(text, needle):
     with pytest.raises(BtufError, match=None) as info:
         demo.parse(text.encode(), "d.jsonl")
     assert needle in str(info.value) and str(info.value).startswith("d.jsonl")
+
+
+def _edited(number, pattern, value):
+    """demo_text() with ``pattern`` on line ``number`` replaced by ``value`` (once)."""
+    import re
+
+    lines = demo_text().split("\n")
+    lines[number - 1] = re.sub(pattern, lambda _: value, lines[number - 1], count=1)
+    return "\n".join(lines)
+
+
+@pytest.mark.parametrize("text, needle", [
+    (_edited(4, r'"t":[^,]+', '"t":' + "9" * 5000), "d.jsonl line 4: t: not a finite number"),
+    (_edited(4, r'"t":[^,]+', '"t":NaN'), "d.jsonl line 4: t: not a finite number"),
+    (_edited(4, r'"t":[^,]+', '"t":Infinity'), "d.jsonl line 4: t: not a finite number"),
+    (_edited(4, r'"t":[^,]+', '"t":1e999'), "d.jsonl line 4: t: not a finite number"),
+    (_edited(4, r'"gripper":[^,]+', '"gripper":-' + "9" * 5000), "d.jsonl line 4: gripper: not a finite number"),
+    (_edited(4, r'"position":\[[^,]+', '"position":[NaN'), "d.jsonl line 4: position[0]: not a finite number"),
+    (_edited(4, r'"joints":\[[^]]*\]', '"joints":' + "[" * 100000 + "]" * 100000), "d.jsonl line 4: nested too deeply"),
+    (_edited(4, r'"t":', '"velocity":[0,0,0],"t":'), "d.jsonl line 4: unknown field 'velocity'"),
+    (_edited(4, r'"t":[^,]+,', ''), "d.jsonl line 4: no field 't'"),
+    (_edited(1, r'"seed":0', '"seed":1.5'), "d.jsonl line 1: seed: 1.5 is not a whole number"),
+    (_edited(1, r'"seed":0', '"seed":' + "9" * 5000), "d.jsonl line 1: seed: not a finite number"),
+    (_edited(1, r'"simulator":"pybullet"', '"simulator":[1]'), "d.jsonl line 1: simulator: [1] is not a string"),
+    (_edited(1, r'"version":1', '"version":true'), "d.jsonl: demonstration format version True"),
+    (_edited(1, r'"position":\[[^,]+', '"position":[Infinity'),
+     "d.jsonl line 1: bodies.object.position[0]: not a finite number"),
+    (_edited(1, r'"bodies":', '"bodies":' + '{"a":' * 50000 + "1" + "}" * 50000 + ',"x":'), "d.jsonl line 1: nested too deeply"),
+])
+def test_a_demonstration_is_checked_field_by_field(text, needle):
+    """Numbers of 5000 digits, NaN, Infinity, 1e999, deep nesting, fields of the wrong type
+    or unknown: one BtufError naming the file, the line and the field."""
+    with pytest.raises(BtufError) as info:
+        demo.parse(text.encode(), "d.jsonl")
+    assert str(info.value).startswith(needle) and "\n" not in str(info.value), str(info.value)
 
 
 def test_frames_round_trip():
@@ -156,12 +191,19 @@ def test_skills_path_folders_are_read(demos, tmp_path_factory):
     (["teach", "Reach", "d.jsonl", "--achieves", "not a fact"], "not a fact name"),
     (["teach", "Reach", "missing.jsonl"], "no such demonstration"),
     (["teach", "Reach", "d.jsonl", "-o", "r.txt"], "ends in .toml"),
+    (["teach", "Reach", "huge.jsonl"], "huge.jsonl line 4: t: not a finite number"),
+    (["teach", "Reach", "deep.jsonl"], "deep.jsonl line 4: nested too deeply"),
+    (["teach", "Reach", "named.jsonl"], "named.jsonl line 1: simulator: [1] is not a string"),
+    (["demo", "show", "deep.jsonl", "-o", "d.png"], "deep.jsonl line 4: nested too deeply"),
 ])
 def test_bad_input_exits_2_with_one_line_and_writes_nothing(demos, args, needle):
     (demos / "empty.jsonl").write_text("")
     (demos / "cut.jsonl").write_text(demo_text()[:-30])
     (demos / "few.jsonl").write_text(demo_text(reach_samples()[:4]))
     (demos / "still.jsonl").write_text(demo_text([dict(r, t=5.0) for r in reach_samples()]))
+    (demos / "huge.jsonl").write_text(_edited(4, r'"t":[^,]+', '"t":' + "9" * 5000))
+    (demos / "deep.jsonl").write_text(_edited(4, r'"joints":\[[^]]*\]', '"joints":' + "[" * 100000 + "]" * 100000))
+    (demos / "named.jsonl").write_text(_edited(1, r'"simulator":"pybullet"', '"simulator":[1]'))
     before = sorted(p.name for p in demos.rglob("*"))
     proc = btuf(demos, *args)
     assert proc.returncode == 2, proc.stderr

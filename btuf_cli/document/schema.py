@@ -56,6 +56,11 @@ def shown(value) -> str:
     return text if len(text) <= 40 else text[:37] + "..."
 
 
+def said(value: str) -> str:
+    """A name from a file as one line says it: itself where printable, else quoted."""
+    return value if isinstance(value, str) and value.isprintable() else shown(value)
+
+
 def finite_data(value) -> bool:
     """Whether every number in JSON-like data is finite (walked without recursion)."""
     stack = [value]
@@ -87,14 +92,15 @@ def is_number(value) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
-def whole(value, at: str, low: int = 0, high: int | None = None) -> int:
-    """A whole number from ``low`` to ``high`` (None: no upper end)."""
+def whole(value, at: str, low: int | None = 0, high: int | None = None) -> int:
+    """A whole number from ``low`` to ``high`` (None: no end there)."""
     if isinstance(value, float) and not math.isfinite(value):
         raise BtufError(f"{at}: not a finite number")
     if not isinstance(value, int) or isinstance(value, bool):
         raise BtufError(f"{at}: {shown(value)} is not a whole number")
-    if value < low or (high is not None and value > high):
-        span = f"{low} to {high}" if high is not None else f"at least {low}"
+    if (low is not None and value < low) or (high is not None and value > high):
+        span = f"{low} to {high}" if low is not None and high is not None else (
+            f"at least {low}" if low is not None else f"at most {high}")
         raise BtufError(f"{at}: {value} is out of range ({span})")
     return value
 

@@ -13,6 +13,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from btuf_cli.document import schema
 from btuf_cli.document.store import read_input
 from btuf_cli.errors import BtufError
 
@@ -42,31 +43,61 @@ class Demo:
     bodies: dict = field(default_factory=dict)  # name → {"position": [...], "orientation": [...]} at the start
 
 
-def _numbers(value, count, what, where) -> tuple:
-    if not isinstance(value, list) or (count is not None and len(value) != count) or not all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value):
-        size = f"{count} " if count is not None else ""
-        raise BtufError(f"{where}: {what} must be a list of {size}finite numbers")
-    return tuple(float(v) for v in value)
+HEADER = ("format", "version")
+HEADER_OPTIONAL = ("simulator", "scene", "seed", "bodies", "source")
+SAMPLE = ("t", "position", "orientation")
+SAMPLE_OPTIONAL = ("gripper", "joints")
+POSE = ("position", "orientation")
 
 
-def _pose(value, what, where) -> dict:
-    if not isinstance(value, dict):
-        raise BtufError(f"{where}: {what} must be a table with position and orientation")
-    return {"position": list(_numbers(value.get("position"), 3, f"{what}.position", where)),
-            "orientation": list(_unit(_numbers(value.get("orientation"), 4, f"{what}.orientation", where),
-                                      f"{what}.orientation", where))}
-
-
-def _unit(q, what, where) -> tuple:
+def _unit(q: tuple, at: str) -> tuple:
     n = math.sqrt(sum(v * v for v in q))
     if not 0.9 < n < 1.1:
-        raise BtufError(f"{where}: {what} is no unit quaternion (norm {n:.3g})")
+        raise BtufError(f"{at}: is no unit quaternion (norm {n:.3g})")
     return tuple(v / n for v in q)
 
 
+def _pose(value, at: str) -> dict:
+    schema.fields(value, at, POSE)
+    return {"position": list(schema.numbers(value["position"], f"{at}.position", 3)),
+            "orientation": list(_unit(schema.numbers(value["orientation"], f"{at}.orientation", 4),
+                                      f"{at}.orientation"))}
+
+
+def _header(item, where: str, number: int) -> dict:
+    """The header line's fields, checked; the bodies' poses (orientations made unit)."""
+    if not isinstance(item, dict) or item.get("format") != FORMAT:
+        raise BtufError(f"{where}: line 1 must be the header {{\"format\": \"{FORMAT}\", ...}}")
+    version = item.get("version")
+    if version != VERSION or isinstance(version, bool):
+        raise BtufError(f"{where}: demonstration format version {schema.shown(version)} (this btuf reads {VERSION})")
+    at = f"{where} line {number}"
+    schema.fields(item, at, HEADER, HEADER_OPTIONAL)
+    for key in ("simulator", "scene", "source"):
+        if key in item:
+            schema.text(item[key], f"{at}: {key}")
+    if "seed" in item:
+        schema.whole(item["seed"], f"{at}: seed", None)
+    bodies = item.get("bodies", {})
+    if not isinstance(bodies, dict):
+        raise BtufError(f"{at}: bodies: {schema.shown(bodies)} is not a table of body poses")
+    return {name: _pose(pose, f"{at}: bodies.{schema.said(name)}") for name, pose in sorted(bodies.items())}
+
+
+def _sample(row, at: str) -> Sample:
+    schema.fields(row, at, SAMPLE, SAMPLE_OPTIONAL)
+    return Sample(
+        t=schema.number(row["t"], f"{at}: t"),
+        position=schema.numbers(row["position"], f"{at}: position", 3),
+        orientation=_unit(schema.numbers(row["orientation"], f"{at}: orientation", 4), f"{at}: orientation"),
+        gripper=schema.number(row.get("gripper", 0.0), f"{at}: gripper"),
+        joints=schema.numbers(row.get("joints", []), f"{at}: joints"),
+    )
+
+
 def parse(data: bytes, where: str) -> Demo:
-    """A demonstration from the file's bytes; BtufError naming the line for anything wrong."""
+    """A demonstration from the file's bytes; BtufError naming the line and the field for
+    anything wrong."""
     if not data.strip():
         raise BtufError(f"{where}: the demonstration is empty")
     try:
@@ -80,37 +111,19 @@ def parse(data: bytes, where: str) -> Demo:
         if not line.strip():
             continue
         try:
-            rows.append((number, json.loads(line)))
-        except ValueError as exc:
-            last = number == len(lines) and truncated
-            why = "truncated (the last line is incomplete)" if last else f"line {number} is no JSON ({exc.msg})"
-            raise BtufError(f"{where}: {why}") from None
+            rows.append((number, schema.json_value(line, f"{where} line {number}")))
+        except BtufError:
+            if number == len(lines) and truncated:
+                raise BtufError(f"{where}: truncated (the last line is incomplete)") from None
+            raise
     number, header = rows[0]
-    if not isinstance(header, dict) or header.get("format") != FORMAT:
-        raise BtufError(f"{where}: line 1 must be the header {{\"format\": \"{FORMAT}\", ...}}")
-    if header.get("version") != VERSION:
-        raise BtufError(f"{where}: demonstration format version {header.get('version')!r} (this btuf reads {VERSION})")
-    bodies = header.get("bodies", {})
-    if not isinstance(bodies, dict):
-        raise BtufError(f"{where}: header.bodies must be a table of body poses")
-    bodies = {str(name): _pose(pose, f"header.bodies.{name}", where) for name, pose in sorted(bodies.items())}
+    bodies = _header(header, where, number)
     samples = []
     for number, row in rows[1:]:
         at = f"{where} line {number}"
-        if not isinstance(row, dict):
-            raise BtufError(f"{at}: a sample must be a JSON object")
-        t = _numbers([row.get("t")], 1, "t", at)[0] if "t" in row else None
-        if t is None:
-            raise BtufError(f"{at}: a sample needs its time t (s)")
-        sample = Sample(
-            t=t,
-            position=_numbers(row.get("position"), 3, "position", at),
-            orientation=_unit(_numbers(row.get("orientation"), 4, "orientation", at), "orientation", at),
-            gripper=_numbers([row.get("gripper", 0.0)], 1, "gripper", at)[0],
-            joints=_numbers(row.get("joints", []), None, "joints", at),
-        )
+        sample = _sample(row, at)
         if samples and sample.t <= samples[-1].t:
-            raise BtufError(f"{at}: time does not increase (t = {sample.t:g} after {samples[-1].t:g})")
+            raise BtufError(f"{at}: t: time does not increase (t = {sample.t:g} after {samples[-1].t:g})")
         samples.append(sample)
     if len(samples) < MIN_SAMPLES:
         raise BtufError(f"{where}: too few samples ({len(samples)}; a demonstration needs at least {MIN_SAMPLES})")

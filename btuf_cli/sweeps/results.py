@@ -172,9 +172,7 @@ def differences(found: dict, wanted: dict) -> str:
 
 def _word(value) -> str:
     """A name or version from a header, as one line says it."""
-    if not value:
-        return "absent"
-    return value if isinstance(value, str) and value.isprintable() else schema.shown(value)
+    return schema.said(value) if value else "absent"
 
 
 class Appender:
