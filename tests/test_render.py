@@ -471,13 +471,23 @@ def test_episodes(small, tmp_path):
 @pytest.mark.parametrize(
     "content, expect",
     [
-        ("not json\n", "not a JSON line"),
+        ("not json\n", "bad.jsonl:1: not JSON (Expecting value)"),
         ("[1, 2]\n", "expected a JSON object"),
         ('{"tick": 1, "node": "a1", "new": "DONE"}\n', "'new' must be one of"),
         ('{"tick": "x", "node": "a1", "new": "SUCCESS"}\n', "'tick' must be"),
         ('{"tick": 1, "node": 3, "new": "SUCCESS"}\n', "'node' must be"),
         ("", "no status changes"),
         ('{"tick": 1, "node": "zz9", "new": "SUCCESS"}\n', "none of the trace's node ids (zz9)"),
+        ('{"tick": 1, "node": "a1", "new": "SUCCESS", "time": NaN}\n', "bad.jsonl:1: 'time' must be a finite number"),
+        ('{"tick": 1, "node": "a1", "new": "SUCCESS", "time": -Infinity}\n', "'time' must be a finite number"),
+        ('{"tick": 1, "node": "a1", "new": "SUCCESS", "time": -1}\n', "'time' must be a finite number of seconds, at least 0"),
+        ('{"tick": 1, "node": "a1", "new": "SUCCESS", "time": 1e999}\n', "'time' must be a finite number"),
+        ('{"tick": 1' + "0" * 5000 + ', "node": "a1", "new": "SUCCESS"}\n', "'tick' must be a non-negative integer"),
+        ('{"tick": 1, "node": "a1", "new": "SUCCESS", "message": ' + "[" * 100000 + "]" * 100000 + "}\n",
+         "bad.jsonl:1: nested too deeply"),
+        ('{"tick": 1, "node": "a1", "new": "SUCCESS", "message": [1]}\n', "bad.jsonl:1: message: [1] is not a string"),
+        ('{"tick": 1, "node": "a1", "new": "SUCCESS", "episode": 1.5}\n', "bad.jsonl:1: episode: 1.5 is not a whole"),
+        ('{"tick": 1, "node": "a1", "new": "SUCCESS", "colour": "red"}\n', "bad.jsonl:1: unknown field 'colour'"),
     ],
 )
 def test_bad_trace_is_one_line_exit_2(small, tmp_path, content, expect):
@@ -487,6 +497,29 @@ def test_bad_trace_is_one_line_exit_2(small, tmp_path, content, expect):
     assert result.exit_code == 2
     assert expect in result.stderr and result.stderr.count("\n") == 1, result.stderr
     assert not (tmp_path / "x.dot").exists()
+
+
+@pytest.mark.parametrize("time, expect", [
+    ("NaN", "bad.jsonl:1: 'time' must be a finite number"),
+    ("1e12", "the trace spans more than 281474976 s of simulated time, more than a Groot2 log holds"),
+])
+def test_a_trace_no_groot2_log_can_hold_is_one_line_exit_2(small, tmp_path, time, expect):
+    trace = tmp_path / "bad.jsonl"
+    trace.write_text('{"tick": 1, "time": %s, "node": "a1", "old": "INVALID", "new": "RUNNING"}\n' % time)
+    result = btuf("export", small, "--trace", trace, "-o", tmp_path / "x.btlog")
+    assert result.exit_code == 2 and expect in result.stderr and result.stderr.count("\n") == 1, result.stderr
+    assert not (tmp_path / "x.btlog").exists()
+
+
+def test_a_trace_message_may_hold_any_line_separator_but_newline(small, tmp_path):
+    """``btuf run --trace`` writes messages unescaped (ensure_ascii=False): U+2028, U+0085 and
+    the like are part of the line."""
+    trace = tmp_path / "t.jsonl"
+    lines = [dict(line, message="one\u2028two\x85three\x1cfour") for line in trace_lines()]
+    trace.write_text("".join(json.dumps(line, ensure_ascii=False) + "\n" for line in lines), encoding="utf-8")
+    result = btuf("render", small, "--trace", trace)
+    assert result.exit_code == 0, result.stderr
+    assert [c.message for c in render.read_trace(trace)][:1] == ["one\u2028two\x85three\x1cfour"]
 
 
 def test_trace_problems_named(small, tmp_path):

@@ -28,6 +28,7 @@ from btuf_cli.interchange.xmltext import Element, write
 
 MAGIC = b"BTCPP4-FileLogger2"
 VERSION = 1
+LONGEST = 2 ** 48 - 1  # µs after the start that a record's 6-byte offset holds (8.9 years)
 MAX_UID = 0xFFFF
 
 
@@ -101,6 +102,9 @@ def records(log: Numbered, steps) -> tuple[list[tuple], list[str]]:
             if out and raw + base < previous:
                 base = previous + 1000 - raw  # the next run starts 1 ms after the last change of this one
         offset = max(raw + base, previous)
+        if offset > LONGEST:
+            raise BtufError(f"the trace spans more than {LONGEST // 1_000_000} s of simulated time, "
+                            "more than a Groot2 log holds")
         previous = offset
         uid = log.uid_of.get(node)
         if uid is None:

@@ -25,7 +25,6 @@ Notation:
 from __future__ import annotations
 
 import contextlib
-import json
 import math
 import os
 import re
@@ -36,6 +35,7 @@ from pathlib import Path
 from typing import Iterable, Iterator, Mapping, NamedTuple
 
 from btuf_cli.errors import INTERNAL, BtufError
+from btuf_cli.document import schema
 from btuf_cli.document.model import STRUCTURAL_ROLES, Node, Tree
 from btuf_cli.document.store import new_file_mode, read_text, temporary_beside
 
@@ -103,48 +103,53 @@ def output_format(path: Path | str) -> str | None:
 # --- traces ------------------------------------------------------------------
 
 
+#: A status change's fields in a trace line (``btuf run --trace`` writes them).
+TRACE_FIELDS = ("tick", "node", "new")
+TRACE_OPTIONAL = ("time", "old", "message", "episode", "run", "check")
+
+
 def read_trace(path: Path) -> list[Change]:
     """Parse a JSON Lines trace written by ``btuf run --trace``; every problem is one BtufError.
 
     Each line is one status change: ``tick``, ``time``, ``node``, ``old``, ``new``,
-    ``message``. JSON objects without a ``node`` key (headers, summaries) are skipped.
+    ``message`` (and ``episode`` or ``run``, ``check``), each checked, another field refused.
+    JSON objects without a ``node`` key (headers, summaries) are skipped. Lines end at a
+    newline only: a message may hold any other line separator (U+2028, say).
     """
     text = read_text(Path(path), "trace", "write one with `btuf run --trace FILE`")
     changes: list[Change] = []
-    for number, line in enumerate(text.splitlines(), 1):
+    for number, line in enumerate(text.split("\n"), 1):
         if not line.strip():
             continue
         where = f"{path}:{number}"
         try:
-            item = json.loads(line)
-        except ValueError as exc:
-            why = getattr(exc, "msg", exc)
-            raise BtufError(f"{where}: not a JSON line ({why}); a trace is JSON Lines from `btuf run --trace`") from None
+            item = schema.json_value(line, where)
+        except BtufError as exc:
+            raise BtufError(f"{exc}; a trace is JSON Lines from `btuf run --trace`") from None
         if not isinstance(item, dict):
             raise BtufError(f"{where}: expected a JSON object with tick, node, new")
         if "node" not in item:
             continue
+        schema.fields(item, where, TRACE_FIELDS, TRACE_OPTIONAL)
         node, new, tick = item.get("node"), item.get("new"), item.get("tick")
         if not isinstance(node, str):
             raise BtufError(f"{where}: 'node' must be a node id string")
         if not isinstance(tick, int) or isinstance(tick, bool) or tick < 0:
             raise BtufError(f"{where}: 'tick' must be a non-negative integer")
         if new not in STATUSES:
-            raise BtufError(f"{where}: 'new' must be one of {', '.join(STATUSES)}, not {new!r}")
+            raise BtufError(f"{where}: 'new' must be one of {', '.join(STATUSES)}, not {schema.shown(new)}")
         old = item.get("old")
         if old is not None and old not in STATUSES:
-            raise BtufError(f"{where}: 'old' must be one of {', '.join(STATUSES)}, not {old!r}")
+            raise BtufError(f"{where}: 'old' must be one of {', '.join(STATUSES)}, not {schema.shown(old)}")
         time = item.get("time", 0.0)
-        if not isinstance(time, (int, float)) or isinstance(time, bool):
-            raise BtufError(f"{where}: 'time' must be a number of seconds")
-        message = item.get("message") or ""
+        if not schema.is_number(time) or not math.isfinite(time) or time < 0:
+            raise BtufError(f"{where}: 'time' must be a finite number of seconds, at least 0, not {schema.shown(time)}")
+        message = schema.text(item.get("message", ""), f"{where}: message", none=True) or ""
         episode = next(((k, item[k]) for k in ("episode", "run") if k in item), ())
-        if episode and (not isinstance(episode[1], int) or isinstance(episode[1], bool)):
-            raise BtufError(f"{where}: {episode[0]!r} must be a whole number")
-        check = item.get("check")
-        if check is not None and not isinstance(check, str):
-            raise BtufError(f"{where}: 'check' must be a string")
-        changes.append(Change(tick, float(time), node, old, new, str(message), episode, check))
+        if episode:
+            schema.whole(episode[1], f"{where}: {episode[0]}")
+        check = schema.text(item.get("check"), f"{where}: check", none=True)
+        changes.append(Change(tick, float(time), node, old, new, message, episode, check))
     if not changes:
         raise BtufError(f"{path}: no status changes in this trace (expected JSON lines with tick, node, new)")
     return changes
