@@ -213,6 +213,8 @@ TREE = '<BehaviorTree ID="{0}"><Sequence><AlwaysSuccess/></Sequence></BehaviorTr
      "ports the node does not declare: Sequence.foo (line 1)"),
     ('<root><BehaviorTree ID="A"><Wait tick="3"/></BehaviorTree></root>', (), "Wait.tick"),
     ('<root><BehaviorTree ID="A"><Wait ticks="three"/></BehaviorTree></root>', (), "Wait.ticks=three"),
+    ('<root _btuf_format="1"><BehaviorTree ID="A"><Wait _btuf_id="a1" _btuf_plugin="builtin" _btuf_params=\''
+     + "[" * 100000 + "]" * 100000 + '\'/></BehaviorTree></root>', (), "t.xml:1: _btuf_params: nested too deeply"),
 ])
 def test_bad_input_is_one_line_exit_2_and_nothing_written(tmp_path, monkeypatch, text, args, needle):
     monkeypatch.chdir(tmp_path)

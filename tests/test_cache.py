@@ -80,3 +80,24 @@ def test_old_entries_are_dropped(monkeypatch):
     for i in range(6):
         store.loads(base + f"# {i}\n")
     assert len(list((cache.folder() / "trees").glob("*.json"))) == 3
+
+
+@pytest.mark.parametrize("entry", ["[" * 100000 + "]" * 100000, "[]", '{"text": TEXT, "doc": [1]}',
+                                   '{"text": TEXT, "doc": "format nodes"}'])
+def test_a_damaged_entry_only_costs_speed(entry):
+    import json
+
+    text = store.dumps(big_tree())
+    store.loads(text)
+    cache._parsed_path(text).write_text(entry.replace("TEXT", json.dumps(text)))
+    assert store.dumps(store.loads(text)) == text
+
+
+def test_a_damaged_registry_cache_is_made_again():
+    from btuf_cli.plugins import registry
+
+    registry.registry_cached(True)
+    path = registry._cache_path(True)
+    for damage in ("[" * 100000 + "]" * 100000, "[1]", '"x"', '{"format": [], "for": {}}'):
+        path.write_text(damage)
+        assert "Wait" in registry.registry_cached(True).entries["skills"], damage

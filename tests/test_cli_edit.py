@@ -112,7 +112,10 @@ def test_bad_input_exit_2_one_line_file_unchanged(tree, tmp_path, args, message)
 
 @pytest.mark.parametrize(
     "content, message",
-    [(None, "no such file"), ("x = [", "not valid TOML"), ("title = 'x'\n", "not a btuf tree"), ("format = 7\nnodes = {}\n", "newer btuf")],
+    [(None, "no such file"), ("x = [", "not valid TOML"), ("title = 'x'\n", "not a btuf tree"), ("format = 7\nnodes = {}\n", "newer btuf"),
+     ("x = " + "[" * 100000 + "]" * 100000 + "\n", "not valid TOML: nested too deeply"),
+     ("x = " + "{a = " * 5000 + "1" + "}" * 5000 + "\n", "not valid TOML: nested too deeply"),
+     ("format = " + "9" * 5000 + "\nnodes = {}\n", "not valid TOML: a number of too many digits")],
 )
 def test_bad_tree_files(tmp_path, content, message):
     path = tmp_path / "t.toml"

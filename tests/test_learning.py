@@ -223,11 +223,15 @@ def test_a_malformed_skill_file_never_breaks_other_commands(demos):
     (demos / "skills" / "Bad.toml").write_text(good.replace('name = "Reach"', 'name = "Bad"')
                                                .replace('frame = "object"', 'frame = "table"'))
     (demos / "skills" / "Broken.toml").write_text("this is [ not toml")
+    (demos / "skills" / "Deep.toml").write_text("x = " + "[" * 100000 + "]" * 100000 + "\n")
+    (demos / "skills" / "Huge.toml").write_text("x = " + "9" * 5000 + "\n")
     assert btuf(demos, "new", "t.toml").returncode == 0
     before = (demos / "t.toml").read_bytes()
     proc = btuf(demos, "add-action", "t.toml", "Bad")
     assert proc.returncode == 2 and "unknown skill 'Bad'" in proc.stderr
-    assert "Bad.toml: field frame" in proc.stderr and "Broken.toml: not a valid TOML file" in proc.stderr
+    assert "Bad.toml: field frame" in proc.stderr and "Broken.toml: not valid TOML" in proc.stderr
+    assert "Deep.toml: not valid TOML: nested too deeply" in proc.stderr
+    assert "Huge.toml: not valid TOML: a number of too many digits" in proc.stderr
     assert (demos / "t.toml").read_bytes() == before
     assert btuf(demos, "add-action", "t.toml", "Reach").stdout == "a1\n"  # the good one still works
     assert btuf(demos, "skills").returncode == 0

@@ -56,11 +56,12 @@ def parsed_tree(text: str):
         return None
     try:
         entry = json.loads(_parsed_path(text).read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+    except (OSError, ValueError, RecursionError):  # a damaged entry only costs speed
         return None
     if not isinstance(entry, dict) or entry.get("text") != text:  # another text with the same CRC
         return None
-    return entry.get("doc")
+    doc = entry.get("doc")
+    return doc if isinstance(doc, dict) else None
 
 
 def keep_parsed_tree(text: str, doc: dict) -> None:

@@ -77,12 +77,9 @@ def loads(text: str, where: str = "tree") -> Tree:
     Large trees are parsed once and then read from btuf's cache (see cache.py)."""
     doc = cache.parsed_tree(text)
     if doc is None:
-        import tomllib
+        from btuf_cli.document import schema
 
-        try:
-            doc = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise BtufError(f"{where}: not valid TOML: {exc}") from None
+        doc = schema.toml_doc(text, where)
         cache.keep_parsed_tree(text, doc)
     return _from_doc(doc, where)
 

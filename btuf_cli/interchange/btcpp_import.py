@@ -15,11 +15,11 @@ are notes.
 
 from __future__ import annotations
 
-import json
 import re
 from dataclasses import replace
 from pathlib import Path
 
+from btuf_cli.document import schema
 from btuf_cli.document.store import read_input
 from btuf_cli.errors import BtufError
 from btuf_cli.document.model import FORMAT_VERSION, ID_RE, PREFIX, Node, Tree, validate
@@ -356,10 +356,7 @@ class _Converter:
             fields["policy"] = int(policy) if policy.isdigit() else policy
         params = element.get("_btuf_params")
         if params is not None:
-            try:
-                value = json.loads(params)
-            except ValueError:
-                raise BtufError(f"{where}: _btuf_params is not JSON") from None
+            value = schema.json_value(params, f"{where}: _btuf_params")
             if not isinstance(value, dict):
                 raise BtufError(f"{where}: _btuf_params must be a JSON object")
             fields["params"] = value

@@ -13,6 +13,7 @@ import os
 import re
 from pathlib import Path
 
+from btuf_cli.document import schema
 from btuf_cli.document.store import read_input
 from btuf_cli.errors import BtufError
 from btuf_cli.learning.frames import FRAMES
@@ -136,15 +137,13 @@ def check(doc: dict, where: str) -> dict:
 
 def read(path: Path) -> dict:
     """A learned-skill file, parsed and checked (no code runs)."""
-    import tomllib
-
     where = str(path)
     data = read_input(path, "learned-skill file")
     try:
-        doc = tomllib.loads(data.decode("utf-8"))
-    except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
-        raise BtufError(f"{where}: not a valid TOML file ({exc})") from None
-    return check(doc, where)
+        text = data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise BtufError(f"{where}: not a text file (a learned skill is TOML)") from None
+    return check(schema.toml_doc(text, where), where)
 
 
 def dumps(doc: dict) -> str:

@@ -397,7 +397,7 @@ def registry_cached(no_plugins: bool | None = None) -> Registry:
             and data.get("fingerprint") == _fingerprint(data.get("files", []))
         ):
             return _from_json(data)
-    except (OSError, ValueError, KeyError, TypeError):
+    except (OSError, ValueError, KeyError, TypeError, AttributeError, RecursionError):  # damaged: made again
         pass
     registry = load_registry(no_plugins)
     if registry.broken():

@@ -62,6 +62,10 @@ def test_defaults_fill_missing_sections(tmp_path):
         ('format = 1\nname = "x"\nrobot = 3\n', "[robot] must be a table"),
         ('format = 1\nname = "x"\n[table]\nurdf = "no/such.urdf"\n', "table.urdf = 'no/such.urdf' not found"),
         ('format = 1\nname = = "x"\n', "not valid TOML"),
+        ("format = 1\nname = " + "[" * 100000 + "]" * 100000 + "\n", "not valid TOML (nested too deeply)"),
+        ("format = " + "9" * 5000 + '\nname = "x"\n', "not valid TOML (a number of too many digits)"),
+        ('format = 1\nname = "x"\n[object]\nmass = nan\n', "object.mass must be a number"),
+        ('format = 1\nname = "x"\n[object]\nmass = inf\n', "object.mass must be a number"),
     ],
 )
 def test_invalid_scenes(tmp_path, text, expected):

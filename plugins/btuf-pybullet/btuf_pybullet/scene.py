@@ -189,6 +189,10 @@ def load_scene(path: str, overrides: dict | None = None) -> SimpleNamespace:
         _fail(path, f"not valid TOML ({exc})")
     except UnicodeDecodeError:
         _fail(path, "not a text file (a scene is TOML)")
+    except RecursionError:
+        _fail(path, "not valid TOML (nested too deeply)")
+    except ValueError:  # a whole number of more digits than int() converts
+        _fail(path, "not valid TOML (a number of too many digits)")
 
     known_top = set(_SCHEMA[""]) | {s.split(".")[0] for s in _SCHEMA if s}
     for key in doc:
