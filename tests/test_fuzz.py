@@ -331,3 +331,188 @@ class Editing(RuleBasedStateMachine):
 
 
 TestEditing = Editing.TestCase
+
+
+# --- files btuf reads back: results files, demonstrations, traces ------------------------
+
+#: JSON texts that have tripped readers: numbers no float holds, NaN, nesting Python's
+#: recursion cannot follow, values of every other type.
+NASTY_JSON = st.sampled_from([
+    "0", "1", "-1", "2", "3", "1.5", "-0.0", "true", "false", "null", '""', '"x"', '"SUCCESS"', '"a1"', "[]", "{}",
+    "[0]", "[0.1, 0.2, 0.3]", "[0, 0, 0, 1]", "NaN", "Infinity", "-Infinity", "1e999", "-1e999", "9" * 5000,
+    "-" + "9" * 5000, "[" * 100000 + "]" * 100000, '{"a":' * 5000 + "1" + "}" * 5000, '"\\u001b[31m"',
+])
+_HOLE = "\x00hole\x00"
+
+
+def _with(item: dict, key, raw: str, index=None) -> str:
+    """``item`` as a JSON line with ``key``'s value (or its element ``index``) the raw JSON text ``raw``."""
+    item = json.loads(json.dumps(item))
+    if index is None:
+        item[key] = _HOLE
+    else:
+        item[key][index] = _HOLE
+    return json.dumps(item).replace(json.dumps(_HOLE), raw)
+
+
+@st.composite
+def damaged_lines(draw, lines: list[str]) -> str:
+    """A JSON Lines file's text made from ``lines`` (JSON objects, the first a header) by a
+    few edits of the kinds a person, a crash or an attacker makes; maybe with a torn end."""
+    lines = list(lines)
+    for _ in range(draw(st.integers(0, 3))):
+        at = draw(st.integers(0, len(lines) - 1))
+        op = draw(st.sampled_from(["set", "item", "drop", "add", "raw", "copy", "remove"]))
+        item = strictly_json(lines[at])
+        if op in ("set", "item", "drop", "add") and isinstance(item, dict) and item:
+            key = draw(st.sampled_from(sorted(item)))
+            if op == "set":
+                lines[at] = _with(item, key, draw(NASTY_JSON))
+            elif op == "item" and isinstance(item[key], list) and item[key]:
+                lines[at] = _with(item, key, draw(NASTY_JSON), draw(st.integers(0, len(item[key]) - 1)))
+            elif op == "drop":
+                lines[at] = json.dumps({k: v for k, v in item.items() if k != key})
+            elif op == "add":
+                lines[at] = _with({**item, "extra": 0}, "extra", draw(NASTY_JSON))
+        elif op == "raw":
+            lines[at] = draw(st.sampled_from(["", "not json", "[]", "{}", "\x00", "{\"tree\": 0", "\ufeff{}"]) | st.text(max_size=8))
+        elif op == "copy":
+            lines.insert(draw(st.integers(0, len(lines))), lines[at])
+        elif op == "remove" and len(lines) > 1:
+            del lines[at]
+    text = "".join(line.replace("\n", " ") + "\n" for line in lines)
+    if draw(st.booleans()):  # a crash in the middle of a last line
+        text += draw(st.sampled_from(lines))[:draw(st.integers(1, 30))].replace("\n", " ")
+    return text
+
+
+def strictly_json(line: str):
+    """The line as standard JSON, or None where it is none (NaN, 1e999, 5000 digits, too deep)."""
+    def refuse(_text):
+        raise ValueError
+
+    def finite(text):
+        value = float(text)
+        if value != value or value in (float("inf"), float("-inf")):
+            raise ValueError
+        return value
+
+    try:
+        return json.loads(line, parse_constant=refuse, parse_float=finite)
+    except (ValueError, RecursionError):
+        return None
+
+
+def in_folder(folder: Path, *argv) -> tuple[int, str, str]:
+    cwd = os.getcwd()
+    os.chdir(folder)
+    try:
+        return run_btuf(*argv)
+    finally:
+        os.chdir(cwd)
+
+
+def refused_alone(code: int, out: str, err: str, before: dict, folder: Path) -> None:
+    """What every refusal owes: exit 2, one line, every file as it was."""
+    check(code, out, err)
+    assert code in (0, 2), (code, err)
+    if code == 2:
+        assert files(folder) == before, err
+
+
+SWEEP = ["sweep", "w.toml", "v.toml", "--simulator", "null", "--episodes", "3", "-o", "r.json", "--max-ticks", "50"]
+
+
+@pytest.fixture(scope="module")
+def swept(tmp_path_factory):
+    """A finished sweep of two trees over 3 episodes in the null world."""
+    folder = tmp_path_factory.mktemp("fuzz-sweep")
+    for argv in (["new", "w.toml"], ["add-action", "w.toml", "Wait"], ["new", "v.toml"],
+                 ["add-action", "v.toml", "Wait", "-p", "ticks=3"], SWEEP):
+        code, _, err = in_folder(folder, *argv)
+        assert code == 0, err
+    return folder
+
+
+@given(data=st.data())
+def test_resume_counts_only_what_the_results_file_supports(swept, tmp_path_factory, data):
+    folder = tmp_path_factory.mktemp("fuzz-resume")
+    shutil.copytree(swept, folder, dirs_exist_ok=True)
+    good = (swept / "r.results.jsonl").read_text().splitlines()
+    text = data.draw(damaged_lines(good))
+    (folder / "r.results.jsonl").write_text(text, encoding="utf-8", errors="surrogatepass")
+    before = files(folder)
+    code, out, err = in_folder(folder, *SWEEP, "--resume")
+    refused_alone(code, out, err, before, folder)
+    lines = text.split("\n")[:-1]  # the torn end aside
+    known = {json.dumps(json.loads(line), sort_keys=True) for line in good[1:]}
+    if lines and lines[0] == good[0] and all(
+            (strictly_json(line) is not None and json.dumps(strictly_json(line), sort_keys=True) in known)
+            for line in lines[1:]):
+        assert code == 0, err  # nothing but the sweep's own lines: never refused
+    if any(not isinstance(strictly_json(line), dict) for line in lines):
+        assert code == 2, err  # a line that is no standard JSON object is never trusted
+    if code == 0:
+        report = json.loads((folder / "r.json").read_text())
+        assert report["finished_episodes"] == report["planned_episodes"] == 6 and report["complete"]
+        assert [s["episodes"] for s in report["summary"]] == [3, 3]
+        if "resuming:" in err:
+            done = int(err.split("resuming: ")[1].split(" ")[0])
+            assert done <= min(6, len(lines) - 1)
+
+
+@pytest.fixture(scope="module")
+def demo_lines():
+    from test_learning import demo_text, reach_samples
+
+    return demo_text(reach_samples(12)).splitlines()
+
+
+@given(data=st.data())
+def test_a_demonstration_is_taught_or_refused_in_one_line(demo_lines, tmp_path_factory, data):
+    folder = tmp_path_factory.mktemp("fuzz-demo")
+    text = data.draw(damaged_lines(demo_lines))
+    (folder / "d.jsonl").write_text(text, encoding="utf-8", errors="surrogatepass")
+    before = files(folder)
+    code, out, err = in_folder(folder, "teach", "Reach", "d.jsonl", "-o", "Reach.toml")
+    refused_alone(code, out, err, before, folder)
+    if any(line.strip() and not isinstance(strictly_json(line), dict) for line in text.split("\n")):
+        assert code == 2, err
+    if code == 0:
+        assert skill_is_finite(folder / "Reach.toml")
+
+
+def skill_is_finite(path: Path) -> bool:
+    import math
+    import tomllib
+
+    doc = tomllib.loads(path.read_text())
+    numbers = doc["primitive"]["start"] + doc["primitive"]["goal"] + doc["primitive"]["weights"]
+    return all(math.isfinite(v) for v in numbers)
+
+
+@pytest.fixture(scope="module")
+def traced(tmp_path_factory):
+    """A tree and the trace of two episodes of it in the null world."""
+    folder = tmp_path_factory.mktemp("fuzz-trace")
+    for argv in (["new", "t.toml"], ["add-condition", "t.toml", "FactHolds"], ["add-action", "t.toml", "Wait"],
+                 ["run", "t.toml", "--simulator", "null", "--episodes", "2", "--trace", "t.jsonl"]):
+        code, _, err = in_folder(folder, *argv)
+        assert code in (0, 1), err
+    return folder
+
+
+@given(data=st.data(), command=st.sampled_from([["render", "t.toml", "--trace", "bad.jsonl", "-o", "x.dot"],
+                                                ["render", "t.toml", "--trace", "bad.jsonl", "--tick", "2", "-o", "x.dot"],
+                                                ["export", "t.toml", "--trace", "bad.jsonl", "-o", "x.btlog"]]))
+def test_a_trace_is_drawn_or_refused_in_one_line(traced, tmp_path_factory, data, command):
+    folder = tmp_path_factory.mktemp("fuzz-traced")
+    shutil.copytree(traced, folder, dirs_exist_ok=True)
+    good = (traced / "t.jsonl").read_text().splitlines()
+    text = data.draw(damaged_lines(good))
+    (folder / "bad.jsonl").write_text(text, encoding="utf-8", errors="surrogatepass")
+    before = files(folder)
+    code, out, err = in_folder(folder, *command)
+    refused_alone(code, out, err, before, folder)
+    if any(line.strip() and not isinstance(strictly_json(line), dict) for line in text.split("\n")):
+        assert code == 2, err
