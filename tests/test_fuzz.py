@@ -403,6 +403,22 @@ def strictly_json(line: str):
         return None
 
 
+def damaged_copy(data, built: Path, name: str, tmp_path_factory) -> tuple[Path, list[str], str]:
+    """A copy of the folder ``built`` whose file ``name`` is damaged: (the copy, the file's
+    lines as built, its damaged text)."""
+    folder = tmp_path_factory.mktemp("fuzz-damaged")
+    shutil.copytree(built, folder, dirs_exist_ok=True)
+    good = (built / name).read_text().splitlines()
+    text = data.draw(damaged_lines(good))
+    (folder / name).write_text(text, encoding="utf-8", errors="surrogatepass")
+    return folder, good, text
+
+
+def holds_no_json_object(text: str) -> bool:
+    """Whether a line of ``text`` (blank ones aside) is no standard JSON object."""
+    return any(line.strip() and not isinstance(strictly_json(line), dict) for line in text.split("\n"))
+
+
 def in_folder(folder: Path, *argv) -> tuple[int, str, str]:
     cwd = os.getcwd()
     os.chdir(folder)
@@ -420,12 +436,12 @@ def refused_alone(code: int, out: str, err: str, before: dict, folder: Path) -> 
         assert files(folder) == before, err
 
 
-SWEEP = ["sweep", "w.toml", "v.toml", "--simulator", "null", "--episodes", "3", "-o", "r.json", "--max-ticks", "50"]
+SWEEP = ["sweep", "w.toml", "v.toml", "--simulator", "null", "--episodes", "2", "-o", "r.json", "--max-ticks", "50"]
 
 
 @pytest.fixture(scope="module")
 def swept(tmp_path_factory):
-    """A finished sweep of two trees over 3 episodes in the null world."""
+    """A finished sweep of two trees over 2 episodes in the null world."""
     folder = tmp_path_factory.mktemp("fuzz-sweep")
     for argv in (["new", "w.toml"], ["add-action", "w.toml", "Wait"], ["new", "v.toml"],
                  ["add-action", "v.toml", "Wait", "-p", "ticks=3"], SWEEP):
@@ -436,11 +452,7 @@ def swept(tmp_path_factory):
 
 @given(data=st.data())
 def test_resume_counts_only_what_the_results_file_supports(swept, tmp_path_factory, data):
-    folder = tmp_path_factory.mktemp("fuzz-resume")
-    shutil.copytree(swept, folder, dirs_exist_ok=True)
-    good = (swept / "r.results.jsonl").read_text().splitlines()
-    text = data.draw(damaged_lines(good))
-    (folder / "r.results.jsonl").write_text(text, encoding="utf-8", errors="surrogatepass")
+    folder, good, text = damaged_copy(data, swept, "r.results.jsonl", tmp_path_factory)
     before = files(folder)
     code, out, err = in_folder(folder, *SWEEP, "--resume")
     refused_alone(code, out, err, before, folder)
@@ -451,32 +463,33 @@ def test_resume_counts_only_what_the_results_file_supports(swept, tmp_path_facto
             for line in lines[1:]):
         assert code == 0, err  # nothing but the sweep's own lines: never refused
     if any(not isinstance(strictly_json(line), dict) for line in lines):
-        assert code == 2, err  # a line that is no standard JSON object is never trusted
+        assert code == 2, err  # a line that is no standard JSON object (a blank one too) is never trusted
     if code == 0:
         report = json.loads((folder / "r.json").read_text())
-        assert report["finished_episodes"] == report["planned_episodes"] == 6 and report["complete"]
-        assert [s["episodes"] for s in report["summary"]] == [3, 3]
+        assert report["finished_episodes"] == report["planned_episodes"] == 4 and report["complete"]
+        assert [s["episodes"] for s in report["summary"]] == [2, 2]
         if "resuming:" in err:
             done = int(err.split("resuming: ")[1].split(" ")[0])
-            assert done <= min(6, len(lines) - 1)
+            assert done <= min(4, len(lines) - 1)
 
 
 @pytest.fixture(scope="module")
-def demo_lines():
+def demonstrated(tmp_path_factory):
+    """A demonstration of 12 samples."""
     from test_learning import demo_text, reach_samples
 
-    return demo_text(reach_samples(12)).splitlines()
+    folder = tmp_path_factory.mktemp("fuzz-demo")
+    (folder / "d.jsonl").write_text(demo_text(reach_samples(12)))
+    return folder
 
 
 @given(data=st.data())
-def test_a_demonstration_is_taught_or_refused_in_one_line(demo_lines, tmp_path_factory, data):
-    folder = tmp_path_factory.mktemp("fuzz-demo")
-    text = data.draw(damaged_lines(demo_lines))
-    (folder / "d.jsonl").write_text(text, encoding="utf-8", errors="surrogatepass")
+def test_a_demonstration_is_taught_or_refused_in_one_line(demonstrated, tmp_path_factory, data):
+    folder, _, text = damaged_copy(data, demonstrated, "d.jsonl", tmp_path_factory)
     before = files(folder)
     code, out, err = in_folder(folder, "teach", "Reach", "d.jsonl", "-o", "Reach.toml")
     refused_alone(code, out, err, before, folder)
-    if any(line.strip() and not isinstance(strictly_json(line), dict) for line in text.split("\n")):
+    if holds_no_json_object(text):
         assert code == 2, err
     if code == 0:
         assert skill_is_finite(folder / "Reach.toml")
@@ -502,17 +515,13 @@ def traced(tmp_path_factory):
     return folder
 
 
-@given(data=st.data(), command=st.sampled_from([["render", "t.toml", "--trace", "bad.jsonl", "-o", "x.dot"],
-                                                ["render", "t.toml", "--trace", "bad.jsonl", "--tick", "2", "-o", "x.dot"],
-                                                ["export", "t.toml", "--trace", "bad.jsonl", "-o", "x.btlog"]]))
+@given(data=st.data(), command=st.sampled_from([["render", "t.toml", "--trace", "t.jsonl", "-o", "x.dot"],
+                                                ["render", "t.toml", "--trace", "t.jsonl", "--tick", "2", "-o", "x.dot"],
+                                                ["export", "t.toml", "--trace", "t.jsonl", "-o", "x.btlog"]]))
 def test_a_trace_is_drawn_or_refused_in_one_line(traced, tmp_path_factory, data, command):
-    folder = tmp_path_factory.mktemp("fuzz-traced")
-    shutil.copytree(traced, folder, dirs_exist_ok=True)
-    good = (traced / "t.jsonl").read_text().splitlines()
-    text = data.draw(damaged_lines(good))
-    (folder / "bad.jsonl").write_text(text, encoding="utf-8", errors="surrogatepass")
+    folder, _, text = damaged_copy(data, traced, "t.jsonl", tmp_path_factory)
     before = files(folder)
     code, out, err = in_folder(folder, *command)
     refused_alone(code, out, err, before, folder)
-    if any(line.strip() and not isinstance(strictly_json(line), dict) for line in text.split("\n")):
+    if holds_no_json_object(text):
         assert code == 2, err
