@@ -98,6 +98,11 @@ def test_report_per_grid_cell():
     assert not built["complete"] and built["finished_episodes"] == 6
 
 
+def episodes_in(path) -> list[int]:
+    """The episodes of a results file's lines, in their order."""
+    return [json.loads(line)["episode"] for _, line in results.read(path)[1]]
+
+
 def test_results_file_survives_a_torn_last_line(tmp_path):
     path = tmp_path / "r.jsonl"
     header = {"btuf_sweep": results.FORMAT, "trees": []}
@@ -111,7 +116,7 @@ def test_results_file_survives_a_torn_last_line(tmp_path):
     out = results.Appender(path, header, keep)
     out.add(record(0, 1, False))
     out.close()
-    assert [r["episode"] for _, r in results.read(path)[1]] == [0, 1]
+    assert episodes_in(path) == [0, 1]
     assert path.read_bytes().count(b"\n") == 3
 
 
@@ -329,7 +334,7 @@ def test_ctrl_c_right_after_a_line_is_written_keeps_the_file(tmp_path, monkeypat
         appender.add({"episode": 0})
     monkeypatch.setattr(os, "fsync", real)
     appender.close()
-    assert [r["episode"] for _, r in results.read(path)[1]] == [0]
+    assert episodes_in(path) == [0]
     empty = results.Appender(tmp_path / "e.results.jsonl", {"btuf_sweep": results.FORMAT}, 0)
     empty.close()  # created, no episode: removed
     assert not (tmp_path / "e.results.jsonl").exists()
@@ -518,14 +523,21 @@ def test_a_line_that_cannot_be_trusted_is_refused_with_its_number(swept, change,
     assert folder_files(path.parent) == before
 
 
+def test_without_resume_a_damaged_results_file_is_still_an_earlier_sweep(swept):
+    """What to do comes first: --resume; the line that cannot be trusted is said then."""
+    argv, path = swept
+    path.write_text(path.read_text().replace('"episode":4', '"episode":"4"'))
+    code, _, err = run_btuf(*argv)
+    assert code == 2 and "holds an earlier sweep; add --resume to continue it, or remove it" in err
+
+
 def test_a_torn_last_line_is_run_again(swept):
     argv, path = swept
     path.write_bytes(path.read_bytes()[:-20])  # the last episode's line lost its end
     code, _, err = run_btuf(*argv, "--resume")
     assert code == 0, err
     assert "resuming: 9 of 10 episodes done, 1 to run" in err
-    _, lines, _ = results.read(path)
-    assert [r["episode"] for _, r in lines] == list(range(10))
+    assert episodes_in(path) == list(range(10))
 
 
 def test_a_file_that_is_no_results_file_is_left_alone(swept):

@@ -53,7 +53,7 @@ POSE = ("position", "orientation")
 def _unit(q: tuple, at: str) -> tuple:
     n = math.sqrt(sum(v * v for v in q))
     if not 0.9 < n < 1.1:
-        raise BtufError(f"{at}: is no unit quaternion (norm {n:.3g})")
+        raise BtufError(f"{at}: no unit quaternion (norm {n:.3g})")
     return tuple(v / n for v in q)
 
 

@@ -31,11 +31,11 @@ RESULTS = ("SUCCESS", "FAILURE")
 _HEADER_START = b'{"btuf_sweep":'  # how every header line starts (its keys are sorted)
 
 
-def read(path: Path) -> tuple[dict | None, list[tuple[int, dict]], int]:
-    """(header, [(line number, record)], length of the intact part in bytes); (None, [], 0)
-    for no file or an empty one. Every complete line must be JSON (the records are checked
-    against the sweep by ``finished``); only a last line without its newline, torn by a
-    crash mid-write, is left out, for the next append to cut off."""
+def read(path: Path) -> tuple[dict | None, list[tuple[int, bytes]], int]:
+    """(header, [(line number, line)] of the lines after it, length of the intact part in
+    bytes); (None, [], 0) for no file or an empty one. Only a last line without its
+    newline, torn by a crash mid-write, is left out, for the next append to cut off;
+    ``finished`` checks the others."""
     try:
         data = path.read_bytes()
     except FileNotFoundError:
@@ -53,12 +53,7 @@ def read(path: Path) -> tuple[dict | None, list[tuple[int, dict]], int]:
         header = None
     if not isinstance(header, dict) or header.get("btuf_sweep") != FORMAT:
         raise BtufError(f"{path}: not a btuf sweep results file")
-    lines = []
-    for number, line in enumerate(complete[1:], 2):
-        if not line:
-            raise BtufError(f"{path} line {number}: an empty line (each line after the header is one finished episode)")
-        lines.append((number, schema.json_value(line, f"{path} line {number}")))
-    return header, lines, len(data) - len(torn)
+    return header, list(enumerate(complete[1:], 2)), len(data) - len(torn)
 
 
 @dataclass(frozen=True)
@@ -102,16 +97,18 @@ def check_record(item, plan: Plan, at: str) -> dict:
     return item
 
 
-def finished(path: Path, lines: list[tuple[int, dict]], plan: Plan) -> tuple[list[dict], list[tuple[int, int]]]:
+def finished(path: Path, lines: list[tuple[int, bytes]], plan: Plan) -> tuple[list[dict], list[tuple[int, int]]]:
     """The finished episodes ``lines`` (``read``'s) hold, each once, and the (line, earlier
     line) of every line that repeats an earlier one exactly; a line that cannot be trusted
-    (a field wrong, an episode outside the plan, an episode again with another result) is
-    a BtufError naming the file and the line."""
+    (not JSON, a field wrong, an episode outside the plan, an episode again with other
+    results) is a BtufError naming the file and the line."""
     seen: dict[tuple, tuple[int, dict]] = {}
     repeats = []
-    for number, item in lines:
+    for number, line in lines:
         at = f"{path} line {number}"
-        check_record(item, plan, at)
+        if not line.strip():
+            raise BtufError(f"{at}: an empty line (each line after the header is one finished episode)")
+        item = check_record(schema.json_value(line, at), plan, at)
         key = (item["tree"], item["cell"], item["episode"])
         if key in seen:
             first, earlier = seen[key]
