@@ -171,12 +171,12 @@ def invocation(ctx: typer.Context) -> str:
     return " ".join(words)
 
 
-def edit(ctx: typer.Context, path: Path, change, render: Optional[Path]) -> None:
+def edit(ctx: typer.Context, path: Path, change, render: Optional[Path], inputs: tuple = ()) -> None:
     """Load, change, record and atomically replace a tree under its lock; print new ids
-    (the write protocol is transaction.py's)."""
+    (the write protocol is transaction.py's). ``inputs``: other files the edit reads."""
     from btuf_cli.document.transaction import changing
 
-    check_render_target(render, path)
+    check_render_target(render, path, *inputs)
     with changing(path) as tx:
         before = tx.read()
         tree = store.loads(before, str(path))
@@ -205,10 +205,14 @@ def _deliver(created: list[str]) -> None:
         raise BtufError(f"cannot write the new ids to stdout ({exc.strerror or exc}); the edit was not made") from None
 
 
-def check_render_target(render: Optional[Path], tree: Path) -> None:
+def check_render_target(render: Optional[Path], tree: Path, *inputs: tuple) -> None:
+    """The picture drawn after an edit (``--render`` or BTUF_RENDER) may replace neither the
+    tree nor another of the command's ``inputs`` (path, description), nor a file of btuf's."""
+    from btuf_cli.document import outputs
+
     target = render or os.environ.get("BTUF_RENDER")
     if target:
-        store.refuse_overwrite(Path(target), tree, "the picture")
+        outputs.refuse(Path(target), "the picture", [(tree, "the tree"), *inputs])
 
 
 def maybe_render(tree, render: Optional[Path]) -> None:
@@ -250,11 +254,15 @@ def parse_params(pairs):
 # --- creating ---------------------------------------------------------------
 
 
-def create(ctx: typer.Context, tree: Path, text: str, force: bool, copied_from: Optional[str] = None) -> None:
+def create(ctx: typer.Context, tree: Path, text: str, force: bool, copied_from: Optional[str] = None,
+           inputs: tuple = ()) -> None:
     """Write a new tree and start its history (``new``, ``import``): one ``new`` entry,
-    noting where a copy came from; with ``force`` an existing tree is replaced."""
+    noting where a copy came from; with ``force`` an existing tree is replaced, but never
+    one of the command's ``inputs`` (path, description) nor another kind of btuf's files."""
+    from btuf_cli.document import outputs
     from btuf_cli.document.transaction import changing
 
+    outputs.refuse(tree, "the tree", inputs, own=outputs.TREE)
     with changing(tree) as tx:
         if tx.exists() and not force:
             raise BtufError(f"{tree} already exists (use --force to overwrite it)")

@@ -35,13 +35,13 @@ def record_cmd(
 ):
     """Record a demonstration: teleoperate the arm from the keyboard in the simulator's window
     (the window lists the keys), or play a key script; `enter` finishes and writes DEMO."""
-    from btuf_cli.document import store
+    from btuf_cli.document import outputs, store
     from btuf_cli.learning import demo, keys, teleop
 
     script = None
+    inputs = [(keys_file, "the key script")] if keys_file is not None else []
+    outputs.refuse(path, "the demonstration", inputs + outputs.scene_file(scene), own=outputs.DEMO)
     if keys_file is not None:
-        if os.path.realpath(keys_file) == os.path.realpath(path):
-            raise BtufError(f"{path}: is the key script itself; write the demonstration elsewhere")
         script = keys.Script(keys.read(keys_file))
     window = gui or script is None
     if window and sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
@@ -89,14 +89,13 @@ def show_cmd(
 ):
     """Plot a demonstration against the primitive's reproduction and its generalisation to
     another pose of the body it follows: position over time, and a top view."""
-    from btuf_cli.document import store
+    from btuf_cli.document import outputs, store
     from btuf_cli.learning import demo, skillfile
 
     kind = output.suffix.lower().lstrip(".")
     if kind not in ("png", "svg"):
         raise BtufError(f"-o {output}: write a .png or .svg picture")
-    if os.path.realpath(output) in {os.path.realpath(p) for p in (path, skill) if p is not None}:
-        raise BtufError(f"-o {output}: is an input file; write the picture elsewhere")
+    outputs.refuse(output, "the picture", [(path, "the demonstration shown"), (skill, "the learned skill")])
     shown = demo.read(path)
     doc = skillfile.read(skill) if skill is not None else None
     from btuf_cli.learning import plot

@@ -44,8 +44,9 @@ def new(
         new_tree = edits.new_free(name, root)
     else:
         new_tree = edits.new_guided(name)
-    check_render_target(render, tree)
-    create(ctx, tree, store.dumps(new_tree), force, str(from_tree) if from_tree else None)
+    copied = [(from_tree, "the copied tree")] if from_tree is not None else []
+    check_render_target(render, tree, *copied)
+    create(ctx, tree, store.dumps(new_tree), force, str(from_tree) if from_tree else None, copied)
     tell(f"{tree}: new {new_tree.structure} tree {name!r}" + (f" copied from {from_tree}" if from_tree else ""))
     maybe_render(new_tree, render)
 
@@ -143,7 +144,8 @@ def attach(
     if other.resolve() == tree.resolve():
         raise BtufError(f"cannot attach {tree} into itself")
     other_tree = store.load(other)
-    edit(ctx, tree, lambda t: edits.attach(t, other_tree, name or other_tree.name, str(other), into, at), render)
+    edit(ctx, tree, lambda t: edits.attach(t, other_tree, name or other_tree.name, str(other), into, at), render,
+         inputs=((other, "the attached tree"),))
 
 
 @command("undo")

@@ -39,7 +39,7 @@ def export_cmd(
         False, "--check", help="Load the XML with BehaviorTree.CPP itself (needs behaviortreepy); exit 1 if it refuses."),
 ):
     """Write the tree as BehaviorTree.CPP 4 XML (Groot2 opens it), or a run's trace as a Groot2 log."""
-    from btuf_cli.document import store
+    from btuf_cli.document import outputs, store
     from btuf_cli.plugins.registry import registry_cached
 
     if trace is not None:
@@ -54,7 +54,8 @@ def export_cmd(
         hint = " (a .btlog needs --trace TRACE.jsonl)" if output.endswith(".btlog") else ""
         raise BtufError(f"{output}: the export must end in .xml, or be - for stdout{hint}")
     if output != "-":
-        store.refuse_overwrite(output, tree, "the export")
+        outputs.refuse(output, "the export", [(tree, "the tree"), (trace, "the trace")],
+                       own=outputs.BTLOG if trace is not None else None)
         _writable(Path(output))
     loaded = store.load(tree)
     from btuf_cli.interchange import btcpp_xml
@@ -113,11 +114,12 @@ def import_cmd(
         raise BtufError(f"{output} already exists (use --force to overwrite it)")
     if output.is_dir():
         raise BtufError(f"{output} is a folder")
-    check_render_target(render, output)
     documents = btcpp_import.load(source)
+    read = [(document.path, "the imported XML file") for document in documents]
+    check_render_target(render, output, *read)
     result = btcpp_import.convert(documents, registry_cached(state["no_plugins"]), tree_id=tree_id,
                                   name=name or output.stem, allow_unknown=allow_unknown)
-    create(ctx, output, store.dumps(result.tree), force, copied_from=str(source))
+    create(ctx, output, store.dumps(result.tree), force, copied_from=str(source), inputs=read)
     _notes(result.notes, "warning")
     tell(f"{output}: imported {len(result.tree.nodes)} nodes from {source} as a {result.tree.structure} tree")
     maybe_render(result.tree, render)

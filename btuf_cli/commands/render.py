@@ -42,12 +42,12 @@ def render(
 
     --trace colours every node by its last status in a run."""
     from btuf_cli.pictures import ahead
-    from btuf_cli.document import store
+    from btuf_cli.document import outputs, store
     from btuf_cli.pictures import render as r
 
     rankdir = r.checked_rankdir(rankdir)  # before any work
     r.output_format(output)  # a bad suffix is the first thing said
-    store.refuse_overwrite(output, tree, "the picture")
+    outputs.refuse(output, "the picture", [(tree, "the tree"), (trace, "the trace")])
     if (tick is not None or episode is not None) and trace is None:
         raise BtufError(f"{'--tick' if tick is not None else '--episode'} needs --trace FILE")
     if tick is not None and tick < 0:

@@ -86,14 +86,14 @@ def run_cmd(
                    jobs=jobs, max_ticks=max_ticks, timeout=timeout, as_json=as_json, trace=trace, snapshot=snapshot,
                    btlog=btlog, require_goal=require_goal, check_promises=check_promises, sim_option=sim_option,
                    record_demo=record_demo, video=video, fps=fps, camera=camera, varied=(vary, grid, disturb))
+    if world is not None and (episodes is not None or jobs > 1 or vary or grid or disturb):
+        raise BtufError("--world cannot be combined with --episodes, --jobs, --vary, --grid or --disturb "
+                        "(a world file holds one world)")
+    _refuse_outputs(tree, scene, world, trace, snapshot, btlog, record_demo, video)
     if world is None:
         return _run(**options, world=None, given=set())
     from btuf_cli.document import store
 
-    if episodes is not None or jobs > 1 or vary or grid or disturb:
-        raise BtufError("--world cannot be combined with --episodes, --jobs, --vary, --grid or --disturb "
-                        "(a world file holds one world)")
-    store.refuse_overwrite(world, tree, "the world")
     given = {name for name in ("scene", "simulator", "seed") if ctx.get_parameter_source(name).name != "DEFAULT"}
     with store.locked(store.target(world)):  # one run at a time continues a world
         return _run(**options, world=world, given=given)
@@ -136,9 +136,6 @@ def _run(tree, scene, simulator, seed, gui, repeat, episodes, jobs, max_ticks, t
     if gui and sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         raise BtufError("--gui needs a display, and DISPLAY is not set (run without --gui, or use --snapshot DIR)")
 
-    for output, what in ((trace, "the trace"), (snapshot, "the snapshots"), (btlog, "the Groot2 log")):
-        if output is not None:
-            store.refuse_overwrite(output, tree, what)
     if snapshot is not None and snapshot.exists() and not snapshot.is_dir():
         raise BtufError(f"--snapshot {snapshot}: is a file; give a folder for the pictures")
     demo_node = demo_path = None
@@ -148,12 +145,10 @@ def _run(tree, scene, simulator, seed, gui, repeat, episodes, jobs, max_ticks, t
         demo_node, demo_path = parse_option(record_demo)
         if (episodes or 1) > 1:
             raise BtufError("--record-demo records one episode: leave out --episodes")
-        store.refuse_overwrite(demo_path, tree, "the demonstration")
     if video is not None:
         from btuf_cli.running import video as videos
 
         videos.check_path(video, folder=(episodes or 1) > 1)
-        store.refuse_overwrite(video, tree, "the video")
         if not 0 < fps <= 120:  # also refuses nan
             raise BtufError("--fps must be more than 0 and at most 120 frames per simulated second")
         videos.check_available()
@@ -284,6 +279,22 @@ def _run(tree, scene, simulator, seed, gui, repeat, episodes, jobs, max_ticks, t
 
 
 # --- helpers ----------------------------------------------------------------------
+
+
+def _refuse_outputs(tree, scene, world, trace, snapshot, btlog, record_demo, video) -> None:
+    """No output of the run may replace the tree, the scene file, another output, or a file
+    of btuf's other than its own kind: before the world's lock or anything else is made."""
+    from btuf_cli.document import outputs
+
+    demo_path = None
+    if record_demo is not None:
+        from btuf_cli.learning.record import parse_option
+
+        demo_path = parse_option(record_demo)[1]
+    inputs = [(tree, "the tree"), *outputs.scene_file(scene)]
+    outputs.refuse_all([(world, "the world file", outputs.WORLD), (trace, "the trace", outputs.TRACE),
+                        (btlog, "the Groot2 log", outputs.BTLOG), (demo_path, "the demonstration", outputs.DEMO),
+                        (snapshot, "the snapshots", None), (video, "the video", None)], inputs)
 
 
 def _run_options(simulator: str, scene: str | None, repeat: int, max_ticks: int | None, timeout: float) -> tuple:

@@ -76,13 +76,11 @@ def sweep_cmd(
         executors.ray_module()  # exit 2 with the install command, before any work
     results = results or output.with_name(output.stem + ".results.jsonl")
     picture = picture or output.with_name(output.stem + ".png")
-    outputs = [(output, "the report"), (results, "the results"), (picture, "the picture")]
-    if len({Path(p).resolve() for p, _ in outputs}) < 3:
+    if len({Path(p).resolve() for p in (output, results, picture)}) < 3:
         raise BtufError("the report, the results file and the picture must be three different files")
+    _refuse_outputs(trees, scene, output, results, picture)
     texts, names = [], []
     for tree in trees:
-        for path, what in outputs:
-            store.refuse_overwrite(path, tree, what)
         texts.append(store.read_text(tree))
         store.loads(texts[-1], str(tree))
         names.append(str(tree))
@@ -189,3 +187,15 @@ def sweep_cmd(
     print(f"btuf: wrote {output} and {picture}", file=sys.stderr)
     if as_json:
         print(text, end="")
+
+
+def _refuse_outputs(trees, scene, output, results, picture) -> None:
+    """The report, the results file and the picture may replace no tree, no scene file and
+    no file of btuf's; the results file, which a sweep appends to, only a results file
+    (whose header then decides: another sweep's is refused below, this one's resumed)."""
+    from btuf_cli.document import outputs
+
+    inputs = [(tree, "the tree") for tree in trees] + outputs.scene_file(scene)
+    outputs.refuse(output, "the report", inputs)
+    outputs.refuse(picture, "the picture", inputs)
+    outputs.refuse(results, "the results", inputs, own=outputs.RESULTS, only_own=True)

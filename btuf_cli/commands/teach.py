@@ -46,7 +46,7 @@ def teach_cmd(
 ):
     """Teach a skill by demonstration: fit a Cartesian DMP (the hand's pose) and the gripper's
     events to the demonstrations, and write a learned-skill file; prints its path."""
-    from btuf_cli.document import store
+    from btuf_cli.document import outputs, store
     from btuf_cli.learning import demo, frames, skillfile
 
     if not skillfile.NAME.match(name):
@@ -63,6 +63,8 @@ def teach_cmd(
     output = output or Path("skills") / f"{name}{skillfile.SUFFIX}"
     if output.suffix != skillfile.SUFFIX:
         raise BtufError(f"-o {output}: a learned-skill file ends in {skillfile.SUFFIX}")
+    outputs.refuse(output, "the learned skill", [(path, "the demonstration") for path in demos],
+                   own=outputs.SKILL, owns=lambda path: outputs.skill_name(path) == name)
     _clash(name, output)
     read = [demo.read(path) for path in demos]
     from btuf_cli.learning.teach import fit

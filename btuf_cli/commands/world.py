@@ -65,10 +65,11 @@ def new_cmd(
     simulator: str = typer.Option("pybullet", "--simulator", help="The simulator whose world it is."),
 ):
     """Make a world file: the scene as a run starts in it, before any run."""
-    from btuf_cli.document import store
+    from btuf_cli.document import outputs, store
     from btuf_cli.running import world as worlds
     from btuf_cli.running.episodes import release, resolve_scene
 
+    outputs.refuse(path, "the world", outputs.scene_file(scene), own=outputs.WORLD)
     real = store.target(path)
     with store.locked(real):
         if path.exists() or path.is_symlink():
@@ -175,12 +176,10 @@ def snapshot_cmd(
     output: Path = typer.Option(..., "-o", "--output", help="The PNG file to write.", metavar="PNG"),
 ):
     """Write a picture of the world a file holds (PNG, from the scene's camera)."""
-    from btuf_cli.document import store
+    from btuf_cli.document import outputs, store
     from btuf_cli.running.episodes import release
 
-    if output.resolve() == path.resolve():
-        raise BtufError(f"{output}: is the world file itself; write the picture elsewhere")
-    store.refuse_overwrite(output, path, "the picture")
+    outputs.refuse(output, "the picture", [(path, "the world file")])
     doc, sim, _ = _opened(path, pictures=True)
     try:
         take = getattr(sim, "snapshot", None)

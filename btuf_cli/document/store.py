@@ -330,24 +330,3 @@ def _remove_stale_temporaries(path: Path) -> None:
         if pattern.match(name):
             with contextlib.suppress(OSError):
                 os.unlink(path.parent / name)
-
-
-def refuse_overwrite(output: Path | str, tree: Path, what: str) -> None:
-    """An output of a command (a picture, a trace, snapshots) must never replace the tree
-    it came from, its history or its lock, nor another btuf tree or history: exit 2
-    before anything is written."""
-    if str(output) == "-":
-        return
-    out = Path(os.path.realpath(output))
-    real = Path(os.path.realpath(tree))
-    if out in (real, sidecar(real, "history"), sidecar(real, "lock")) or out == Path(os.path.abspath(tree)):
-        raise BtufError(f"{output}: is the tree {tree} itself (or its history or lock); write {what} elsewhere")
-    if out.name.startswith(".") and out.name.endswith((".history", ".lock")):
-        raise BtufError(f"{output}: looks like btuf's history or lock of another tree; write {what} elsewhere")
-    try:
-        with open(out, "rb") as handle:
-            head = handle.read(len(HEADER))
-    except OSError:
-        return
-    if head == HEADER.encode():
-        raise BtufError(f"{output}: is a btuf tree; write {what} elsewhere")
