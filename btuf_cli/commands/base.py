@@ -23,7 +23,7 @@ from typing import List, Optional
 import typer
 
 from btuf_cli import __version__
-from btuf_cli.document import cache, history, store
+from btuf_cli.document import cache, history, model, store
 from btuf_cli.errors import BAD_INPUT, BtufError
 
 app = typer.Typer(
@@ -185,6 +185,7 @@ def edit(ctx: typer.Context, path: Path, change, render: Optional[Path], inputs:
         if new_tree is tree:  # nothing to change (a setting that already has its value)
             tell(f"{path}: unchanged")
             return
+        model.check_changes(tree, new_tree)
         after, doc = store.serialize(new_tree)
         moved_on = {k: n for k, n in new_tree.counters.items() if n > tree.counters.get(k, 0)}
         entry = history.edit_entry(invocation(ctx), created, before, after, moved_on)

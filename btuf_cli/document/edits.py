@@ -284,6 +284,9 @@ def remove(tree: Tree, target: str):
 def attach(tree: Tree, other: Tree, name: str, source: str, into=None, at=None):
     """Algorithm 14: add OTHER's behaviour as an alternative, after the other branches and
     before the reset Idler. The branch is a copy with fresh ids, so the tree stays self-contained."""
+    check_text(name, "--name")
+    check_text(source, f"the attached file's name {source!r}",
+               "rename the file, or attach a link to it with a plain name")
     if into is None:
         if not tree.guided:
             raise BtufError("this is a free tree: say where with --in TARGET")

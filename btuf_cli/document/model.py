@@ -206,16 +206,36 @@ def split_name(text: str, kind: str) -> tuple[str | None, str]:
     return match.group(1), match.group(2)
 
 
-def check_text(text: str, what: str) -> str:
-    """A name, label or string value: refused when it holds a control character."""
+def check_text(text: str, what: str, fix: str | None = None) -> str:
+    """A name, label or string value: refused when it holds a control character (or is not
+    UTF-8), which reading the tree back would refuse. ``fix``: what to do instead."""
     found = CONTROL_RE.search(text)
     if found:
-        raise BtufError(f"{what} contains the control character {found.group()!r}; use printable text")
+        raise BtufError(f"{what} contains the control character {found.group()!r}; {fix or 'use printable text'}")
     try:
         text.encode("utf-8")
     except UnicodeEncodeError:
-        raise BtufError(f"{what} is not valid UTF-8 text (a file name's bytes?); give it with --name") from None
+        raise BtufError(f"{what} is not valid UTF-8 text (a file name's bytes?); {fix or 'give it with --name'}") from None
     return text
+
+
+def check_fields(node: Node, where: str) -> None:
+    """A node's texts and parameter values, as a tree file can hold them and btuf reads them back."""
+    for key in ("name", "label", "source", "plugin"):
+        value = getattr(node, key)
+        if value is not None:
+            check_text(value, f"{where}: node {node.id}'s {key}")
+    for key, value in node.params.items():
+        check_value(value, f"{where}: node {node.id}'s parameter {key}")
+
+
+def check_changes(before: Tree, after: Tree) -> None:
+    """What an edit is about to store, checked as reading the file back checks it (only the
+    nodes the edit made or changed), so that no edit writes a tree that btuf then refuses."""
+    check_text(after.name, "the tree's name")
+    for node_id, node in after.nodes.items():
+        if before.nodes.get(node_id) is not node:
+            check_fields(node, "the edit")
 
 
 def check_value(value, what: str):
@@ -295,12 +315,7 @@ def validate(tree: Tree, where: str = "tree") -> Tree:
             check_decorator_options(node.name, node.params, f"{where}: node {node_id}")
         if node.is_leaf and not NAME_RE.match(node.name):
             bad(f"node {node_id}: {node.name!r} is not a valid name")
-        for key in ("name", "label", "source", "plugin"):
-            value = getattr(node, key)
-            if value is not None:
-                check_text(value, f"{where}: node {node_id}'s {key}")
-        for key, value in node.params.items():
-            check_value(value, f"{where}: node {node_id}'s parameter {key}")
+        check_fields(node, where)
         if node.role is not None and node.role not in ROLES:
             bad(f"node {node_id}: unknown role {node.role!r}")
         if node.kind == "parallel" and not (
