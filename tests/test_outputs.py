@@ -158,6 +158,14 @@ def test_an_output_that_would_replace_an_input_or_a_file_of_btufs_is_refused(fol
     assert snapshot(folder) == before
 
 
+@pytest.mark.skipif(shutil.which("dot") is None, reason="Graphviz's dot is not installed")
+def test_a_picture_begun_ahead_by_the_console_script_replaces_nothing(folder, btuf):
+    before = snapshot(folder)  # `btuf render TREE -o FILE` starts dot before the command runs
+    proc = btuf("render", "t.toml", "-o", "H-w.png", cwd=folder)
+    assert proc.returncode == 2 and "H-w.png: is a btuf world file" in proc.stderr, proc.stderr
+    assert snapshot(folder) == before
+
+
 def test_btuf_render_refused_before_an_edit(folder, monkeypatch):
     monkeypatch.setenv("BTUF_RENDER", "w.json")
     before = snapshot(folder)
