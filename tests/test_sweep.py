@@ -546,7 +546,8 @@ def test_a_file_that_is_no_results_file_is_left_alone(swept):
     for text in (b"my notes\nsecond line\n", b"one line, no newline", b"\x89PNG\r\n\x1a\n\x00"):
         notes.write_bytes(text)
         code, _, err = run_btuf(*argv, "--results", "notes.txt", "--resume")
-        assert code == 2 and err == "btuf: error: notes.txt: not a btuf sweep results file\n"
+        assert code == 2 and err == ("btuf: error: notes.txt: exists and is not a btuf sweep results file; "
+                                     "write the results elsewhere (or remove it)\n"), err
         assert notes.read_bytes() == text
 
 
