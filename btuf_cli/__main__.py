@@ -6,23 +6,30 @@ import sys
 
 
 def main() -> None:
-    # A one-shot command makes few reference cycles; collecting them while Typer and btuf
-    # import costs 5-10 ms a start. `btuf run`, which runs long, turns collection back on.
-    gc.disable()
-    from btuf_cli.pictures import ahead
+    """Run the command line. Ctrl-C at any moment of btuf's own code, loading and exiting
+    included, ends in exit 130 and one line: an uncaught KeyboardInterrupt would make
+    Python end the process by the signal itself. (Before this function runs, during the
+    interpreter's own start-up, a Ctrl-C is still Python's to report.)"""
+    try:
+        # A one-shot command makes few reference cycles; collecting them while Typer and btuf
+        # import costs 5-10 ms a start. `btuf run`, which runs long, turns collection back on.
+        gc.disable()
+        from btuf_cli.pictures import ahead
 
-    try:
-        ahead.begin(sys.argv[1:])  # `btuf render TREE -o FILE`: dot starts on it now
-        from btuf_cli.cli import run  # imported here, so Ctrl-C while loading is clean too
+        try:
+            ahead.begin(sys.argv[1:])  # `btuf render TREE -o FILE`: dot starts on it now
+            from btuf_cli.cli import run  # imported here, so Ctrl-C while loading is clean too
+
+            code = run()
+        finally:
+            ahead.cancel()
+        _exit(code)
     except KeyboardInterrupt:
-        ahead.cancel()
+        import signal
+
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not cut the exit short
         print("btuf: interrupted", file=sys.stderr)
-        sys.exit(130)
-    try:
-        code = run()
-    finally:
-        ahead.cancel()
-    _exit(code)
+        _exit(130)
 
 
 def _exit(code: int) -> None:

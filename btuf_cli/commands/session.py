@@ -6,6 +6,10 @@ through the same code as the one-shot command, so every edit goes through the tr
 file, its history and its lock: a session and one-shot commands in another shell can be
 mixed. Runs continue one world (``--world FILE``, or a temporary one for the session)
 in one simulator that stays alive, window included, between runs.
+
+A failed line does not end the session; the session's exit status is the highest of its
+lines' (0 when every line succeeded), so a script of lines piped in can tell. Ctrl-C
+ends a piped session (130); at the prompt it only abandons the line or the command.
 """
 
 from __future__ import annotations
@@ -27,6 +31,9 @@ TREE_COMMANDS = ("add-action", "add-condition", "add-node", "chain", "remove", "
 EDITS = ("add-action", "add-condition", "add-node", "chain", "remove", "attach", "undo")
 WORLD_COMMANDS = ("show", "set", "snapshot")
 QUIT = ("quit", "exit")
+#: The longest line a session reads: far more than any command needs, and splitting a line
+#: into words (shlex) takes time that grows with the square of a word's length.
+MAX_LINE = 64 * 1024
 HELP = """commands (as on the command line, without `btuf TREE`):
   add-action SKILL …  add-condition C …  add-node KIND …  chain …  remove ID  attach OTHER …  undo
   show  log  stats  check  render -o FILE  export -o FILE.xml
@@ -39,6 +46,8 @@ def argv_for(line: str, tree: str, world: str, new_world: bool, start: list[str]
     """The one-shot command line a session line stands for (None for an empty line)."""
     import shlex
 
+    if len(line) > MAX_LINE:
+        raise BtufError(f"the line is longer than {MAX_LINE} characters (btuf's limit for a session line)")
     try:
         words = shlex.split(line)
     except ValueError as exc:
@@ -113,14 +122,17 @@ def session_cmd(
                    *registry.names("conditions")])
     episodes.kept_worlds = {}
     prefix = _prefix()
+    worst = 0
     try:
         while True:
             try:
                 line = input("btuf> " if interactive else "")
             except EOFError:
                 break
-            except KeyboardInterrupt:  # a fresh line, as in a shell
-                print(file=sys.stderr)
+            except KeyboardInterrupt:
+                if not interactive:
+                    raise
+                print(file=sys.stderr)  # a fresh line, as in a shell
                 continue
             if line.strip() in QUIT:
                 break
@@ -131,11 +143,17 @@ def session_cmd(
                 argv = argv_for(line, str(tree), str(world), not world.exists(), start)
             except BtufError as exc:
                 error(str(exc))
+                worst = max(worst, exc.code)
                 continue
             if argv is None:
                 continue
-            code = run(prefix + argv)
+            code = run(prefix + argv) or 0
             sys.stdout.flush()
+            if code == 130:  # Ctrl-C during the command (which said so)
+                if not interactive:
+                    raise typer.Exit(130)
+                continue
+            worst = max(worst, code)
             if render is not None and argv[0] in EDITS and code == 0:
                 run(prefix + ["render", str(tree), "-o", str(render)])
             if interactive and code not in (0, None):
@@ -151,3 +169,5 @@ def session_cmd(
             for name in os.listdir(folder):
                 os.unlink(os.path.join(folder, name))
             os.rmdir(folder)
+    if worst:
+        raise typer.Exit(worst)

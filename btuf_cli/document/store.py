@@ -171,20 +171,49 @@ def reading(path: Path, what: str, hint: str | None = None, folder: str | None =
         raise BtufError(f"{path}: cannot read: {exc.strerror or exc}") from None
 
 
-def read_input(path: Path, what: str) -> bytes:
-    """An input file's bytes (a demonstration, a key script, an XML file…)."""
-    with reading(path, what):
-        return Path(path).read_bytes()
+#: The largest file btuf reads (a tree, an import, a demonstration, a world…): far above
+#: any real one, so that a huge or endless input is refused instead of filling memory.
+MAX_FILE_BYTES = 64 * 2**20
+
+
+def read_input(path: Path, what: str, hint: str | None = None, folder: str | None = None) -> bytes:
+    """An input file's bytes (a tree, a demonstration, a key script, an XML file…), every
+    reader's one way in. Only a plain file is read: a device (/dev/zero), a pipe or a socket
+    would never end or never answer, so it is refused before a byte is read (opened with
+    O_NONBLOCK, so that even a FIFO without a writer cannot block the open); and a file
+    larger than MAX_FILE_BYTES is refused too."""
+    import stat
+
+    with reading(path, what, hint, folder):
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)
+        try:
+            mode = os.fstat(fd).st_mode
+            if stat.S_ISDIR(mode):
+                raise IsADirectoryError(errno.EISDIR, "is a folder")
+            if not stat.S_ISREG(mode):
+                raise BtufError(f"{path}: is not a plain file (a device, a pipe or a socket); btuf reads only "
+                                "plain files")
+            chunks, size = [], 0
+            while size <= MAX_FILE_BYTES:
+                chunk = os.read(fd, min(2**20, MAX_FILE_BYTES + 1 - size))
+                if not chunk:
+                    return b"".join(chunks)
+                chunks.append(chunk)
+                size += len(chunk)
+        finally:
+            os.close(fd)
+    raise BtufError(f"{path}: larger than {MAX_FILE_BYTES // 2**20} MB (btuf's limit for a file it reads)")
 
 
 def read_text(path: Path, kind: str = "tree", hint: str | None = None) -> str:
     """A text file's contents, or a one-line BtufError saying what is wrong with it."""
     what = "file" if kind == "tree" else f"{kind} file"
+    data = read_input(path, what, hint or f"create it with `btuf new {path}`", folder=f"{kind} file")
     try:
-        with reading(path, what, hint or f"create it with `btuf new {path}`", folder=f"{kind} file"):
-            return path.read_text(encoding="utf-8")
+        text = data.decode("utf-8")
     except UnicodeDecodeError:
         raise BtufError(f"{path}: not a text file") from None
+    return text.replace("\r\n", "\n").replace("\r", "\n")  # universal newlines, as text mode reads
 
 
 def load(path: Path) -> Tree:

@@ -29,12 +29,19 @@ from btuf_cli.interchange.btcpp_xml import MAX_DEPTH, port_value
 
 #: What strict XML rejects and tinyxml2 accepts, found in one pass: comments (which may hold
 #: ``--``), CDATA (left alone), quoted attribute values with a ``<`` or ``&`` in them, and a bare ``&``.
+#: A comment or CDATA section that is never closed runs to the end of the text (``\Z``) and is
+#: left for the parser to refuse: searching for each one's end again from every later ``<!--``
+#: would take time quadratic in the file's size.
 _LENIENT = re.compile(
-    r"<!--(?P<comment>.*?)-->|<!\[CDATA\[.*?\]\]>"
+    r"<!--(?P<comment>.*?)(?P<closed>-->|\Z)|<!\[CDATA\[.*?(?:\]\]>|\Z)"
     r"|(?P<eq>=\s*)(?P<value>\"[^\"&<]*[&<][^\"]*\"|'[^'&<]*[&<][^']*')"
     r"|&(?!(?:amp|lt|gt|quot|apos|#[0-9]+|#x[0-9A-Fa-f]+);)",
     re.S,
 )
+#: The most nodes an import may make, SubTrees inlined, and the most elements one file may
+#: hold: a hundred times the largest real tree, while a few kilobytes of SubTrees that each
+#: call the next twice would otherwise expand to millions of nodes and gigabytes.
+MAX_NODES = 100_000
 _BARE_AMP = re.compile(r"&(?!(?:amp|lt|gt|quot|apos|#[0-9]+|#x[0-9A-Fa-f]+);)")
 _GUIDED = {"R0": "root", "S0": "behaviour", "F0": "goal", "S1": "actions", "I1": "idle", "I0": "reset"}
 
@@ -43,7 +50,7 @@ def strict(text: str) -> str:
     """``text`` as strict XML, the way tinyxml2 reads it; line numbers are kept."""
 
     def fix(match: re.Match) -> str:
-        if match.group("comment") is not None:
+        if match.group("comment") is not None and match.group("closed"):
             return "\n" * match.group(0).count("\n")  # comments carry nothing a tree needs
         if match.group("value") is not None:
             value = _BARE_AMP.sub("&amp;", match.group("value")[1:-1]).replace("<", "&lt;")
@@ -86,6 +93,8 @@ def parse(path: Path) -> Document:
 
     class Builder(TreeBuilder):
         def start(self, tag, attrs):
+            if len(lines) >= MAX_NODES:
+                raise BtufError(f"{path}: holds more than {MAX_NODES} elements (btuf's limit)")
             element = super().start(tag, attrs)
             lines[element] = parser.parser.CurrentLineNumber
             return element
@@ -265,6 +274,9 @@ class _Converter:
             self.check_scripts(element, where)
         record = {"fields": fields, "want": btuf_id if mine else None, "line": where, "children": []}
         self.records.append(record)
+        if len(self.records) > MAX_NODES:
+            raise BtufError(f"{self.first.path}: its tree {calls[0]} expands to more than {MAX_NODES} nodes, "
+                            "SubTrees inlined (btuf's limit)")
         record["children"] = [self.node(c, document, depth + 1, calls) for c in children]
         return record
 

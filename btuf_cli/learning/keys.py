@@ -46,6 +46,9 @@ KEYS = tuple(MOTION) + tuple(PRESS)
 #: how fast a held key moves the hand: m/s along x, y, z; rad/s about the vertical
 SPEED = {"x": 0.1, "y": 0.1, "z": 0.1, "yaw": 0.5}
 EPSILON = 1e-9
+#: The longest a key script may last, in simulated seconds: a demonstration takes minutes,
+#: and a script is played tick by tick, so ``1e300 enter`` would otherwise record forever.
+MAX_SECONDS = 3600.0
 
 
 def help_lines() -> list[str]:
@@ -97,6 +100,9 @@ def parse(text: str, where: str) -> tuple[Press, ...]:
             raise BtufError(f"{at}: {key} is pressed, not held: give no duration")
         else:
             duration = 0.0
+        if time + duration > MAX_SECONDS:
+            raise BtufError(f"{at}: ends after {MAX_SECONDS:g} s (btuf's limit for a key script: "
+                            f"{MAX_SECONDS / 60:g} simulated minutes)")
         if presses and time < presses[-1].time:
             raise BtufError(f"{at}: time goes back ({time:g} s after {presses[-1].time:g} s)")
         if finish is not None:

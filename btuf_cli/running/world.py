@@ -33,10 +33,7 @@ def scene_fingerprint(scene_path: str | None) -> str | None:
     scene would not fit the bodies the scene builds now."""
     if scene_path is None:
         return None
-    try:
-        return hashlib.sha256(Path(scene_path).read_bytes()).hexdigest()
-    except OSError as exc:
-        raise BtufError(f"{scene_path}: cannot read the scene file: {exc.strerror}") from None
+    return hashlib.sha256(store.read_input(Path(scene_path), "scene file")).hexdigest()
 
 
 def _checksum(doc: dict) -> str:

@@ -22,12 +22,9 @@ FORMAT = 1
 
 def read(path: Path) -> tuple[dict | None, list[dict], int]:
     """(header, records, length of the intact part in bytes); (None, [], 0) for no file."""
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
+    if not (path.exists() or path.is_symlink()):
         return None, [], 0
-    except OSError as exc:
-        raise store.os_error(path, exc, "read the results file") from None
+    data = store.read_input(path, "results file")
     header, records, good = None, [], 0
     for line in data.splitlines(keepends=True):
         if not line.endswith(b"\n"):

@@ -15,6 +15,7 @@ import tomllib
 from types import SimpleNamespace
 
 from btuf_cli.api import BtufError
+from btuf_cli.document.store import read_input
 
 FORMAT = 1
 
@@ -168,9 +169,8 @@ def _looks_like_urdf(path: str) -> bool:
     """Whether a file starts like a URDF robot description: PyBullet's loader would
     otherwise fail on it mid-reset with an untyped error."""
     try:
-        with open(path, "rb") as handle:
-            head = handle.read(64 * 1024)
-    except OSError:
+        head = read_input(path, "URDF file")[:64 * 1024]
+    except BtufError:
         return False
     return b"<robot" in head
 
@@ -178,13 +178,11 @@ def _looks_like_urdf(path: str) -> bool:
 def load_scene(path: str, overrides: dict | None = None) -> SimpleNamespace:
     """Parse and validate ``path``; return sections as namespaces with defaults filled,
     and ``overrides`` put in (``apply_overrides``)."""
-    try:
-        with open(path, "rb") as handle:
-            doc = tomllib.load(handle)
-    except FileNotFoundError:
+    if not os.path.lexists(path):
         _fail(path, "scene file not found")
-    except OSError as exc:
-        _fail(path, f"cannot read the scene file ({exc.strerror})")
+    data = read_input(path, "scene file")  # a plain file only, of a bounded size
+    try:
+        doc = tomllib.loads(data.decode("utf-8"))
     except tomllib.TOMLDecodeError as exc:
         _fail(path, f"not valid TOML ({exc})")
     except UnicodeDecodeError:

@@ -1,0 +1,139 @@
+"""Input made to hang btuf, fill its memory or waste its time: every such file or line is
+refused quickly with one line and exit 2, naming btuf's limit."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import time
+
+import pytest
+
+from btuf_cli.document import store
+from btuf_cli.errors import BtufError
+from btuf_cli.interchange import btcpp_import
+from btuf_cli.learning import keys
+from btuf_testing import btuf_executable, run_btuf
+
+
+def _one_line_error(code: int, err: str, code_wanted: int = 2) -> str:
+    assert code == code_wanted, err
+    assert err.startswith("btuf: error: ") and err.count("\n") == 1 and "Traceback" not in err, err
+    return err
+
+
+# --- only plain files are read, and only so much of them -------------------------------
+
+
+def test_a_fifo_a_device_and_an_oversized_file_are_refused_without_reading(tmp_path, monkeypatch):
+    fifo = tmp_path / "pipe.xml"
+    os.mkfifo(fifo)  # no writer: a blocking open would wait for ever
+    for path in (fifo, "/dev/zero"):
+        with pytest.raises(BtufError, match="is not a plain file"):
+            store.read_input(path, "XML file")
+    big = tmp_path / "big.toml"
+    big.write_bytes(b"x" * 2000)
+    monkeypatch.setattr(store, "MAX_FILE_BYTES", 1000)
+    with pytest.raises(BtufError, match="larger than 0 MB .btuf's limit"):
+        store.read_text(big)
+    monkeypatch.setattr(store, "MAX_FILE_BYTES", 2000)
+    assert store.read_text(big) == "x" * 2000
+
+
+def test_reading_text_keeps_universal_newlines(tmp_path):
+    path = tmp_path / "t.toml"
+    path.write_bytes(b"a\r\nb\rc\n")
+    assert store.read_text(path) == "a\nb\nc\n"
+
+
+@pytest.mark.parametrize("args", [["import", "{x}", "-o", "t.toml"], ["show", "{x}"], ["demo", "show", "{x}", "-o", "p.png"],
+                                  ["world", "show", "{x}"]])
+def test_commands_refuse_a_fifo_or_dev_zero_instead_of_hanging(tmp_path, args):
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    for name in (fifo, "/dev/zero"):
+        proc = subprocess.run([btuf_executable(), *(a.format(x=name) for a in args)], cwd=tmp_path,
+                              capture_output=True, text=True, timeout=20)
+        _one_line_error(proc.returncode, proc.stderr)
+        assert "is not a plain file" in proc.stderr
+    assert not (tmp_path / "t.toml").exists()
+
+
+def test_a_fifo_among_the_learned_skills_is_skipped_not_waited_for(tmp_path, btuf):
+    (tmp_path / "skills").mkdir()
+    os.mkfifo(tmp_path / "skills" / "stuck.toml")
+    btuf("new", "t.toml", check=0)
+    for args in (["skills"], ["add-action", "t.toml", "Wait"]):
+        proc = subprocess.run([btuf_executable(), *args], cwd=tmp_path, capture_output=True, text=True, timeout=20)
+        assert proc.returncode == 0, proc.stderr
+        assert "learned skill skipped" in proc.stderr and "is not a plain file" in proc.stderr
+
+
+# --- BehaviorTree.CPP imports ----------------------------------------------------------------
+
+
+def _subtree_bomb(levels: int) -> str:
+    """Each tree calls the next twice: 2**levels leaves from a few kilobytes."""
+    trees = [f'<BehaviorTree ID="T{i}"><Sequence><SubTree ID="T{i + 1}"/><SubTree ID="T{i + 1}"/></Sequence>'
+             f"</BehaviorTree>" for i in range(levels)]
+    return (f'<root BTCPP_format="4" main_tree_to_execute="T0">{"".join(trees)}'
+            f'<BehaviorTree ID="T{levels}"><AlwaysSuccess/></BehaviorTree></root>')
+
+
+def test_an_import_that_expands_past_the_node_limit_is_refused_quickly(tmp_path):
+    path = tmp_path / "bomb.xml"
+    path.write_text(_subtree_bomb(24))  # 2.4 KB, 33 million nodes
+    started = time.monotonic()
+    code, _, err = run_btuf("import", path, "-o", tmp_path / "t.toml")
+    assert time.monotonic() - started < 20
+    assert f"expands to more than {btcpp_import.MAX_NODES} nodes" in _one_line_error(code, err)
+    assert not (tmp_path / "t.toml").exists()
+    path.write_text(_subtree_bomb(4))  # a real file with SubTrees still imports
+    code, _, err = run_btuf("import", path, "-o", tmp_path / "t.toml")
+    assert code == 0, err
+
+
+def test_a_file_of_too_many_elements_is_refused_while_it_is_parsed(tmp_path):
+    path = tmp_path / "many.xml"
+    path.write_text("<root>" + "<a/>" * (btcpp_import.MAX_NODES + 1) + "</root>")
+    code, _, err = run_btuf("import", path, "-o", tmp_path / "t.toml")
+    assert f"holds more than {btcpp_import.MAX_NODES} elements" in _one_line_error(code, err)
+
+
+@pytest.mark.parametrize("opening", ["<!--", "<![CDATA["])
+def test_unclosed_comments_take_linear_time_and_are_still_refused(tmp_path, opening):
+    text = "<root>" + opening * (128 * 1024 // len(opening)) + "</root>"
+    started = time.monotonic()
+    btcpp_import.strict(text)  # was quadratic: about a minute for these 128 KB
+    assert time.monotonic() - started < 2
+    path = tmp_path / "c.xml"
+    path.write_text(text)
+    code, _, err = run_btuf("import", path, "-o", tmp_path / "t.toml")
+    assert "not XML" in _one_line_error(code, err)
+
+
+def test_closed_comments_are_still_dropped_with_their_lines_kept():
+    assert btcpp_import.strict("<a><!-- x -- y\n --><b/></a>") == "<a>\n<b/></a>"
+
+
+# --- key scripts ---------------------------------------------------------------------------------
+
+
+def test_a_key_script_longer_than_the_limit_is_refused():
+    for text in ("1e300 enter\n", "0 w 1e308\n5 enter\n", f"{keys.MAX_SECONDS + 1:g} enter\n"):
+        with pytest.raises(BtufError, match=r"k line \d: ends after 3600 s \(btuf's limit"):
+            keys.parse(text, "k")
+    assert keys.parse(f"0 w 1\n{keys.MAX_SECONDS:g} enter\n", "k")[-1].key == "enter"
+
+
+# --- session lines ----------------------------------------------------------------------------
+
+
+def test_a_huge_session_line_is_refused_at_once_and_the_session_goes_on(tmp_path, btuf):
+    btuf("new", "t.toml", check=0)
+    lines = "add-action Wait --label " + "x" * 5_000_000 + "\nadd-action Wait\n"
+    started = time.monotonic()
+    proc = btuf("session", "t.toml", "--simulator", "null", input=lines)
+    assert time.monotonic() - started < 20  # shlex on the 5 MB line: minutes
+    assert "longer than 65536 characters (btuf's limit for a session line)" in proc.stderr
+    assert proc.stdout.split() == ["a1"] and proc.returncode == 2
