@@ -137,3 +137,98 @@ def test_a_huge_session_line_is_refused_at_once_and_the_session_goes_on(tmp_path
     assert time.monotonic() - started < 20  # shlex on the 5 MB line: minutes
     assert "longer than 65536 characters (btuf's limit for a session line)" in proc.stderr
     assert proc.stdout.split() == ["a1"] and proc.returncode == 2
+
+
+# --- a piped session and Ctrl-C -------------------------------------------------------------
+
+
+def test_a_piped_session_exits_with_its_worst_line_status(tmp_path, btuf):
+    btuf("new", "t.toml", check=0)
+    ok = "add-action Wait\n"
+    assert btuf("session", "t.toml", "--simulator", "null", input=ok).returncode == 0
+    assert btuf("session", "t.toml", "--simulator", "null", input="frobnicate\n" + ok).returncode == 2
+    failed_run = "add-action Wait -p result=FAILURE\nrun\n"
+    assert btuf("session", "t.toml", "--simulator", "null", input=failed_run + ok).returncode == 1
+    assert btuf("session", "t.toml", "--simulator", "null", input=failed_run + "remove nowhere\n").returncode == 2
+
+
+def test_ctrl_c_ends_a_piped_session_with_130(tmp_path, btuf):
+    import signal
+
+    btuf("new", "t.toml", check=0)
+    proc = subprocess.Popen([btuf_executable(), "session", "t.toml", "--simulator", "null"], cwd=tmp_path,
+                            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc.stdin.write("add-action Wait\n")
+    proc.stdin.flush()
+    assert proc.stdout.readline() == "a1\n"  # the session is reading its next line
+    proc.send_signal(signal.SIGINT)
+    try:
+        _, err = proc.communicate(timeout=20)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        raise AssertionError("the session went on after Ctrl-C") from None
+    assert proc.returncode == 130 and err.strip().endswith("btuf: interrupted") and "Traceback" not in err
+
+
+@pytest.mark.parametrize("stage", ["begin", "run", "cancel", "flush"])
+def test_ctrl_c_at_any_stage_of_the_entry_point_is_exit_130(monkeypatch, capsys, stage):
+    """Before, between or after the command itself, a KeyboardInterrupt that escaped would
+    make Python end btuf by the signal (no exit 130, a traceback)."""
+    import sys
+
+    from btuf_cli import __main__ as entry
+    from btuf_cli import cli
+    from btuf_cli.pictures import ahead
+
+    def interrupt(*_args, **_kwargs):
+        raise KeyboardInterrupt
+
+    def fake_exit(code):  # os._exit would end the test run itself
+        raise SystemExit(code)
+
+    monkeypatch.setattr(entry.os, "_exit", fake_exit)
+    monkeypatch.setattr(sys, "argv", ["btuf", "--version"])
+    monkeypatch.setattr(cli, "run", lambda: 0)
+    target = {"begin": (ahead, "begin"), "run": (cli, "run"), "cancel": (ahead, "cancel"),
+              "flush": (entry, "_exit")}[stage]
+    if stage == "flush":  # the first exit is cut short by Ctrl-C, the second one ends btuf
+        real = entry._exit
+        calls = iter([interrupt, real])
+        monkeypatch.setattr(entry, "_exit", lambda code: next(calls)(code))
+    elif stage == "cancel":
+        calls = iter([interrupt, lambda: None])
+        monkeypatch.setattr(ahead, "cancel", lambda: next(calls)())
+    else:
+        monkeypatch.setattr(*target, interrupt)
+    import signal
+
+    monkeypatch.setattr(signal, "signal", lambda *args: None)  # the test's own Ctrl-C stays as it is
+    with pytest.raises(SystemExit) as ended:
+        entry.main()
+    assert ended.value.code == 130
+    assert capsys.readouterr().err == "btuf: interrupted\n"
+
+
+def test_sigint_at_varied_moments_of_an_edit_ends_in_130_or_success_and_a_consistent_tree(tmp_path, btuf):
+    """Ctrl-C at 40 moments of `add-action`: btuf's answer is always exit 0 or 130, never
+    death by the signal, and the tree and its history always agree. (A SIGINT that lands
+    in the interpreter's own start-up, before btuf's first line runs, is Python's: it is
+    recognised by a traceback with no frame of btuf_cli in it.)"""
+    import signal
+
+    btuf("new", "t.toml", check=0)
+    started = time.monotonic()
+    subprocess.run([btuf_executable(), "add-action", "t.toml", "Wait"], cwd=tmp_path, check=True, capture_output=True)
+    took = time.monotonic() - started
+    for attempt in range(40):
+        proc = subprocess.Popen([btuf_executable(), "add-action", "t.toml", "Wait"], cwd=tmp_path,
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        time.sleep(took * attempt / 40)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=20)
+        in_btuf = "btuf_cli" + os.sep in err or not err.strip() and proc.returncode >= 0
+        if in_btuf or proc.returncode not in (-signal.SIGINT, 1):
+            assert proc.returncode in (0, 130), (attempt, proc.returncode, err)
+            assert "Traceback" not in err, err
+    assert btuf("undo", "t.toml").returncode == 0  # the history and the tree agree
+    store.load(tmp_path / "t.toml")

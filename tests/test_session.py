@@ -60,7 +60,7 @@ def test_a_piped_session_edits_like_one_shot_commands_and_keeps_its_world(tmp_pa
     subprocess.run([btuf_executable(), "new", "t.toml"], cwd=tmp_path / "a", check=True)
     proc = subprocess.run([btuf_executable(), "session", "t.toml", "--simulator", "null", "--world", "w.json"],
                           cwd=tmp_path / "a", input="\n".join(NULL_SCRIPT) + "\n", capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
+    assert proc.returncode == 2, proc.stderr  # the worst line: not-a-command (a failed run alone would be 1)
     assert proc.stderr.index("FAILURE") < proc.stderr.index("SUCCESS")
     assert "unknown command 'not-a-command'" in proc.stderr
     shown = json.loads(proc.stdout.strip().splitlines()[-1])

@@ -73,7 +73,8 @@ def _main(
 
 def command(name: str, on: Optional[typer.Typer] = None, **kwargs):
     """Register a command (on ``app``, or the sub-app ``on``) whose BtufError becomes one
-    line on stderr and its exit code."""
+    line on stderr and its exit code, and whose Ctrl-C becomes one line and exit 130 (Typer
+    would make it exit 130 without a word)."""
 
     def wrap(fn):
         @functools.wraps(fn)
@@ -85,6 +86,9 @@ def command(name: str, on: Optional[typer.Typer] = None, **kwargs):
                     print(exc.details, file=sys.stderr, end="")
                 error(str(exc))
                 raise typer.Exit(exc.code) from None
+            except KeyboardInterrupt:
+                print("btuf: interrupted", file=sys.stderr)
+                raise typer.Exit(130) from None
 
         return (on or app).command(name, **kwargs)(run)
 
