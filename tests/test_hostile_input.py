@@ -232,3 +232,79 @@ def test_sigint_at_varied_moments_of_an_edit_ends_in_130_or_success_and_a_consis
             assert "Traceback" not in err, err
     assert btuf("undo", "t.toml").returncode == 0  # the history and the tree agree
     store.load(tmp_path / "t.toml")
+
+
+# --- what files say reaches the terminal escaped ---------------------------------------------
+
+#: An ESC sequence that retitles a terminal, rich markup, a bidi override and a C1 CSI.
+NASTY = "\x1b]0;owned\x07[red]x[/]\u202egnp\x9b31m"
+
+
+def _no_raw_control(*outputs: str) -> None:
+    from btuf_cli.text import UNSAFE_RE
+
+    for text in outputs:
+        found = UNSAFE_RE.findall(text.replace("\n", "").replace("\t", ""))
+        assert not found, (found, text)
+
+
+def test_printable_markup_and_json_text_show_every_unsafe_character_as_an_escape():
+    import json
+
+    from btuf_cli.text import json_text, markup, printable
+
+    assert printable(NASTY) == "\\x1b]0;owned\\x07[red]x[/]\\u202egnp\\x9b31m"
+    assert markup("[red]x[/]") == "\\[red]x\\[/]"
+    text = json_text({NASTY: NASTY}, ensure_ascii=False)
+    _no_raw_control(text)
+    assert json.loads(text) == {NASTY: NASTY}
+
+
+def _crafted_world(btuf, tmp_path):
+    from btuf_cli.running import world as worlds
+
+    btuf("world", "new", "w.json", "--simulator", "null", check=0)
+    doc = worlds.decode((tmp_path / "w.json").read_text(), "w")
+    doc["state"]["facts"] = {NASTY: True}
+    doc["blackboard"] = {NASTY: NASTY}
+    (tmp_path / "w.json").write_text(worlds.encode(doc))
+
+
+def test_world_show_and_set_escape_what_the_world_file_and_the_settings_say(tmp_path, btuf):
+    import json
+
+    _crafted_world(btuf, tmp_path)
+    shown = btuf("world", "show", "w.json", check=0)
+    _no_raw_control(shown.stdout, shown.stderr)
+    assert "\\x1b]0;owned" in shown.stdout
+    as_json = btuf("world", "show", "w.json", "--json", check=0)
+    _no_raw_control(as_json.stdout)
+    assert json.loads(as_json.stdout)["blackboard"] == {NASTY: NASTY}
+    changed = btuf("world", "set", "w.json", f"fact.{NASTY}=false", check=0)
+    _no_raw_control(changed.stdout, changed.stderr)
+    assert "changed w.json: fact.\\x1b]0;owned" in changed.stderr
+
+
+def test_show_log_and_errors_escape_labels_names_and_file_names(tmp_path, btuf):
+    label = "[red]x[/]\u202egnp"  # control characters are refused in a tree; these are not
+    btuf("new", "t.toml", "--name", label, check=0)
+    btuf("add-node", "t.toml", "sequence", "--label", label, check=0)
+    for args in (["show", "t.toml"], ["log", "t.toml"]):
+        proc = btuf(*args, check=0)
+        _no_raw_control(proc.stdout, proc.stderr)
+    assert "[red]x[/]\\u202egnp" in btuf("show", "t.toml").stdout  # markup printed as it is written
+    for args in (["show", NASTY], ["import", NASTY + ".xml", "-o", "i.toml"], ["demo", "show", NASTY, "-o", "p.png"]):
+        proc = btuf(*args, check=2)
+        _no_raw_control(proc.stdout, proc.stderr)
+
+
+def test_skills_escapes_a_learned_skill_description_and_file_name(tmp_path, btuf):
+    from btuf_cli.learning import skillfile
+    from test_learning import _fit
+
+    (tmp_path / "skills").mkdir()
+    (tmp_path / "skills" / "Reach.toml").write_text(skillfile.dumps(dict(_fit(), description=NASTY)))
+    (tmp_path / "skills" / "\x1b]0;owned\x07\u202e.toml").write_text("not toml [")  # a file name is no path
+    proc = btuf("skills", check=0)
+    _no_raw_control(proc.stdout, proc.stderr)
+    assert "[red]x[/]" in proc.stdout and "learned skill skipped" in proc.stderr

@@ -25,6 +25,7 @@ import typer
 from btuf_cli import __version__
 from btuf_cli.document import cache, history, store
 from btuf_cli.errors import BAD_INPUT, BtufError
+from btuf_cli.text import json_text, printable, say
 
 app = typer.Typer(
     name="btuf",
@@ -87,7 +88,7 @@ def command(name: str, on: Optional[typer.Typer] = None, **kwargs):
                 error(str(exc))
                 raise typer.Exit(exc.code) from None
             except KeyboardInterrupt:
-                print("btuf: interrupted", file=sys.stderr)
+                say("btuf: interrupted")
                 raise typer.Exit(130) from None
 
         return (on or app).command(name, **kwargs)(run)
@@ -97,26 +98,22 @@ def command(name: str, on: Optional[typer.Typer] = None, **kwargs):
 
 def error(message: str) -> None:
     """One line on stderr; what the user gave is shown with control characters escaped."""
-    from btuf_cli.commands.view import printable
-
     print(f"btuf: error: {printable(message)}", file=sys.stderr)
 
 
 def print_json(data, **options) -> None:
-    import json  # only the --json commands need it
-
-    text = json.dumps(data, **options)
+    text = json_text(data, **options)
     try:
         text.encode("utf-8")
     except UnicodeEncodeError:  # a file name that is not UTF-8: escaped, still valid JSON
-        text = json.dumps(data, **{**options, "ensure_ascii": True})
+        text = json_text(data, **{**options, "ensure_ascii": True})
     print(text)
 
 
 def tell(message: str) -> None:
     """Human feedback: stderr, and only when someone is looking."""
     if sys.stderr.isatty():
-        print(message, file=sys.stderr)
+        say(message)
 
 
 # --- shared options ---------------------------------------------------------
@@ -224,7 +221,7 @@ def maybe_render(tree, render: Optional[Path]) -> None:
     try:
         render_to_file(tree, Path(target))
     except BtufError as exc:  # the edit itself is saved; say so rather than fail it
-        print(f"btuf: warning: the edit was saved, but the picture was not drawn: {exc}", file=sys.stderr)
+        say(f"btuf: warning: the edit was saved, but the picture was not drawn: {exc}")
 
 
 def edit_registry():
@@ -310,7 +307,7 @@ def run(argv: Optional[List[str]] = None) -> int:
         error(exc.format_message() + hint)
         return getattr(exc, "exit_code", BAD_INPUT) or BAD_INPUT
     except (Abort, KeyboardInterrupt):
-        print("btuf: interrupted", file=sys.stderr)
+        say("btuf: interrupted")
         return 130
     except BrokenPipeError:
         sys.stderr.close()

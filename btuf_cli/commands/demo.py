@@ -16,6 +16,7 @@ import typer
 
 from btuf_cli.commands.base import SCENE_OPTION, SEED_OPTION, command, command_group, simulator_output_to_stderr, state
 from btuf_cli.errors import BtufError
+from btuf_cli.text import say
 
 demo_app = command_group(
     "demo", "Demonstrations: record one by teleoperating the robot (window or key script), plot one.")
@@ -61,7 +62,7 @@ def record_cmd(
             teleop.require(sim, simulator, keyboard=script is None)
             sim.reset(scene_path, seed)
             if window:
-                print("btuf: teleoperating in the window; its text lists the keys (enter: finish)", file=sys.stderr)
+                say("btuf: teleoperating in the window; its text lists the keys (enter: finish)")
             took = teleop.session(sim, script, pace=window)
         finally:
             release(sim)
@@ -76,7 +77,7 @@ def record_cmd(
               "source": f"btuf demo record {how} --seed {seed}"}
     with store.locked(path):
         store.write_atomic(path, demo.dumps({k: v for k, v in header.items() if v is not None}, samples))
-    print(f"btuf: recorded {len(samples)} samples ({len(samples) * sim.tick_period:.1f} s) in {path}", file=sys.stderr)
+    say(f"btuf: recorded {len(samples)} samples ({len(samples) * sim.tick_period:.1f} s) in {path}")
     print(path)
 
 
@@ -104,4 +105,4 @@ def show_cmd(
     data = plot.picture(plot.curves(shown, doc), kind, str(path), str(skill) if skill else None)
     with store.locked(output):
         store.write_atomic(output, data)
-    print(f"btuf: wrote {output}", file=sys.stderr)
+    say(f"btuf: wrote {output}")

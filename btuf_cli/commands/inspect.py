@@ -34,7 +34,7 @@ def log(
 ):
     """List the edits, undos, redos and runs recorded for the tree (each change's command line replays it)."""
     store.read_text(tree)  # a clear error for a missing tree
-    from btuf_cli.commands.view import printable
+    from btuf_cli.text import printable
 
     for number, item in enumerate(history.entries(store.target(tree)), 1):
         item = {k: v for k, v in item.items() if k not in ("before", "before_diff")}

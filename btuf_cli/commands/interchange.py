@@ -15,11 +15,12 @@ import typer
 
 from btuf_cli.commands.base import TreeArg, check_render_target, maybe_render, state, command, create, tell
 from btuf_cli.errors import BtufError
+from btuf_cli.text import say
 
 
 def _notes(notes, word: str = "note") -> None:
     for note in notes:
-        print(f"btuf: {word}: {note}", file=sys.stderr)
+        say(f"btuf: {word}: {note}")
 
 
 def _writable(path: Path) -> None:
@@ -86,8 +87,8 @@ def _write_trace_log(loaded, tree: Path, trace: Path, output: Path, result) -> N
     changes = render.read_trace(trace)
     unknown = render.check_trace(loaded, changes, str(trace))
     if unknown:
-        print(f"btuf: warning: {trace} names {len(unknown)} node(s) not in {tree} ({render.few(unknown)}); "
-              "was the tree edited after the run? They are left out.", file=sys.stderr)
+        say(f"btuf: warning: {trace} names {len(unknown)} node(s) not in {tree} ({render.few(unknown)}); "
+            "was the tree edited after the run? They are left out.")
     btlog.write_log(output, result, [(c.time, c.node, c.new, c.episode) for c in changes])
     tell(f"{output}: Groot2 log of {trace}")
 

@@ -70,7 +70,7 @@ class LiveView:
 def render(compiled, title: str = "", ticks: int = 0, statuses=None):
     """A rich renderable of the tree with each node's status: ``statuses`` (behaviour → Status,
     e.g. a Tracker's last recorded ones) or else the behaviours' current status."""
-    from rich.markup import escape
+    from btuf_cli.text import markup
     from rich.tree import Tree as RichTree
 
     tree = compiled.tree
@@ -104,13 +104,13 @@ def render(compiled, title: str = "", ticks: int = 0, statuses=None):
         behaviour = behaviours.get(node_id)
         status = status_of(behaviour)
         style, symbol = STYLE[status]
-        body = f"[{style}]{symbol} {escape(label(node))}[/] [dim]\\[{escape(node.id)}][/]"
+        body = f"[{style}]{symbol} {markup(label(node))}[/] [dim]\\[{markup(node.id)}][/]"
         message = getattr(behaviour, "feedback_message", "") if status in ("RUNNING", "FAILURE") else ""
         if message and node.is_leaf:
-            body += f" [dim]{escape(str(message)[:80])}[/]"
+            body += f" [dim]{markup(str(message)[:80])}[/]"
         return body
 
-    top = RichTree(f"[bold]{escape(title or tree.name)}[/] [dim]tick {ticks}[/]")
+    top = RichTree(f"[bold]{markup(title or tree.name)}[/] [dim]tick {ticks}[/]")
     lines = 0
     hidden = 0
     stack = [(top, tree.root)]

@@ -8,7 +8,6 @@ The render module itself is imported only inside the command.
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 from typing import Optional
 
@@ -16,6 +15,7 @@ import typer
 
 from btuf_cli.commands.base import TreeArg, command
 from btuf_cli.errors import BtufError
+from btuf_cli.text import say
 
 
 @command("render")
@@ -74,15 +74,12 @@ def _statuses(loaded, tree: Path, trace: Path, tick: Optional[int], episode: Opt
     every = r.read_trace(trace)
     changes, which = r.select_episode(every, episode, str(trace))
     if which is not None and episode is None:
-        print(f"btuf: note: {trace} holds {len(r.episodes(every))} {which.split()[0]}s; showing the last "
-              f"({which}); pick one with --episode N", file=sys.stderr)
+        say(f"btuf: note: {trace} holds {len(r.episodes(every))} {which.split()[0]}s; showing the last "
+            f"({which}); pick one with --episode N")
     unknown = r.check_trace(loaded, changes, str(trace))
     if unknown:
-        print(
-            f"btuf: warning: {trace} names {len(unknown)} node(s) not in {tree} ({r.few(unknown)}); "
-            "was the tree edited after the run? They are left out.",
-            file=sys.stderr,
-        )
+        say(f"btuf: warning: {trace} names {len(unknown)} node(s) not in {tree} ({r.few(unknown)}); "
+            "was the tree edited after the run? They are left out.")
     caption = r.trace_caption(changes, tick)
     if which is not None:
         caption = f"{which}, {caption}"

@@ -17,6 +17,7 @@ import typer
 
 from btuf_cli.commands.base import SEED_OPTION, command, simulator_output_to_stderr, state
 from btuf_cli.errors import BAD_INPUT, BtufError, SimulatorError
+from btuf_cli.text import say
 
 DEFAULT_TIMEOUT = 600.0
 
@@ -261,7 +262,7 @@ def _run(tree, scene, simulator, seed, gui, repeat, episodes, jobs, max_ticks, t
         worlds.write(world, results[0]["world_file"])  # also after a failure, a limit or Ctrl-C
     _write_trace(trace, results, btlog, document, registry)
     if not results:
-        print("btuf: interrupted", file=sys.stderr)
+        say("btuf: interrupted")
         raise typer.Exit(130)
     if demo_node is not None:
         _write_demo(demo_path, results[0], document.nodes[demo_node], str(tree), simulator, scene_name, seed)
@@ -308,11 +309,11 @@ def _warn_check(document, registry, simulator: str, scene: str | None, target: s
     try:
         report = check.check(document, registry, simulator, scene, target=target)
     except Exception as exc:  # noqa: BLE001 - a check must never stop a run
-        print(f"btuf: warning: the check before the run failed: {type(exc).__name__}: {exc}", file=sys.stderr)
+        say(f"btuf: warning: the check before the run failed: {type(exc).__name__}: {exc}")
         return
     for finding in report.findings:
         if finding.severity == "error":
-            print(f"btuf: warning: check: {finding.line()[len('error '):]}", file=sys.stderr)
+            say(f"btuf: warning: check: {finding.line()[len('error '):]}")
 
 
 def _simulate(spec, seeds, jobs, count, registry, simulator, gui, plan, console, title, results, overrides):
@@ -408,7 +409,7 @@ def _write_demo(path: str, data: dict, node, tree: str, simulator: str, scene: s
     header = {"simulator": simulator, "scene": scene, "seed": seed, "bodies": report["bodies"],
               "source": f"btuf run {tree} --seed {seed}: {node.id} {node.name}"}
     store.write_atomic(Path(path), demo.dumps({k: v for k, v in header.items() if v is not None}, report["samples"]))
-    print(f"btuf: recorded {len(report['samples'])} samples of {node.id} {node.name} in {path}", file=sys.stderr)
+    say(f"btuf: recorded {len(report['samples'])} samples of {node.id} {node.name} in {path}")
 
 
 def _clean(data: dict) -> dict:
@@ -460,7 +461,7 @@ def _capped_jobs(jobs: int, count: int) -> int:
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
     capped = max(1, min(jobs, count, cores))
     if capped < jobs and count > 1:
-        print(f"btuf: note: --jobs {jobs} runs {capped} workers ({cores} cores, {count} episodes)", file=sys.stderr)
+        say(f"btuf: note: --jobs {jobs} runs {capped} workers ({cores} cores, {count} episodes)")
     return capped
 
 
@@ -471,7 +472,7 @@ def _write_trace(path: Optional[Path], results: list[dict], btlog=None, document
 
         unknown = write_run(btlog, document, registry, results)
         if unknown:  # cannot happen for a trace of this very tree; said rather than hidden
-            print(f"btuf: warning: {len(unknown)} node(s) of the trace are not in the log", file=sys.stderr)
+            say(f"btuf: warning: {len(unknown)} node(s) of the trace are not in the log")
     if path is None:
         return
     from btuf_cli.document import store
@@ -501,7 +502,7 @@ def _record(tree: Path, summary: dict, count: int, repeat: int) -> None:
     try:
         append_locked(tree, history.run_entry(entry))
     except (OSError, BtufError) as exc:
-        print(f"btuf: warning: the run was not recorded in the tree's history: {exc}", file=sys.stderr)
+        say(f"btuf: warning: the run was not recorded in the tree's history: {exc}")
 
 
 def _headline(summary: dict, document) -> tuple[str, str]:
@@ -519,7 +520,7 @@ def _headline(summary: dict, document) -> tuple[str, str]:
 
 def _print_summary(summary: dict, results: list[dict], count: int, repeat: int, console, document,
                    required_by: str = "--require-goal") -> None:
-    from rich.markup import escape
+    from btuf_cli.text import markup
 
     ok = summary["result"] == "SUCCESS"
     lines = []
@@ -539,7 +540,7 @@ def _print_summary(summary: dict, results: list[dict], count: int, repeat: int, 
         text, colour = _headline(summary, document)
         runs = f"{summary['successes']} of {repeat} runs succeeded; " if repeat > 1 else ""
         lines.append(
-            f"[{colour}]{escape(text)}[/] ({runs}{summary['ticks']} ticks, "
+            f"[{colour}]{markup(text)}[/] ({runs}{summary['ticks']} ticks, "
             f"{summary['sim_time']:.2f} s simulated, {summary['wall_time']:.2f} s wall)"
         )
     if summary.get("interrupted"):
@@ -547,7 +548,7 @@ def _print_summary(summary: dict, results: list[dict], count: int, repeat: int, 
     if summary.get("reason"):
         node = summary.get("failed_node")
         what = "failed" if not ok else "goal"
-        lines.append(f"  {what}: {escape(node + ': ') if node else ''}{escape(summary['reason'])}")
+        lines.append(f"  {what}: {markup(node + ': ') if node else ''}{markup(summary['reason'])}")
     if ok and summary.get("goal") == {}:
         from btuf_cli.running.goals import has_goal
 
@@ -557,17 +558,17 @@ def _print_summary(summary: dict, results: list[dict], count: int, repeat: int, 
         where = f"seed {data['seed']}: " if count > 1 else ""
         for run in data.get("runs", [data]):
             for error in run.get("errors", []):
-                lines.append(f"  [red]error[/] in {escape(str(error['node']))}: {escape(where + error['message'])}")
+                lines.append(f"  [red]error[/] in {markup(str(error['node']))}: {markup(where + error['message'])}")
             for broken in run.get("broken_promises", []):
-                lines.append(f"  [yellow]broken promise[/] in {escape(broken['node'])} at tick {broken['tick']}: "
-                             f"{escape(where + broken['message'])}")
+                lines.append(f"  [yellow]broken promise[/] in {markup(broken['node'])} at tick {broken['tick']}: "
+                             f"{markup(where + broken['message'])}")
     if summary.get("goal_required") and ok and summary.get("goal_met") is not True:
         lines.append(f"  the goal is required ({required_by}): exit 1")
     if summary.get("suggestions"):
         lines.append("  to adapt the tree, try:")
         for suggested, why in zip(summary["suggestions"], summary.get("hints", [])):
-            lines.append(f"    [bold]{escape(suggested)}[/]")
-            lines.append(f"      [dim]{escape(why)}[/]")
+            lines.append(f"    [bold]{markup(suggested)}[/]")
+            lines.append(f"      [dim]{markup(why)}[/]")
     if console is None:
         from rich.console import Console
 

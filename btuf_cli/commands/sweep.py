@@ -17,6 +17,7 @@ import typer
 
 from btuf_cli.commands.base import command, state
 from btuf_cli.errors import BtufError
+from btuf_cli.text import say
 
 EXECUTORS = ("local", "ray")
 
@@ -122,7 +123,7 @@ def sweep_cmd(
                 results.unlink()
             except OSError as exc:
                 raise store.os_error(results, exc, "remove the results file") from None
-            print(f"btuf: note: {results} held no finished episode; starting it afresh", file=sys.stderr)
+            say(f"btuf: note: {results} held no finished episode; starting it afresh")
             found, keep = None, 0
         if found is not None and not resume:
             raise BtufError(f"{results}: holds an earlier sweep; add --resume to continue it, or remove it")
@@ -133,7 +134,7 @@ def sweep_cmd(
         todo = [key for key in plan if key not in done]
         tasks = [(t, seed + e, e, variation.overrides(seed + e, cells[c])) for t, c, e in todo]
         if resume and records:
-            print(f"btuf: resuming: {len(done)} of {len(plan)} episodes done, {len(todo)} to run", file=sys.stderr)
+            say(f"btuf: resuming: {len(done)} of {len(plan)} episodes done, {len(todo)} to run")
         appender = stored.Appender(results, header, keep)
         console = None
         if sys.stderr.isatty():
@@ -176,16 +177,16 @@ def sweep_cmd(
     if interrupted:
         kept = len(stored.read(results)[1])  # the file's word: Ctrl-C may land between a write and the list
         if kept:
-            print(f"btuf: interrupted: {kept} of {len(plan)} episodes are in {results}; "
-                  "run the same command with --resume to finish", file=sys.stderr)
+            say(f"btuf: interrupted: {kept} of {len(plan)} episodes are in {results}; "
+                "run the same command with --resume to finish")
         else:
-            print("btuf: interrupted before an episode finished; nothing was written", file=sys.stderr)
+            say("btuf: interrupted before an episode finished; nothing was written")
         raise typer.Exit(130)
     from btuf_cli.sweeps.plot import picture as draw
 
     text = json.dumps(report, ensure_ascii=False, indent=2, sort_keys=True) + "\n"
     store.write_atomic(output, text)
     store.write_atomic(picture, draw(report, records))
-    print(f"btuf: wrote {output} and {picture}", file=sys.stderr)
+    say(f"btuf: wrote {output} and {picture}")
     if as_json:
         print(text, end="")

@@ -7,15 +7,6 @@ from btuf_cli.document.model import Node, Tree
 SYMBOL = {"sequence": "→", "fallback": "?", "parallel": "⇒"}
 
 
-def printable(text: str) -> str:
-    """Text safe for a terminal: control characters (ESC sequences that could retitle or
-    clear it) shown as escapes, and bytes of a file name that are not UTF-8 as \\xNN."""
-    from btuf_cli.document.model import CONTROL_RE
-
-    text = CONTROL_RE.sub(lambda m: m.group().encode("unicode_escape").decode("ascii"), text)
-    return text.encode("utf-8", "backslashreplace").decode("utf-8")
-
-
 def label(node: Node) -> str:
     """A node in the thesis's vocabulary, without its id."""
     if node.kind == "decorator":
@@ -110,7 +101,7 @@ _END = object()
 
 def print_tree(tree: Tree) -> None:
     from rich.console import Console
-    from rich.markup import escape
+    from btuf_cli.text import markup
     from rich.tree import Tree as RichTree
 
     def text(node: Node) -> str:
@@ -118,15 +109,15 @@ def print_tree(tree: Tree) -> None:
         style = "dim" if structural else ("bold" if node.kind in SYMBOL or node.kind == "decorator" else "")
         if node.kind == "condition":
             style = "cyan"
-        body = escape(label(node))
+        body = markup(label(node))
         body = f"[{style}]{body}[/]" if style else body
-        return f"{body} [dim]\\[{escape(node.id)}]{escape(_note(node))}[/]"
+        return f"{body} [dim]\\[{markup(node.id)}]{markup(_note(node))}[/]"
 
     root = tree.nodes[tree.root]
     from btuf_cli.document.settings import shown
 
     about = "; ".join([tree.structure, *shown(tree)])
-    top = RichTree(f"[bold]{escape(tree.name)}[/] [dim]({escape(about)})[/]")
+    top = RichTree(f"[bold]{markup(tree.name)}[/] [dim]({markup(about)})[/]")
     stack = [(top.add(text(root)), root)]
     while stack:
         branch, node = stack.pop()
@@ -167,21 +158,21 @@ def plugins_json(registry) -> list[dict]:
 
 def print_plugins(registry) -> None:
     from rich.console import Console
-    from rich.markup import escape
+    from btuf_cli.text import markup
     from rich.table import Table
 
     table = Table("plugin", "version", "provides", box=None, header_style="bold")
     for item in plugins_json(registry):
         version = item["version"] or ""
         if item["error"]:
-            provides = f"[red]broken: {escape(item['error'])}[/]"
+            provides = f"[red]broken: {markup(item['error'])}[/]"
         else:
             provides = "; ".join(f"{kind}: {', '.join(names)}" for kind, names in item["provides"].items()) or "nothing"
-            provides = escape(provides)
+            provides = markup(provides)
             for note in item["incomplete"]:
-                provides += f" [yellow](incomplete: {escape(note)})[/]"
+                provides += f" [yellow](incomplete: {markup(note)})[/]"
         name = item["name"] + (" (built-in)" if item["builtin"] else "")
-        table.add_row(escape(name), escape(version), provides)
+        table.add_row(markup(name), markup(version), provides)
     console = Console(highlight=False)
     console.print(table)
     conflicts = registry.conflicts()
@@ -195,7 +186,7 @@ def print_plugins(registry) -> None:
             means = f"a bare {name} means {c['bare']}:{name}" if c["bare"] else f"a bare {name} is ambiguous"
             qualified = " or ".join(f"{p}:{name}" for p in c["plugins"])
             line = f"{c['kind'][:-1]} {name} ({owners}): {means}; write {qualified} to choose"
-        console.print(f"  {escape(line)}", soft_wrap=True)
+        console.print(f"  {markup(line)}", soft_wrap=True)
 
 
 def skills_json(registry, simulator: str | None = None) -> dict:
@@ -222,7 +213,7 @@ def print_skills(registry, simulator: str | None = None) -> None:
     """One entry per skill: its name as typed, then description, parameters and facts
     indented (readable at any terminal width, unlike a table of long names)."""
     from rich.console import Console
-    from rich.markup import escape
+    from btuf_cli.text import markup
 
     console = Console(highlight=False)
     data = skills_json(registry, simulator)
@@ -231,17 +222,17 @@ def print_skills(registry, simulator: str | None = None) -> None:
         for item in items:
             name = ("" if item["bare"] else f"{item['plugin']}:") + item["name"] + ("?" if title == "Conditions" else "")
             where = ", ".join(item["simulators"]) or "any simulator"
-            console.print(f"  [bold]{escape(name)}[/]  [dim](plugin {escape(item['plugin'])}; for {escape(where)})[/]")
-            console.print(f"      {escape(item.get('description', ''))}")
+            console.print(f"  [bold]{markup(name)}[/]  [dim](plugin {markup(item['plugin'])}; for {markup(where)})[/]")
+            console.print(f"      {markup(item.get('description', ''))}")
             for p in item["params"]:
                 help_text = f"  {p['help']}" if p.get("help") else ""
                 allowed = param_range(p)
                 allowed = f" ({allowed})" if allowed else ""
-                console.print(f"      [cyan]{escape(p['name'])}[/]: {escape(p['type'])} = {escape(repr(p['default']))}"
-                              f"{escape(allowed)}{escape(help_text)}")
+                console.print(f"      [cyan]{markup(p['name'])}[/]: {markup(p['type'])} = {markup(repr(p['default']))}"
+                              f"{markup(allowed)}{markup(help_text)}")
             facts = "; ".join(f"{key} {', '.join(item[key])}" for key in ("requires", "achieves", "violates") if item.get(key))
             if facts:
-                console.print(f"      [dim]{escape(facts)}[/]", soft_wrap=True)
+                console.print(f"      [dim]{markup(facts)}[/]", soft_wrap=True)
 
 
 def param_range(param: dict) -> str:

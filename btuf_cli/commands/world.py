@@ -8,7 +8,6 @@ start the simulator, so they import it inside the command.
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 from typing import List, Optional
 
@@ -16,6 +15,7 @@ import typer
 
 from btuf_cli.commands.base import SCENE_OPTION, SEED_OPTION, command, command_group, state
 from btuf_cli.errors import BtufError
+from btuf_cli.text import json_text, printable, say
 
 world_app = command_group("world", "World files: the simulated world that `btuf run --world FILE` continues across runs.")
 
@@ -81,7 +81,7 @@ def new_cmd(
         finally:
             release(sim)
         worlds.write(path, doc)
-    print(f"btuf: made {path}: a {simulator} world of scene {name} (seed {seed})", file=sys.stderr)
+    say(f"btuf: made {path}: a {simulator} world of scene {name} (seed {seed})")
 
 
 @command("show", on=world_app)
@@ -97,9 +97,9 @@ def show_cmd(
         raise BtufError(f"{path}: no such world file (make one with `btuf world new {path} --scene S`)")
     view = summary(doc, str(path))
     if as_json:
-        print(json.dumps(view, ensure_ascii=False, sort_keys=True))
+        print(json_text(view, ensure_ascii=False, sort_keys=True))
         return
-    print("\n".join(describe(view)))
+    print("\n".join(printable(line) for line in describe(view)))
 
 
 def summary(doc: dict, where: str) -> dict:
@@ -166,7 +166,7 @@ def set_cmd(
         finally:
             release(sim)
         worlds.write(path, new)
-    print(f"btuf: changed {path}: {', '.join(settings)}", file=sys.stderr)
+    say(f"btuf: changed {path}: {', '.join(settings)}")
 
 
 @command("snapshot", on=world_app)

@@ -9,10 +9,10 @@ robot, btuf knows the file.
 
 from __future__ import annotations
 
-import sys
 
 from btuf_cli.api import Param, Skill, hookimpl
 from btuf_cli.errors import BtufError
+from btuf_cli.text import say
 
 PLUGIN = "learned"
 
@@ -84,6 +84,6 @@ def watched(cwd: str | None = None) -> list[str]:
 def btuf_register_skills(register):
     good, warnings = loaded()
     for message in warnings:
-        print(f"btuf: warning: {message}", file=sys.stderr)
+        say(f"btuf: warning: {message}")
     for path, doc in good:
         register(skill_of(path, doc))

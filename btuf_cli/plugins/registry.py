@@ -26,6 +26,7 @@ from pathlib import Path
 
 from btuf_cli import __version__
 from btuf_cli.errors import BtufError
+from btuf_cli.text import say
 
 #: Set once plugins' code has run in this process (load_registry): the process then
 #: exits normally, with the interpreter's teardown (see __main__.py).
@@ -349,7 +350,7 @@ def _traced(entry: Entry) -> str:
 
 def warn_broken(registry: Registry) -> None:
     for info in registry.broken():
-        print(f"btuf: warning: plugin {info.name!r} is broken and was skipped: {info.error}", file=sys.stderr)
+        say(f"btuf: warning: plugin {info.name!r} is broken and was skipped: {info.error}")
 
 
 # --- the cache used by edit commands --------------------------------------

@@ -8,12 +8,12 @@ blackboard is process-global: it is cleared at the start of every episode.
 
 from __future__ import annotations
 
-import sys
 import traceback
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from btuf_cli.errors import INTERNAL, BtufError, SimulatorError
+from btuf_cli.text import say
 
 
 @dataclass(frozen=True)
@@ -107,7 +107,7 @@ def close_world(sim) -> None:
     try:
         sim.close()
     except Exception as exc:  # noqa: BLE001
-        print(f"btuf: warning: the simulator failed to close: {type(exc).__name__}: {exc}", file=sys.stderr)
+        say(f"btuf: warning: the simulator failed to close: {type(exc).__name__}: {exc}")
 
 
 def resolve_scene(registry, simulator: str, scene: str | None) -> tuple[str | None, str | None]:
@@ -136,7 +136,7 @@ def _snapshot(sim, folder: Path | None, name: str, warned: list) -> None:
     if take is None:
         if not warned:
             warned.append(True)
-            print("btuf: warning: this simulator cannot take snapshots; --snapshot ignored", file=sys.stderr)
+            say("btuf: warning: this simulator cannot take snapshots; --snapshot ignored")
         return
     folder.mkdir(parents=True, exist_ok=True)
     try:
@@ -144,7 +144,7 @@ def _snapshot(sim, folder: Path | None, name: str, warned: list) -> None:
     except Exception as exc:  # noqa: BLE001 - a picture is never worth a failed run
         if not warned:
             warned.append(True)
-            print(f"btuf: warning: snapshot {name} failed: {type(exc).__name__}: {exc}", file=sys.stderr)
+            say(f"btuf: warning: snapshot {name} failed: {type(exc).__name__}: {exc}")
 
 
 def episode(spec: Spec, seed: int, registry, sim, plan, live=None, index: int | None = None,
