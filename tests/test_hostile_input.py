@@ -308,3 +308,52 @@ def test_skills_escapes_a_learned_skill_description_and_file_name(tmp_path, btuf
     proc = btuf("skills", check=0)
     _no_raw_control(proc.stdout, proc.stderr)
     assert "[red]x[/]" in proc.stdout and "learned skill skipped" in proc.stderr
+
+
+# --- pictures of huge labels, and on a full disk -----------------------------------------------
+
+
+def _tree_with_label(path, label: str) -> None:
+    import dataclasses
+
+    run_btuf("new", path)
+    tree = store.load(path)
+    root = dataclasses.replace(tree.nodes[tree.root], label=label)
+    path.write_text(store.dumps(dataclasses.replace(tree, nodes={**tree.nodes, tree.root: root})))
+
+
+def test_a_megabyte_label_is_drawn_shortened(tmp_path):
+    from btuf_cli.pictures import render
+
+    tree = tmp_path / "t.toml"
+    _tree_with_label(tree, "x" * 1_000_000)  # dot refuses a label over 16384 bytes: was exit 3
+    code, _, err = run_btuf("render", tree, "-o", tmp_path / "t.svg")
+    assert code == 0, err
+    svg = (tmp_path / "t.svg").read_text()
+    assert "x" * (render.MAX_SHOWN - 1) + "…" in svg and "x" * render.MAX_SHOWN not in svg
+
+
+@pytest.fixture
+def full_disk(tmp_path):
+    """A folder on a 16 KiB tmpfs, filled (only root may mount one)."""
+    folder = tmp_path / "full"
+    folder.mkdir()
+    if os.geteuid() != 0 or subprocess.run(["mount", "-t", "tmpfs", "-o", "size=16k", "tmpfs", str(folder)],
+                                           capture_output=True).returncode != 0:
+        pytest.skip("mounting a small tmpfs needs root")
+    try:
+        with open(folder / "fill", "wb") as handle, pytest.raises(OSError):
+            handle.write(b"x" * 100_000)
+            handle.flush()
+        yield folder
+    finally:
+        subprocess.run(["umount", str(folder)], check=True)
+
+
+@pytest.mark.parametrize("suffix", ["svg", "png", "dot"])
+def test_rendering_onto_a_full_disk_is_one_line_and_exit_2(tmp_path, full_disk, suffix):
+    tree = tmp_path / "t.toml"
+    run_btuf("new", tree)
+    code, _, err = run_btuf("render", tree, "-o", full_disk / f"p.{suffix}")
+    assert f"full: cannot write p.{suffix}: No space left on device" in _one_line_error(code, err)
+    assert sorted(p.name for p in full_disk.iterdir()) == ["fill"]

@@ -206,12 +206,21 @@ def few(ids: list[str], limit: int = 5) -> str:
 
 
 _NEEDS_ESCAPE = re.compile(r'[&<>"\n\\]')
+#: The most characters of one text a picture shows (a label, the parameters, a caption):
+#: dot refuses an HTML label longer than 16384 bytes, and no picture shows more legibly.
+MAX_SHOWN = 300
+
+
+def shortened(text: object) -> str:
+    """``text``, cut to MAX_SHOWN characters with an ellipsis when it is longer."""
+    text = str(text)
+    return text if len(text) <= MAX_SHOWN else text[:MAX_SHOWN - 1] + "…"
 
 
 def _html(text: object) -> str:
-    """Text inside an HTML-like label. A backslash is doubled: dot expands ``\\G``,
+    """Text inside an HTML-like label (shortened). A backslash is doubled: dot expands ``\\G``,
     ``\\N`` and the like even there (also when written as an entity)."""
-    text = str(text)
+    text = shortened(text)
     if not _NEEDS_ESCAPE.search(text):
         return text
     text = text.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;").replace("\\", "\\\\")
@@ -320,7 +329,7 @@ def _node_line(node: Node, quiet: bool, state: Change | None, traced: bool, grou
                 tip += f": {state.message}"
         else:
             tip = "never ticked"
-        attrs.append(f"tooltip={_quote(tip)}")
+        attrs.append(f"tooltip={_quote(shortened(tip))}")
     if group is not None:
         ink = CLUSTER[group]["color"]
         width = max(width, 1.6)
@@ -421,7 +430,7 @@ def dot_lines(
     clusters = rankdir == "TB"
     title = f"{tree.name} ({tree.structure})" + (f" · {caption}" if caption else "")
     lr = rankdir == "LR"
-    yield f"digraph {_quote(tree.name)} {{\n"
+    yield f"digraph {_quote(shortened(tree.name))} {{\n"
     yield (
         f"  graph [rankdir={rankdir} ordering=out nodesep={0.1 if lr else 0.18} ranksep={0.45 if lr else 0.32} "
         f'fontname="{FONT}" fontsize=11 labelloc=t labeljust=l label=<{_html(title)}> charset="UTF-8" pad=0.15];\n'
@@ -546,8 +555,19 @@ def _png_dpi(dot: str, text: str) -> int:
     return max(MIN_PNG_DPI, int(MAX_PNG_SIDE / side))
 
 
-def _dot_failed(result) -> None:
+def _dot_failed(result, path: Path | None = None) -> None:
+    """dot's failure as one line: a picture it could not write (a full disk: Graphviz says
+    ``gvwrite_no_z problem``) is the user's to fix (exit 2), anything else btuf's (exit 3)."""
     message = result.stderr.decode("utf-8", "replace").strip().splitlines()
+    if path is not None and any("gvwrite" in line for line in message):
+        import errno
+
+        try:
+            full = os.statvfs(path.parent).f_bavail == 0
+        except OSError:
+            full = False
+        reason = os.strerror(errno.ENOSPC) if full else "Graphviz's dot could not write it"
+        raise BtufError(f"{path.parent}: cannot write {path.name}: {reason}")
     detail = next((line for line in message if "rror" in line), message[-1] if message else "no message")
     how = f"killed by signal {-result.returncode}" if result.returncode < 0 else f"exit {result.returncode}"
     raise BtufError(f"Graphviz's dot failed ({how}): {detail.strip()}", code=INTERNAL)
@@ -615,7 +635,7 @@ class _DotJob:
             self.errors.seek(0)
             result = subprocess.CompletedProcess(self.proc.args, code, out, self.errors.read())
             if code != 0 or os.path.getsize(self.tmp) == 0:
-                _dot_failed(result)
+                _dot_failed(result, self.path)
             os.chmod(self.tmp, new_file_mode())
             os.replace(self.tmp, self.path)
             return out.decode("utf-8", "replace") if self.plain else None
