@@ -36,7 +36,12 @@ def json_text(data, **options) -> str:
     """``data`` as JSON whose strings show no unsafe character raw (still the same JSON)."""
     import json
 
-    text = json.dumps(data, **options)
+    return escaped_json(json.dumps(data, **options))
+
+
+def escaped_json(text: str) -> str:
+    """JSON text with the unsafe characters JSON leaves raw written as ``\\uXXXX``: they can
+    only stand inside its strings, so the JSON means the same."""
     return _JSON_UNSAFE_RE.sub(lambda m: f"\\u{ord(m.group()):04x}", text)
 
 

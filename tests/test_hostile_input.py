@@ -69,6 +69,17 @@ def test_a_fifo_among_the_learned_skills_is_skipped_not_waited_for(tmp_path, btu
         assert "learned skill skipped" in proc.stderr and "is not a plain file" in proc.stderr
 
 
+def test_a_fifo_planted_as_the_history_is_refused_and_the_tree_kept(tmp_path, btuf):
+    btuf("new", "t.toml", check=0)
+    before = (tmp_path / "t.toml").read_bytes()
+    (tmp_path / ".t.toml.history").unlink()
+    os.mkfifo(tmp_path / ".t.toml.history")
+    for args in (["add-action", "t.toml", "Wait"], ["log", "t.toml"]):
+        proc = subprocess.run([btuf_executable(), *args], cwd=tmp_path, capture_output=True, text=True, timeout=20)
+        assert "is not a plain file" in _one_line_error(proc.returncode, proc.stderr)
+    assert (tmp_path / "t.toml").read_bytes() == before
+
+
 # --- BehaviorTree.CPP imports ----------------------------------------------------------------
 
 
@@ -289,7 +300,7 @@ def test_show_log_and_errors_escape_labels_names_and_file_names(tmp_path, btuf):
     label = "[red]x[/]\u202egnp"  # control characters are refused in a tree; these are not
     btuf("new", "t.toml", "--name", label, check=0)
     btuf("add-node", "t.toml", "sequence", "--label", label, check=0)
-    for args in (["show", "t.toml"], ["log", "t.toml"]):
+    for args in (["show", "t.toml"], ["show", "t.toml", "--json"], ["log", "t.toml"]):
         proc = btuf(*args, check=0)
         _no_raw_control(proc.stdout, proc.stderr)
     assert "[red]x[/]\\u202egnp" in btuf("show", "t.toml").stdout  # markup printed as it is written

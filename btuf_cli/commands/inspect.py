@@ -21,7 +21,9 @@ def show(
 
     loaded = store.load(tree)
     if as_json:
-        text = view.dumps_deep(view.as_json(loaded))
+        from btuf_cli.text import escaped_json
+
+        text = escaped_json(view.dumps_deep(view.as_json(loaded)))
         print(text.encode("utf-8", "backslashreplace").decode("utf-8"))
     else:
         view.print_tree(loaded)

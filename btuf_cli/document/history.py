@@ -28,7 +28,7 @@ from pathlib import Path
 
 from btuf_cli.document.cache import fingerprint
 from btuf_cli.errors import BtufError
-from btuf_cli.document.store import os_error, sidecar
+from btuf_cli.document.store import os_error, read_input, sidecar
 
 #: Entries that change the tree file.
 CHANGES = ("new", "edit", "undo", "redo")
@@ -66,15 +66,10 @@ def _read_lines(tree_path: Path) -> tuple[list[_Line], int]:
     """Every line with its byte offset, and the file's size. A last line without its
     newline is kept when it is a whole entry (a hand edit) and marked torn otherwise."""
     where = path_for(tree_path)
-    try:
-        with open(where, "rb") as handle:
-            data = handle.read()
-    except FileNotFoundError:
+    if not os.path.lexists(where):
         return [], 0
-    except IsADirectoryError:
-        raise BtufError(f"{where}: is a folder, not btuf's history of {tree_path.name}") from None
-    except OSError as exc:
-        raise os_error(where, exc, "read the history") from None
+    # btuf's own file, which grows with every edit: a plain file only, but of any size
+    data = read_input(where, "history", folder=f"history of {tree_path.name}", bounded=False)
     lines: list[_Line] = []
     offset = 0
     pieces = data.split(b"\n")
@@ -93,12 +88,11 @@ def _read_lines(tree_path: Path) -> tuple[list[_Line], int]:
 
 
 def _fingerprint_of(tree_path: Path) -> str | None:
-    try:
-        with open(tree_path, "rb") as handle:
-            text = handle.read().decode("utf-8", errors="replace")
-    except FileNotFoundError:
+    if not os.path.exists(tree_path):
         return None
-    except OSError:
+    try:
+        text = read_input(tree_path, "tree").decode("utf-8", errors="replace")
+    except BtufError:
         return "unreadable"
     return fingerprint(text)
 

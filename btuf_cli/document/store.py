@@ -176,12 +176,13 @@ def reading(path: Path, what: str, hint: str | None = None, folder: str | None =
 MAX_FILE_BYTES = 64 * 2**20
 
 
-def read_input(path: Path, what: str, hint: str | None = None, folder: str | None = None) -> bytes:
+def read_input(path: Path, what: str, hint: str | None = None, folder: str | None = None,
+               bounded: bool = True) -> bytes:
     """An input file's bytes (a tree, a demonstration, a key script, an XML file…), every
     reader's one way in. Only a plain file is read: a device (/dev/zero), a pipe or a socket
     would never end or never answer, so it is refused before a byte is read (opened with
     O_NONBLOCK, so that even a FIFO without a writer cannot block the open); and a file
-    larger than MAX_FILE_BYTES is refused too."""
+    larger than MAX_FILE_BYTES is refused too (unless not ``bounded``: btuf's own history)."""
     import stat
 
     with reading(path, what, hint, folder):
@@ -194,8 +195,8 @@ def read_input(path: Path, what: str, hint: str | None = None, folder: str | Non
                 raise BtufError(f"{path}: is not a plain file (a device, a pipe or a socket); btuf reads only "
                                 "plain files")
             chunks, size = [], 0
-            while size <= MAX_FILE_BYTES:
-                chunk = os.read(fd, min(2**20, MAX_FILE_BYTES + 1 - size))
+            while not bounded or size <= MAX_FILE_BYTES:
+                chunk = os.read(fd, 2**20 if not bounded else min(2**20, MAX_FILE_BYTES + 1 - size))
                 if not chunk:
                     return b"".join(chunks)
                 chunks.append(chunk)
