@@ -220,6 +220,7 @@ def test_ctrl_c_at_any_stage_of_the_entry_point_is_exit_130(monkeypatch, capsys,
     assert capsys.readouterr().err == "btuf: interrupted\n"
 
 
+@pytest.mark.slow  # 40 real commands: a few seconds
 def test_sigint_at_varied_moments_of_an_edit_ends_in_130_or_success_and_a_consistent_tree(tmp_path, btuf):
     """Ctrl-C at 40 moments of `add-action`: btuf's answer is always exit 0 or 130, never
     death by the signal, and the tree and its history always agree. (A SIGINT that lands
