@@ -7,9 +7,10 @@ file, its history and its lock: a session and one-shot commands in another shell
 mixed. Runs continue one world (``--world FILE``, or a temporary one for the session)
 in one simulator that stays alive, window included, between runs.
 
-A failed line does not end the session; the session's exit status is the highest of its
-lines' (0 when every line succeeded), so a script of lines piped in can tell. Ctrl-C
-ends a piped session (130); at the prompt it only abandons the line or the command.
+A failed line does not end the session. Piped in, the session exits with the highest
+exit status of its lines (0 when every line succeeded), so that a script can tell, and
+Ctrl-C ends it (130); at the prompt each failure is shown as it happens, Ctrl-C only
+abandons the line or the command, and `quit` exits 0.
 """
 
 from __future__ import annotations
@@ -169,5 +170,5 @@ def session_cmd(
             for name in os.listdir(folder):
                 os.unlink(os.path.join(folder, name))
             os.rmdir(folder)
-    if worst:
+    if worst and not interactive:
         raise typer.Exit(worst)
