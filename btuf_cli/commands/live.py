@@ -13,6 +13,7 @@ from __future__ import annotations
 import time
 
 from btuf_cli.commands.view import label
+from btuf_cli.text import markup
 
 #: status → (style, symbol); HALTED: ticked, then stopped (INVALID after RUNNING); UNTICKED: never ticked.
 STYLE = {"SUCCESS": ("green", "✓"), "FAILURE": ("red", "✗"), "RUNNING": ("blue", "▶"),
@@ -70,7 +71,6 @@ class LiveView:
 def render(compiled, title: str = "", ticks: int = 0, statuses=None):
     """A rich renderable of the tree with each node's status: ``statuses`` (behaviour → Status,
     e.g. a Tracker's last recorded ones) or else the behaviours' current status."""
-    from btuf_cli.text import markup
     from rich.tree import Tree as RichTree
 
     tree = compiled.tree

@@ -17,7 +17,7 @@ import typer
 
 from btuf_cli.commands.base import SEED_OPTION, command, simulator_output_to_stderr, state
 from btuf_cli.errors import BAD_INPUT, BtufError, SimulatorError
-from btuf_cli.text import say
+from btuf_cli.text import markup, say
 
 DEFAULT_TIMEOUT = 600.0
 
@@ -520,8 +520,6 @@ def _headline(summary: dict, document) -> tuple[str, str]:
 
 def _print_summary(summary: dict, results: list[dict], count: int, repeat: int, console, document,
                    required_by: str = "--require-goal") -> None:
-    from btuf_cli.text import markup
-
     ok = summary["result"] == "SUCCESS"
     lines = []
     if count > 1:

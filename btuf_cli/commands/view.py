@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from btuf_cli.document.model import Node, Tree
+from btuf_cli.text import markup
 
 SYMBOL = {"sequence": "→", "fallback": "?", "parallel": "⇒"}
 
@@ -101,7 +102,6 @@ _END = object()
 
 def print_tree(tree: Tree) -> None:
     from rich.console import Console
-    from btuf_cli.text import markup
     from rich.tree import Tree as RichTree
 
     def text(node: Node) -> str:
@@ -158,7 +158,6 @@ def plugins_json(registry) -> list[dict]:
 
 def print_plugins(registry) -> None:
     from rich.console import Console
-    from btuf_cli.text import markup
     from rich.table import Table
 
     table = Table("plugin", "version", "provides", box=None, header_style="bold")
@@ -213,7 +212,6 @@ def print_skills(registry, simulator: str | None = None) -> None:
     """One entry per skill: its name as typed, then description, parameters and facts
     indented (readable at any terminal width, unlike a table of long names)."""
     from rich.console import Console
-    from btuf_cli.text import markup
 
     console = Console(highlight=False)
     data = skills_json(registry, simulator)
