@@ -36,12 +36,9 @@ def read(path: Path) -> tuple[dict | None, list[tuple[int, bytes]], int]:
     bytes); (None, [], 0) for no file or an empty one. Only a last line without its
     newline, torn by a crash mid-write, is left out, for the next append to cut off;
     ``finished`` checks the others."""
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
+    if not (path.exists() or path.is_symlink()):
         return None, [], 0
-    except OSError as exc:
-        raise store.os_error(path, exc, "read the results file") from None
+    data = store.read_input(path, "results file", bounded=False)  # btuf appends to it, like a history
     *complete, torn = data.split(b"\n")
     if not complete:  # one line, torn: the header of a sweep killed as it started, or another file
         if torn[:len(_HEADER_START)] != _HEADER_START[:len(torn)]:
