@@ -22,6 +22,7 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
+from btuf_cli import children
 from btuf_cli.document import edits, store
 from btuf_cli.pictures import render
 from btuf_cli.cli import app
@@ -298,7 +299,7 @@ def test_big_png_gets_a_lower_dpi_not_a_smear(tmp_path):
 
 
 def test_missing_dot_in_process(pick, tmp_path, monkeypatch):
-    monkeypatch.setattr(render.shutil, "which", lambda name, *a, **k: None)
+    monkeypatch.setattr(children, "which", lambda name: None)
     result = btuf("render", pick, "-o", tmp_path / "pick.png")
     assert result.exit_code == 2
     line = result.stderr

@@ -29,7 +29,6 @@ import json
 import math
 import os
 import re
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -516,7 +515,9 @@ def trace_caption(changes: list[Change], tick: int | None) -> str:
 
 
 def find_dot() -> str:
-    dot = shutil.which("dot")
+    from btuf_cli.children import which
+
+    dot = which("dot")  # never ./dot, whatever PATH holds
     if dot is None:
         raise BtufError(
             "Graphviz's `dot` is not on PATH, and .png/.svg/.pdf need it: install Graphviz "
