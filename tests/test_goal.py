@@ -276,7 +276,14 @@ def test_episodes_count_the_goals_apart(tmp_path):
 
 
 def test_episode_summary_counts_mixed_goals():
-    from btuf_cli.commands.run import _summary
+    from btuf_cli.commands.run import _summary as summarised
+    from btuf_cli.running.tally import RunTally
+
+    def _summary(runs, *args, **kwargs):
+        tally = RunTally()
+        for index, data in enumerate(runs):
+            tally.add(index, data)
+        return summarised(tally, *args, **kwargs)
 
     def episode_data(seed, result, met):
         return {"seed": seed, "result": result, "ticks": 1, "sim_time": 0.1, "wall_time": 0.0, "goal_met": met,

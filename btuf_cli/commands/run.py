@@ -16,7 +16,7 @@ from typing import List, Optional
 import typer
 
 from btuf_cli.commands.base import SEED_OPTION, command, simulator_output_to_stderr, state
-from btuf_cli.errors import BAD_INPUT, BtufError, SimulatorError
+from btuf_cli.errors import BtufError, SimulatorError
 
 DEFAULT_TIMEOUT = 600.0
 
@@ -110,11 +110,16 @@ def _run(tree, scene, simulator, seed, gui, repeat, episodes, jobs, max_ticks, t
     from btuf_cli.document import store
     from btuf_cli.running.episodes import Spec, make_world, resolve_scene
     from btuf_cli.plugins.registry import load_registry, warn_broken
+    from btuf_cli.running.tally import LISTED, RunTally, checked_count
 
     if repeat < 1:
         raise BtufError("--repeat must be at least 1")
     if episodes is not None and episodes < 1:
         raise BtufError("--episodes must be at least 1")
+    if episodes is not None:
+        checked_count(episodes, "--episodes")
+    if repeat > LISTED:  # a run reports each of its repeats
+        raise BtufError(f"--repeat must be at most {LISTED} (a run lists every repeat; use --episodes for more)")
     if jobs < 1:
         raise BtufError("--jobs must be at least 1")
     if max_ticks is not None and max_ticks < 1:
@@ -205,9 +210,11 @@ def _run(tree, scene, simulator, seed, gui, repeat, episodes, jobs, max_ticks, t
     plan = compiler.plan(document, registry, simulator)
     _warn_check(document, registry, simulator, scene_name, str(tree))
     cells = variation.cells() or [{}]
-    seeds = [seed + i for _ in cells for i in range(episodes or 1)]
-    overrides = [variation.overrides(s, cell) for cell in cells for s in seeds[:episodes or 1]]
-    count = len(seeds)
+    count = len(cells) * (episodes or 1)
+    if btlog is not None and count > LISTED:
+        raise BtufError(f"--btlog holds every episode's log until the run ends: at most {LISTED} episodes "
+                        "(--trace, which is written as episodes end, takes any number)")
+    planned = _planned(seed, episodes or 1, cells, variation)
     spec = Spec(
         tree_text=text,
         tree_where=str(tree),
@@ -237,36 +244,42 @@ def _run(tree, scene, simulator, seed, gui, repeat, episodes, jobs, max_ticks, t
 
         console = Console(stderr=True, highlight=False)
 
-    results: list[dict] = []
+    tally = RunTally()
+    from btuf_cli.running.tracefile import TraceFile
+
+    traces = TraceFile(trace, keep=btlog is not None)
     interrupted = False
     wall_start = time.perf_counter()
     try:
-        with simulator_output_to_stderr():
-            results, interrupted = _simulate(spec, seeds, jobs, count, registry, simulator, gui, plan, console,
-                                             document.name, results, overrides)
-    except KeyboardInterrupt:
-        interrupted = True
-    except SimulatorError as exc:
-        results = getattr(exc, "results", None) or results
-        if state["debug"] and not exc.details:  # details: printed with the error line
-            import traceback
+        try:
+            with simulator_output_to_stderr():
+                interrupted = _simulate(spec, planned, jobs, count, registry, simulator, gui, plan, console,
+                                        document.name, tally, traces)
+        except KeyboardInterrupt:
+            interrupted = True
+        except SimulatorError as exc:
+            if state["debug"] and not exc.details:  # details: printed with the error line
+                import traceback
 
-            traceback.print_exc()
-        _write_trace(trace, results, btlog, document, registry)
-        raise
-    wall = time.perf_counter() - wall_start
-    if world is not None and results and "world_file" in results[0]:
-        from btuf_cli.running import world as worlds
+                traceback.print_exc()
+            _write_trace(traces, btlog, document, registry)
+            raise
+        wall = time.perf_counter() - wall_start
+        first = tally.kept.get(0)
+        if world is not None and first is not None and "world_file" in first:
+            from btuf_cli.running import world as worlds
 
-        worlds.write(world, results[0]["world_file"])  # also after a failure, a limit or Ctrl-C
-    _write_trace(trace, results, btlog, document, registry)
-    if not results:
+            worlds.write(world, first["world_file"])  # also after a failure, a limit or Ctrl-C
+        _write_trace(traces, btlog, document, registry)
+    finally:
+        traces.discard()  # unless written: a run refused halfway leaves FILE as it was
+    if not tally.episodes:
         print("btuf: interrupted", file=sys.stderr)
         raise typer.Exit(130)
     if demo_node is not None:
-        _write_demo(demo_path, results[0], document.nodes[demo_node], str(tree), simulator, scene_name, seed)
+        _write_demo(demo_path, first, document.nodes[demo_node], str(tree), simulator, scene_name, seed)
 
-    summary = _summary(results, count, repeat, wall, goals.has_goal(document))
+    summary = _summary(tally, count, repeat, wall, goals.has_goal(document))
     summary.update({"tree": str(tree), "simulator": simulator, "scene": scene_name, "seed": seed})
     if required:
         summary["goal_required"] = True
@@ -276,7 +289,7 @@ def _run(tree, scene, simulator, seed, gui, repeat, episodes, jobs, max_ticks, t
     if as_json:
         print(json.dumps(summary, ensure_ascii=False))
     required_by = "--require-goal" if require_goal else "the tree's require-goal setting"
-    _print_summary(summary, results, count, repeat, console, document, required_by)
+    _print_summary(summary, tally.listed_episodes(), count, repeat, console, document, required_by)
     if interrupted:
         raise typer.Exit(130)
     done = summary["result"] == "SUCCESS" and (not required or summary["goal_met"] is True)
@@ -315,42 +328,57 @@ def _warn_check(document, registry, simulator: str, scene: str | None, target: s
             print(f"btuf: warning: check: {finding.line()[len('error '):]}", file=sys.stderr)
 
 
-def _simulate(spec, seeds, jobs, count, registry, simulator, gui, plan, console, title, results, overrides):
-    """Run every episode (in worker processes with --jobs), appending to ``results``
-    (so a trace of finished episodes survives an error); returns (results, interrupted)."""
-    from btuf_cli.running.episodes import draws, episode, make_world, release, run_parallel
+def _planned(seed: int, episodes: int, cells: list[dict], variation):
+    """The run's episodes as (seed, scene overrides), made one by one as they are run:
+    every seed SEED…SEED+N-1 in each grid cell."""
+    for cell in cells:
+        for number in range(episodes):
+            yield seed + number, variation.overrides(seed + number, cell)
 
-    interrupted = False
+
+def _simulate(spec, planned, jobs, count, registry, simulator, gui, plan, console, title, tally, traces) -> bool:
+    """Run every episode (in worker processes with --jobs), adding each to ``tally`` and
+    its trace to ``traces`` as it ends (so the trace of finished episodes survives an
+    error); returns whether it was interrupted."""
+    from btuf_cli.running.episodes import draws, episode, make_world, release, run_tasks
+
+    def finished(index: int, data: dict) -> None:
+        traces.add(index, data.get("trace", ()))
+        tally.add(index, data)
+
     if count > 1 and jobs > 1:
         progress = _progress(console, count)
+
+        def on_done(data: dict, index: int) -> None:
+            finished(index, data)
+            progress.done_one(data)
+
+        tasks = ((0, episode_seed, index, overrides) for index, (episode_seed, overrides) in enumerate(planned))
         with progress:
-            results, interrupted = run_parallel(spec, seeds, min(jobs, count), on_done=progress.done_one,
-                                                overrides=overrides)
-    else:
-        sim = make_world(registry, simulator, gui, spec.sim_options, pictures=draws(spec))
-        try:
-            if spec.world is not None:
-                from btuf_cli.running.world import require
+            return run_tasks([spec], tasks, min(jobs, count), on_done, count)
+    sim = make_world(registry, simulator, gui, spec.sim_options, pictures=draws(spec))
+    try:
+        if spec.world is not None:
+            from btuf_cli.running.world import require
 
-                require(sim, simulator)
-            if spec.video is not None:
-                from btuf_cli.running.video import check_simulator
+            require(sim, simulator)
+        if spec.video is not None:
+            from btuf_cli.running.video import check_simulator
 
-                check_simulator(sim, simulator, spec.video_camera)
-            view = _view(console, count, title)
-            with view:
-                for index, episode_seed in enumerate(seeds):
-                    data = episode(spec, episode_seed, registry, sim, plan, view, index if count > 1 else None,
-                                   overrides=overrides[index])
-                    results.append(data)
-                    if count > 1:
-                        view.done_one(data)
-                    if data.get("stopped") == "interrupted":
-                        interrupted = True
-                        break
-        finally:
-            release(sim)  # unless a session keeps it (and its window) for the next run
-    return results, interrupted
+            check_simulator(sim, simulator, spec.video_camera)
+        view = _view(console, count, title)
+        with view:
+            for index, (episode_seed, overrides) in enumerate(planned):
+                data = episode(spec, episode_seed, registry, sim, plan, view, index if count > 1 else None,
+                               overrides=overrides)
+                finished(index, data)
+                if count > 1:
+                    view.done_one(data)
+                if data.get("stopped") == "interrupted":
+                    return True
+    finally:
+        release(sim)  # unless a session keeps it (and its window) for the next run
+    return False
 
 
 class _Quiet:
@@ -418,40 +446,42 @@ def _clean(data: dict) -> dict:
     return out
 
 
-def _summary(results: list[dict], count: int, repeat: int, wall: float, has_goal: bool) -> dict:
-    from btuf_cli.running.episodes import blamed, goal_met
-
+def _summary(tally, count: int, repeat: int, wall: float, has_goal: bool) -> dict:
+    """The run's report from its running totals; several episodes list at most the first
+    ``tally.listed`` one by one (``runs_omitted`` says how many more there were)."""
+    listed = tally.listed_episodes()
     if count == 1:
-        summary = _clean(results[0])
+        summary = _clean(listed[0])
         summary["wall_time"] = round(summary["wall_time"], 6)
         if repeat > 1:
             summary["repeat"] = repeat
             summary["successes"] = sum(r["result"] == "SUCCESS" for r in summary["runs"])
             summary["goals"] = sum(r["goal_met"] is True for r in summary["runs"])
         return summary
-    runs = [_clean(r) for r in results]
-    failed = next((r for r in runs if r["result"] != "SUCCESS"), None)
-    first = blamed(runs)
-    successes = sum(r["result"] == "SUCCESS" for r in runs)
-    held = sum(r["goal_met"] is True for r in runs)
-    return {
-        "result": "FAILURE" if failed or len(runs) < count else "SUCCESS",
-        "ticks": sum(r["ticks"] for r in runs),
-        "sim_time": round(sum(r["sim_time"] for r in runs), 6),
+    runs = [_clean(r) for r in listed]
+    first = tally.blamed()
+    n = tally.episodes
+    summary = {
+        "result": "FAILURE" if tally.failed or n < count else "SUCCESS",
+        "ticks": tally.ticks,
+        "sim_time": round(float(tally.sim_time), 6),
         "wall_time": round(wall, 6),
         "failed_node": first["failed_node"] if first else None,
         "reason": (f"seed {first['seed']}: {first['reason']}" if first else None),
         "suggestions": first["suggestions"] if first else [],
         "hints": first["hints"] if first else [],
-        "episodes": len(runs),
-        "successes": successes,
-        "success_rate": round(successes / len(runs), 6),
-        "goal_met": goal_met(runs),
-        "goals": held,
-        "goal_rate": round(held / len(runs), 6) if has_goal else None,
+        "episodes": n,
+        "successes": tally.successes,
+        "success_rate": round(tally.successes / n, 6),
+        "goal_met": tally.goal_met(),
+        "goals": tally.goals,
+        "goal_rate": round(tally.goals / n, 6) if has_goal else None,
         "broken_promises": [{"seed": r["seed"], **p} for r in runs for p in r.get("broken_promises", [])],
         "runs": runs,
     }
+    if n > len(runs):
+        summary["runs_omitted"] = n - len(runs)
+    return summary
 
 
 def _capped_jobs(jobs: int, count: int) -> int:
@@ -464,24 +494,15 @@ def _capped_jobs(jobs: int, count: int) -> int:
     return capped
 
 
-def _write_trace(path: Optional[Path], results: list[dict], btlog=None, document=None, registry=None) -> None:
-    """Write the trace atomically (a reader never sees half of it), and the Groot2 log."""
+def _write_trace(traces, btlog=None, document=None, registry=None) -> None:
+    """Put the trace in place (a reader never sees half of it), and write the Groot2 log."""
     if btlog is not None:
         from btuf_cli.interchange.btlog import write_run
 
-        unknown = write_run(btlog, document, registry, results)
+        unknown = write_run(btlog, document, registry, [{"trace": traces.lines}])
         if unknown:  # cannot happen for a trace of this very tree; said rather than hidden
             print(f"btuf: warning: {len(unknown)} node(s) of the trace are not in the log", file=sys.stderr)
-    if path is None:
-        return
-    from btuf_cli.document import store
-
-    lines = [json.dumps(line, ensure_ascii=False, separators=(",", ":")) + "\n"
-             for data in results for line in data.get("trace", ())]
-    try:
-        store.write_atomic(path, "".join(lines))
-    except BtufError as exc:
-        raise BtufError(f"cannot write the trace: {exc}", BAD_INPUT) from None
+    traces.finish()
 
 
 def _record(tree: Path, summary: dict, count: int, repeat: int) -> None:
@@ -561,6 +582,9 @@ def _print_summary(summary: dict, results: list[dict], count: int, repeat: int, 
             for broken in run.get("broken_promises", []):
                 lines.append(f"  [yellow]broken promise[/] in {escape(broken['node'])} at tick {broken['tick']}: "
                              f"{escape(where + broken['message'])}")
+    if summary.get("runs_omitted"):
+        lines.append(f"  [dim]the report lists the first {len(summary['runs'])} episodes one by one (their errors and "
+                     f"broken promises too); the totals count all {summary['episodes']}[/]")
     if summary.get("goal_required") and ok and summary.get("goal_met") is not True:
         lines.append(f"  the goal is required ({required_by}): exit 1")
     if summary.get("suggestions"):

@@ -54,6 +54,7 @@ def sweep_cmd(
     from btuf_cli.commands.run import _capped_jobs
     from btuf_cli.document import store
     from btuf_cli.running.episodes import Spec, make_world, resolve_scene
+    from btuf_cli.running.tally import checked_count
     from btuf_cli.plugins.registry import load_registry, warn_broken
     from btuf_cli.sweeps import executor as executors
     from btuf_cli.sweeps import report as reports
@@ -62,6 +63,7 @@ def sweep_cmd(
 
     if episodes < 1:
         raise BtufError("--episodes must be at least 1")
+    checked_count(episodes, "--episodes")
     if jobs < 1:
         raise BtufError("--jobs must be at least 1")
     if executor not in EXECUTORS:
@@ -113,11 +115,26 @@ def sweep_cmd(
               **stored.provenance(scene_path, registry)}
     header = json.loads(json.dumps(header))  # as the file will hold it (tuples become lists)
     # episode-major order: an interrupted sweep holds paired results of every tree
-    plan = [(t, c, e) for c in range(len(cells)) for e in range(episodes) for t in range(len(trees))]
+    ntrees = len(trees)
+    planned = len(cells) * episodes * ntrees
+
+    def number(t: int, c: int, e: int) -> int:
+        """The place of tree t's episode e in cell c in the plan."""
+        return (c * episodes + e) * ntrees + t
+
+    totals = reports.Report(names, cells, meta["variation"])
+    finished = stored.Finished()
+
+    def seen(record: dict) -> None:
+        t, c, e = record.get("tree"), record.get("cell"), record.get("episode")
+        if isinstance(t, int) and isinstance(c, int) and isinstance(e, int) \
+                and 0 <= t < ntrees and 0 <= c < len(cells) and 0 <= e < episodes:  # else not this plan's
+            finished.add(number(t, c, e))
+            totals.add(record)
 
     with store.locked(store.target(results)):  # one sweep at a time writes a results file
-        found, records, keep = stored.read(results)
-        if found is not None and not records:  # a sweep killed before its first episode: nothing to keep
+        found, held, keep = stored.scan(results, lambda record: None)  # counted, none kept
+        if found is not None and not held:  # a sweep killed before its first episode: nothing to keep
             try:
                 results.unlink()
             except OSError as exc:
@@ -129,11 +146,19 @@ def sweep_cmd(
         if found is not None and found != header:
             raise BtufError(f"{results}: holds a different sweep ({stored.differences(found, header)}); "
                             "give another --results or remove it")
-        done = {(r["tree"], r["cell"], r["episode"]) for r in records}
-        todo = [key for key in plan if key not in done]
-        tasks = [(t, seed + e, e, variation.overrides(seed + e, cells[c])) for t, c, e in todo]
-        if resume and records:
-            print(f"btuf: resuming: {len(done)} of {len(plan)} episodes done, {len(todo)} to run", file=sys.stderr)
+        if found is not None:
+            stored.scan(results, seen)  # into the report's totals, one record at a time
+        count = planned - len(finished)
+        running: dict[int, tuple[int, int, int]] = {}  # task number: (tree, cell, episode), until it ends
+
+        def tasks():
+            for n, place in enumerate(finished.missing(planned)):
+                (c, e), t = divmod(place // ntrees, episodes), place % ntrees
+                running[n] = t, c, e
+                yield t, seed + e, e, variation.overrides(seed + e, cells[c])
+
+        if resume and len(finished):
+            print(f"btuf: resuming: {len(finished)} of {planned} episodes done, {count} to run", file=sys.stderr)
         appender = stored.Appender(results, header, keep)
         console = None
         if sys.stderr.isatty():
@@ -142,21 +167,20 @@ def sweep_cmd(
             console = Console(stderr=True, highlight=False)
         from btuf_cli.commands.run import _progress
 
-        progress = _progress(console, len(todo))
+        progress = _progress(console, count)
 
         def on_done(data: dict, n: int) -> None:
+            t, c, e = running.pop(n)
             if data.get("stopped") == "interrupted" or data.get("skipped"):
                 return  # stopped halfway: run again on --resume
-            t, c, e = todo[n]
             vary_values = {k: v for k, v in (data.get("vary") or {}).items() if k != "disturb"}
             record = {"tree": t, "cell": c, "episode": e, "seed": data["seed"], "vary": vary_values,
                       **{k: data.get(k) for k in ("result", "ticks", "sim_time", "failed_node", "reason",
                                                   "goal_met", "world")}}
             appender.add(record)
-            records.append(record)
+            totals.add(record)
             progress.done_one(data)
 
-        count = len(todo)
         # a cluster of this machine's cores gets no more workers than --jobs would; a cluster
         # of others' runs at most --jobs episodes at once, on whatever nodes it has
         address = executors.ray_address(address) if executor == "ray" else None
@@ -164,19 +188,19 @@ def sweep_cmd(
         workers = _capped_jobs(jobs, max(count, 1)) if here else jobs
         try:
             with simulator_output_to_stderr(), progress:
-                interrupted = executors.run(specs, tasks, workers, on_done, executor, address)
+                interrupted = executors.run(specs, tasks(), count, workers, on_done, executor, address)
         except KeyboardInterrupt:
             interrupted = True
         finally:
             appender.close()
-    report = reports.build(records, names, cells, len(plan), meta)
+    report = totals.build(planned, meta)
     report["results"], report["picture"] = str(results), str(picture)
     for line in reports.lines(report):
         print(line, file=sys.stderr)
     if interrupted:
-        kept = len(stored.read(results)[1])  # the file's word: Ctrl-C may land between a write and the list
+        kept = stored.scan(results, lambda record: None)[1]  # the file's word: Ctrl-C may land between a write and the count
         if kept:
-            print(f"btuf: interrupted: {kept} of {len(plan)} episodes are in {results}; "
+            print(f"btuf: interrupted: {kept} of {planned} episodes are in {results}; "
                   "run the same command with --resume to finish", file=sys.stderr)
         else:
             print("btuf: interrupted before an episode finished; nothing was written", file=sys.stderr)
@@ -185,7 +209,7 @@ def sweep_cmd(
 
     text = json.dumps(report, ensure_ascii=False, indent=2, sort_keys=True) + "\n"
     store.write_atomic(output, text)
-    store.write_atomic(picture, draw(report, records))
+    store.write_atomic(picture, draw(report, totals))
     print(f"btuf: wrote {output} and {picture}", file=sys.stderr)
     if as_json:
         print(text, end="")

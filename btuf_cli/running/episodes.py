@@ -12,6 +12,7 @@ import sys
 import traceback
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Iterable
 
 from btuf_cli.errors import INTERNAL, BtufError, SimulatorError
 
@@ -391,88 +392,106 @@ def worker_close() -> None:
 
 
 class WorkerDied(SimulatorError):
-    """A worker process ended without a result (exit 3); ``results`` holds the episodes
-    that finished, so their trace is still written."""
-
-    def __init__(self, message: str, results: list[dict]):
-        super().__init__(message)
-        self.results = results
+    """A worker process ended without a result (exit 3); the episodes that finished
+    were handed on as they ended, so their trace is still written."""
 
 
-def run_parallel(spec: Spec, seeds: list[int], jobs: int, on_done=None,
-                 overrides: list[dict | None] | None = None) -> tuple[list[dict], bool]:
-    """Episodes of one tree in ``jobs`` worker processes (``run_tasks``), in seed order."""
-    tasks = [(0, seed, i, overrides[i] if overrides else None) for i, seed in enumerate(seeds)]
-    return run_tasks([spec], tasks, jobs, None if on_done is None else lambda data, _n: on_done(data))
+#: Tasks handed to the pool per worker ahead of their turn: enough to keep every worker
+#: busy, few enough that memory does not grow with the number of episodes.
+AHEAD = 4
 
 
-def run_tasks(specs: list[Spec], tasks: list[tuple], jobs: int, on_done=None) -> tuple[list[dict], bool]:
-    """Episodes in ``jobs`` worker processes (spawned: no state is shared with this one);
-    ``tasks`` as ``worker_episode`` takes them; ``on_done(result, task number)`` as each ends.
+def run_tasks(specs: list[Spec], tasks: Iterable[tuple], jobs: int, on_done, count: int) -> bool:
+    """``count`` episodes in ``jobs`` worker processes (spawned: no state is shared with
+    this one); ``tasks`` as ``worker_episode`` takes them, read as the workers need them
+    (a generator of 10⁹ is fine); ``on_done(result, task number)`` as each ends, in the
+    order they end. Returns whether the run was interrupted (Ctrl-C): then pending
+    episodes are cancelled, running ones are stopped (SIGINT) and what they report is
+    handed on.
 
-    Returns the results in task order and whether the run was interrupted (Ctrl-C): then
-    pending episodes are cancelled, running ones are stopped (SIGINT) and what they
-    report is kept.
+    The workers keep the current folder off their module path (``children``): a
+    ``pickle.py`` lying there is not run as btuf's code.
     """
+    from btuf_cli.children import safe_python_children
+
+    with safe_python_children():
+        return _run_pool(specs, iter(enumerate(tasks)), jobs, on_done, count)
+
+
+def _run_pool(specs, numbered, jobs, on_done, count) -> bool:
     import multiprocessing
     import signal
-    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
     from concurrent.futures.process import BrokenProcessPool
 
     context = multiprocessing.get_context("spawn")
-    results: dict[int, dict] = {}
+    pending: dict = {}  # future: task number
+    finished = 0
     interrupted = False
-    stop = context.Event()
+
+    def submit_more():
+        while len(pending) < jobs * AHEAD:
+            item = next(numbered, None)
+            if item is None:
+                return
+            pending[pool.submit(worker_episode, item[1])] = item[0]
+
+    def hand_on(data, n):
+        nonlocal finished
+        finished += 1
+        on_done(data, n)
+
     # Workers start with Ctrl-C ignored (an ignored signal stays ignored in a spawned
     # process): a SIGINT to the whole process group then reaches only this process,
     # which stops the workers through ``stop``. A worker hit by SIGINT in the middle of
-    # the pool's bookkeeping could otherwise hang the pool.
+    # the pool's bookkeeping could otherwise hang the pool. The first tasks start every
+    # worker; the pool starts no other.
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
+        stop = context.Event()
         pool = ProcessPoolExecutor(max_workers=jobs, mp_context=context, initializer=worker_init,
                                    initargs=([asdict(spec) for spec in specs], stop))
-        futures = {pool.submit(worker_episode, task): n for n, task in enumerate(tasks)}
+        submit_more()
     finally:
         signal.signal(signal.SIGINT, previous)
     try:
-        for future in as_completed(futures):
-            data = future.result()
-            if "error" in data:
-                raise BtufError(f"episode with seed {data['seed']}: {data['error']}", data.get("code", INTERNAL),
-                                data.get("traceback"))
-            results[futures[future]] = data
-            if on_done is not None:
-                on_done(data, futures[future])
-            if data.get("stopped") == "interrupted":
-                raise KeyboardInterrupt
+        while pending:
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for future in sorted(done, key=pending.get):
+                n = pending.pop(future)
+                data = future.result()
+                if "error" in data:
+                    raise BtufError(f"episode with seed {data['seed']}: {data['error']}", data.get("code", INTERNAL),
+                                    data.get("traceback"))
+                hand_on(data, n)
+                if data.get("stopped") == "interrupted":
+                    raise KeyboardInterrupt
+            submit_more()
     except BrokenProcessPool:
         stop.set()
-        done = [results[n] for n in range(len(tasks)) if n in results]
         raise WorkerDied(
-            f"a worker process died (killed by the system? out of memory?) after {len(done)} of "
-            f"{len(tasks)} episodes; the finished ones are in the trace", done
+            f"a worker process died (killed by the system? out of memory?) after {finished} of "
+            f"{count} episodes; the finished ones are in the trace"
         ) from None
     except KeyboardInterrupt:
         interrupted = True
         stop.set()  # running episodes end as interrupted within 64 ticks (engine.run's should_stop)
-        for future in futures:
+        for future in pending:
             future.cancel()
-        for future, n in futures.items():
-            if future.cancelled() or n in results:
+        for future, n in sorted(pending.items(), key=lambda item: item[1]):
+            if future.cancelled():
                 continue
             try:
                 data = future.result(timeout=30)
             except BaseException:  # noqa: BLE001 - a worker killed by the interrupt
                 continue
             if "error" not in data and not data.get("skipped"):
-                results[n] = data
-                if on_done is not None:
-                    on_done(data, n)
+                hand_on(data, n)
     except BaseException:
         stop.set()
-        for future in futures:
+        for future in pending:
             future.cancel()
         raise
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
-    return [results[n] for n in range(len(tasks)) if n in results], interrupted
+    return interrupted

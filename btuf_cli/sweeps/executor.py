@@ -6,26 +6,30 @@ the same code everywhere), so every executor gives the same results for the same
 
 from __future__ import annotations
 
+import contextlib
 import threading
+from typing import Iterable
 
+from btuf_cli.children import SAFE_PATH
 from btuf_cli.errors import INTERNAL, BtufError
 
 RAY_INSTALL = "pip install 'btuf-cli[ray]'"
 
 
-def run(specs: list, tasks: list[tuple], jobs: int, on_done, executor: str = "local",
+def run(specs: list, tasks: Iterable[tuple], count: int, jobs: int, on_done, executor: str = "local",
         address: str | None = None) -> bool:
-    """Run ``tasks`` (``worker_episode``'s), calling ``on_done(result, task number)`` as
-    each ends; returns whether Ctrl-C stopped it. ``address``: Ray's cluster, as
-    ``ray_address`` resolves it."""
-    if not tasks:
+    """Run the ``count`` ``tasks`` (``worker_episode``'s, read one by one as they are
+    needed: never all at once), calling ``on_done(result, task number)`` as each ends;
+    returns whether Ctrl-C stopped it. ``address``: Ray's cluster, as ``ray_address``
+    resolves it."""
+    if not count:
         return False
     if executor == "ray":
         return _ray(specs, tasks, jobs, on_done, address)
     if jobs > 1:
         from btuf_cli.running.episodes import run_tasks
 
-        return run_tasks(specs, tasks, jobs, on_done)[1]
+        return run_tasks(specs, tasks, jobs, on_done, count)
     return _here(specs, tasks, on_done)
 
 
@@ -160,30 +164,54 @@ def _first_answer(peer) -> bytes | None:
 def _ray(specs, tasks, jobs, on_done, address) -> bool:
     import os
     import sys
-    from dataclasses import asdict
+
+    from btuf_cli.children import empty_folder, safe_python_children
 
     ray = ray_module()
     local = address == "local"
     check_reachable(address)
     if local:  # its workers at the priority of --jobs workers, not Ray's nice 15 (RAY_worker_niceness)
         os.environ.setdefault("RAY_worker_niceness", "0")
-    try:
-        ray.init(address=address, num_cpus=jobs if local else None, include_dashboard=False,
-                 log_to_driver=False, logging_level="ERROR", configure_logging=True)
-    except Exception as exc:  # noqa: BLE001 - a cluster that is not there is bad input
-        raise BtufError(f"--executor ray: cannot start or reach Ray{'' if local else ' at ' + address}: "
-                        f"{type(exc).__name__}: {exc}") from None
-    interrupted = False
+    # Ray puts the driver's current folder on its workers' module path: it is started in
+    # an empty folder of its own, and its workers keep their own folder off that path.
+    with empty_folder() as folder, safe_python_children():
+        try:
+            with contextlib.chdir(folder):
+                ray.init(address=address, num_cpus=jobs if local else None, include_dashboard=False,
+                         log_to_driver=False, logging_level="ERROR", configure_logging=True,
+                         runtime_env={"env_vars": {SAFE_PATH: "1"}})
+        except Exception as exc:  # noqa: BLE001 - a cluster that is not there is bad input
+            raise BtufError(f"--executor ray: cannot start or reach Ray{'' if local else ' at ' + address}: "
+                            f"{type(exc).__name__}: {exc}") from None
+        try:
+            return _ray_tasks(ray, specs, iter(enumerate(tasks)), jobs, on_done)
+        finally:
+            sys.stdout.flush()
+            with open(os.devnull, "w") as quiet:
+                saved = sys.stderr
+                sys.stderr = quiet
+                try:
+                    ray.shutdown()
+                finally:
+                    sys.stderr = saved
+
+
+def _ray_tasks(ray, specs, numbered, jobs, on_done) -> bool:
+    """Hand the tasks to Ray, at most ``jobs`` at once; whether Ctrl-C stopped it."""
+    from dataclasses import asdict
+
     running: list = []
     try:
         remote = ray.remote(num_cpus=1)(ray_episode)
         plain = ray.put([asdict(s) for s in specs])  # sent to the cluster once, not with each task
-        queue = list(enumerate(tasks))
-        queue.reverse()
-        while queue or running:
-            while queue and len(running) < jobs:  # at most `jobs` episodes at once
-                n, task = queue.pop()
-                running.append(remote.remote(plain, n, task))
+        while True:
+            while len(running) < jobs:  # at most `jobs` episodes at once
+                item = next(numbered, None)
+                if item is None:
+                    break
+                running.append(remote.remote(plain, *item))
+            if not running:
+                return False
             ready, _ = ray.wait(running, num_returns=1)
             running.remove(ready[0])
             n, data = ray.get(ready[0])
@@ -192,18 +220,8 @@ def _ray(specs, tasks, jobs, on_done, address) -> bool:
         # The episodes still running end with this driver: Ray stops a job's tasks when its
         # driver leaves. (Cancelling them here raced with their completion: Ray's core
         # worker aborted, and its agents outlived the cluster.)
-        interrupted = True
+        return True
     except ray.exceptions.RayError as exc:
         from btuf_cli.errors import SimulatorError
 
         raise SimulatorError(f"a Ray worker failed: {type(exc).__name__}: {str(exc).splitlines()[0]}") from None
-    finally:
-        sys.stdout.flush()
-        with open(os.devnull, "w") as quiet:
-            saved = sys.stderr
-            sys.stderr = quiet
-            try:
-                ray.shutdown()
-            finally:
-                sys.stderr = saved
-    return interrupted

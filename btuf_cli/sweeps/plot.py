@@ -6,38 +6,10 @@ from __future__ import annotations
 
 import io
 
-from btuf_cli.sweeps.report import stats
 
-BINS = 8
-
-
-def _axis(report: dict, records: list[dict]):
-    """(parameter, [(x, records of the point)]) along the first grid axis, else the first range."""
-    grid = report["variation"]["grid"]
-    if grid:
-        path = next(iter(grid))
-        cells = report.get("cells") or [{"values": {path: grid[path][0]}}]
-        points = []
-        for x in grid[path]:
-            ids = {c for c, cell in enumerate(cells) if cell["values"][path] == x}
-            points.append((x, [r for r in records if r["cell"] in ids]))
-        return path, points
-    ranges = {p: v for p, v in report["variation"]["vary"].items() if isinstance(v, list)}
-    if not ranges:
-        return None, [(0, records)]
-    path = next(iter(ranges))
-    low, high = ranges[path]
-    width = (high - low) / BINS or 1.0
-    points = []
-    for b in range(BINS):
-        inside = [r for r in records if min(int((r["vary"][path] - low) / width), BINS - 1) == b]
-        if inside:
-            points.append((low + (b + 0.5) * width, inside))
-    return path, points
-
-
-def picture(report: dict, records: list[dict]) -> bytes:
-    """The PNG's bytes (the same bytes for the same report)."""
+def picture(report: dict, totals) -> bytes:
+    """The PNG's bytes (the same bytes for the same report); ``totals``: the ``report.Report``
+    that built it, for the points along the varied parameter."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -70,9 +42,9 @@ def picture(report: dict, records: list[dict]) -> bytes:
         fig, ax = plt.subplots(figsize=(6.4, 4.2), layout="constrained")
         path = None
         for i, tree in enumerate(trees):
-            path, points = _axis(report, [r for r in records if r["tree"] == i])
+            path, points = totals.points(report, i)
             xs = [x for x, _ in points]
-            ss = [stats(group) for _, group in points]
+            ss = [s for _, s in points]
             ys = [s["success_rate"] for s in ss]
             err = [[y - s["ci95"][0] for y, s in zip(ys, ss)], [s["ci95"][1] - y for y, s in zip(ys, ss)]]
             if path is None:

@@ -4,7 +4,7 @@ that says which sweep it belongs to.
 Append-only under the file's lock (``store.locked``: one sweep writes it at a time, and
 the kernel drops the lock of a killed one); each line is written in one ``write`` and
 synced, so a crash (kill -9, power loss) leaves at most a torn last line, which reading
-ignores and the next append cuts off. ``--resume`` reads what is there and runs the rest.
+ignores and the next append cuts off. ``--resume`` reads what is there (line by line: a file of any length) and runs the rest.
 """
 
 from __future__ import annotations
@@ -21,29 +21,44 @@ FORMAT = 1
 
 
 def read(path: Path) -> tuple[dict | None, list[dict], int]:
-    """(header, records, length of the intact part in bytes); (None, [], 0) for no file."""
+    """(header, records, length of the intact part in bytes); (None, [], 0) for no file.
+    Holds every record: for a file of any length, ``scan``."""
+    records: list[dict] = []
+    header, _, good = scan(path, records.append)
+    return header, records, good
+
+
+def scan(path: Path, each) -> tuple[dict | None, int, int]:
+    """Read the file line by line, handing each record to ``each`` and keeping none:
+    (header, records, length of the intact part in bytes); (None, 0, 0) for no file."""
     try:
-        data = path.read_bytes()
+        handle = open(path, "rb")
     except FileNotFoundError:
-        return None, [], 0
+        return None, 0, 0
     except OSError as exc:
         raise store.os_error(path, exc, "read the results file") from None
-    header, records, good = None, [], 0
-    for line in data.splitlines(keepends=True):
-        if not line.endswith(b"\n"):
-            break  # torn by a crash
-        try:
-            item = json.loads(line)
-        except (ValueError, UnicodeDecodeError):
-            break
-        if header is None:
-            if not isinstance(item, dict) or item.get("btuf_sweep") != FORMAT:
-                raise BtufError(f"{path}: not a btuf sweep results file")
-            header = item
-        else:
-            records.append(item)
-        good += len(line)
-    return header, records, good
+    header, count, good = None, 0, 0
+    with handle:
+        while True:
+            try:
+                line = handle.readline()
+            except OSError as exc:
+                raise store.os_error(path, exc, "read the results file") from None
+            if not line.endswith(b"\n"):
+                break  # the end, or a line torn by a crash
+            try:
+                item = json.loads(line)
+            except (ValueError, UnicodeDecodeError):
+                break
+            if header is None:
+                if not isinstance(item, dict) or item.get("btuf_sweep") != FORMAT:
+                    raise BtufError(f"{path}: not a btuf sweep results file")
+                header = item
+            else:
+                each(item)
+                count += 1
+            good += len(line)
+    return header, count, good
 
 
 def provenance(scene_path: str | None, registry) -> dict:
@@ -54,6 +69,38 @@ def provenance(scene_path: str | None, registry) -> dict:
 
     software = {info.distribution or info.name: info.version for info in registry.plugins if not info.error}
     return {"scene_sha256": scene_fingerprint(scene_path), "software": dict(sorted(software.items()))}
+
+
+class Finished:
+    """Which episodes of a sweep's plan (numbered 0, 1, … in the order they are run) are
+    done: every number below ``prefix``, and those in ``beyond``. Episodes end about in
+    plan order, so ``beyond`` stays small however many are done."""
+
+    def __init__(self):
+        self.prefix = 0
+        self.beyond: set[int] = set()
+
+    def add(self, number: int) -> None:
+        if number < self.prefix:
+            return
+        self.beyond.add(number)
+        while self.prefix in self.beyond:
+            self.beyond.remove(self.prefix)
+            self.prefix += 1
+
+    def __contains__(self, number: int) -> bool:
+        return number < self.prefix or number in self.beyond
+
+    def __len__(self) -> int:
+        return self.prefix + len(self.beyond)
+
+    def missing(self, planned: int):
+        """The numbers not done, in order, as a generator."""
+        number = self.prefix
+        while number < planned:
+            if number not in self.beyond:
+                yield number
+            number += 1
 
 
 #: How a results file's header differs from this sweep's, part by part, in words.
