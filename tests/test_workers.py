@@ -360,3 +360,20 @@ def test_the_trace_file_is_in_episode_order_whatever_order_they_end_in(tmp_path)
     traces.finish()
     assert [json.loads(line)["episode"] for line in path.read_text().splitlines()] == [0, 1, 2, 3]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["trace.jsonl"]
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--repeat", "10001"], "--repeat must be at most 10000 (a run lists every repeat; use --episodes for more)"),
+    (["--episodes", "10001", "--btlog", "run.btlog"], "--btlog holds every episode's log until the run ends: "
+                                                      "at most 10000 episodes"),
+])
+def test_what_a_run_holds_until_its_end_is_bounded(shadowed, monkeypatch, args, words):
+    from btuf_testing import run_btuf
+
+    folder, _ = shadowed
+    monkeypatch.chdir(folder)
+    before = (folder / "t.toml").read_bytes(), (folder / ".t.toml.history").read_bytes()
+    code, out, err = run_btuf("run", "t.toml", "--simulator", "null", *args)
+    assert code == 2 and out == "" and err.count("\n") == 1 and err.startswith(f"btuf: error: {words}")
+    assert ((folder / "t.toml").read_bytes(), (folder / ".t.toml.history").read_bytes()) == before
+    assert not (folder / "run.btlog").exists()
