@@ -100,7 +100,20 @@ def test_report_per_grid_cell():
 
 def episodes_in(path) -> list[int]:
     """The episodes of a results file's lines, in their order."""
-    return [json.loads(line)["episode"] for _, line in results.read(path)[1]]
+    return [json.loads(line)["episode"] for line in path.read_bytes().splitlines()[1:]]
+
+
+#: A plan that takes the records ``record`` makes (seed = episode, nothing drawn).
+PLAN = results.Plan(trees=2, cells=2, episodes=100, seed=0, drawn=lambda c, e: {})
+
+
+def whole_lines(path) -> tuple[dict | None, list[dict], int]:
+    """(header, the finished episodes' records, the intact part's length) as a resumed sweep
+    reads them."""
+    found, _, _ = results.header(path)
+    records: list[dict] = []
+    _, keep = results.scan(path, PLAN, records.append)
+    return found, records, keep
 
 
 def test_results_file_survives_a_torn_last_line(tmp_path):
@@ -111,7 +124,7 @@ def test_results_file_survives_a_torn_last_line(tmp_path):
     out.close()
     with open(path, "ab") as handle:
         handle.write(b'{"tree": 0, "cell"')  # a crash in the middle of a line
-    found, recs, keep = results.read(path)
+    found, recs, keep = whole_lines(path)
     assert found == header and len(recs) == 1 and keep < path.stat().st_size
     out = results.Appender(path, header, keep)
     out.add(record(0, 1, False))
@@ -124,7 +137,7 @@ def test_results_file_of_something_else_is_refused(tmp_path):
     path = tmp_path / "r.jsonl"
     path.write_text('{"a": 1}\n')
     with pytest.raises(BtufError, match="not a btuf sweep results file"):
-        results.read(path)
+        results.header(path)
 
 
 # --- through the command line (exit 2 before any episode runs) ---------------------
@@ -373,7 +386,7 @@ def test_a_results_file_that_holds_no_episode_is_started_afresh(tree):
     code, _, err = run_btuf("sweep", "w.toml", "--episodes", "1", "-o", "r.json", "--simulator", "null")
     assert code == 0, err
     assert "btuf: note: r.results.jsonl held no finished episode; starting it afresh" in err
-    header, records, _ = results.read(tree.parent / "r.results.jsonl")
+    header, records, _ = whole_lines(tree.parent / "r.results.jsonl")
     assert "other" not in header and len(records) == 1
 
 
@@ -462,16 +475,17 @@ def folder_files(folder) -> dict:
     return {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()}
 
 
-def test_a_repeated_line_counts_once_with_a_note(swept):
+def test_a_repeated_line_is_refused_naming_both_lines(swept):
+    """btuf writes each episode once: a second line of it, the same or not, is not to be
+    trusted (a repeated line made a report say "15 of 10")."""
     argv, path = swept
     lines = path.read_text().splitlines(keepends=True)
     path.write_text("".join(lines + lines[1:6]))  # episodes 0-4 again, the same
+    before = folder_files(path.parent)
     code, _, err = run_btuf(*argv, "--resume")
-    assert code == 0, err
-    assert "line 12 repeats line 2 (and 4 more); each episode counts once" in err
-    assert "resuming: 10 of 10 episodes done, 0 to run" in err and "10 of 10 succeeded" in err
-    report = json.loads((path.parent / "r.json").read_text())
-    assert report["finished_episodes"] == 10 and report["summary"][0]["episodes"] == 10
+    assert code == 2 and err == ("btuf: error: r.results.jsonl line 12: episode 0 of tree 0 is on line 2 too "
+                                 "(a results file holds each episode once)\n"), err
+    assert folder_files(path.parent) == before
 
 
 def _replace(number, **fields):
@@ -491,7 +505,7 @@ def _line(number, text):
 
 @pytest.mark.parametrize("change, words", [
     (lambda lines: lines + [json.dumps({**json.loads(lines[4]), "result": "FAILURE"}) + "\n"],
-     "line 12: episode 3 of tree 0 is already on line 5, with other results"),
+     "line 12: episode 3 of tree 0 is on line 5 too (a results file holds each episode once)"),
     (_replace(11, episode=12), "line 11: episode: 12 is out of range (0 to 9)"),
     (_replace(11, cell=1), "line 11: cell: 1 is out of range (0 to 0)"),
     (_replace(6, tree=[0]), "line 6: tree: [0] is not a whole number"),

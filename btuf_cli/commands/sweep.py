@@ -55,6 +55,7 @@ def sweep_cmd(
     from btuf_cli.commands.run import _capped_jobs
     from btuf_cli.document import store
     from btuf_cli.running.episodes import Spec, make_world, resolve_scene
+    from btuf_cli.running.tally import checked_count
     from btuf_cli.plugins.registry import load_registry, warn_broken
     from btuf_cli.sweeps import executor as executors
     from btuf_cli.sweeps import report as reports
@@ -63,6 +64,7 @@ def sweep_cmd(
 
     if episodes < 1:
         raise BtufError("--episodes must be at least 1")
+    checked_count(episodes, "--episodes")
     if jobs < 1:
         raise BtufError("--jobs must be at least 1")
     if executor not in EXECUTORS:
@@ -111,9 +113,6 @@ def sweep_cmd(
               "trees": [{"tree": n, "fingerprint": fingerprint(t)} for n, t in zip(names, texts)],
               **stored.provenance(scene_path, registry)}
     header = json.loads(json.dumps(header))  # as the file will hold it (tuples become lists)
-    # episode-major order: an interrupted sweep holds paired results of every tree
-    plan = [(t, c, e) for c in range(len(cells)) for e in range(episodes) for t in range(len(trees))]
-
     def overrides(cell: int, episode: int) -> dict | None:
         return variation.overrides(seed + episode, cells[cell])
 
@@ -122,10 +121,12 @@ def sweep_cmd(
         return {k: v for k, v in (overrides(cell, episode) or {}).items() if k != "disturb"}
 
     expect = stored.Plan(len(trees), len(cells), episodes, seed, drawn, max_ticks)
+    planned = expect.planned
+    totals = reports.Report(names, cells, meta["variation"])
 
     with store.locked(store.target(results)):  # one sweep at a time writes a results file
-        found, lines, keep = stored.read(results)
-        if found is not None and not lines:  # a sweep killed before its first episode: nothing to keep
+        found, any_episode, keep = stored.header(results)
+        if found is not None and not any_episode:  # a sweep killed before its first episode: nothing to keep
             try:
                 results.unlink()
             except OSError as exc:
@@ -137,17 +138,20 @@ def sweep_cmd(
         if found is not None and found != header:
             raise BtufError(f"{results}: holds a different sweep ({stored.differences(found, header)}); "
                             "give another --results or remove it")
-        records, repeats = stored.finished(results, lines, expect)
-        if repeats:
-            number, first = repeats[0]
-            more = f" (and {len(repeats) - 1} more)" if len(repeats) > 1 else ""
-            print(f"btuf: note: {results} line {number} repeats line {first}{more}; each episode counts once",
-                  file=sys.stderr)
-        done = {(r["tree"], r["cell"], r["episode"]) for r in records}
-        todo = [key for key in plan if key not in done]
-        tasks = [(t, seed + e, e, overrides(c, e)) for t, c, e in todo]
-        if resume and records:
-            say(f"btuf: resuming: {len(done)} of {len(plan)} episodes done, {len(todo)} to run")
+        finished = stored.Finished()
+        if found is not None:  # every line checked, into the report's totals one at a time
+            finished, keep = stored.scan(results, expect, totals.add)
+        count = planned - len(finished)
+        running: dict[int, tuple[int, int, int]] = {}  # task number: (tree, cell, episode), until it ends
+
+        def tasks():
+            for n, place in enumerate(finished.missing(planned)):
+                (c, e), t = divmod(place // expect.trees, episodes), place % expect.trees
+                running[n] = t, c, e
+                yield t, seed + e, e, overrides(c, e)
+
+        if resume and len(finished):
+            say(f"btuf: resuming: {len(finished)} of {planned} episodes done, {count} to run")
         appender = stored.Appender(results, header, keep)
         console = None
         if sys.stderr.isatty():
@@ -156,21 +160,20 @@ def sweep_cmd(
             console = Console(stderr=True, highlight=False)
         from btuf_cli.commands.run import _progress
 
-        progress = _progress(console, len(todo))
+        progress = _progress(console, count)
 
         def on_done(data: dict, n: int) -> None:
+            t, c, e = running.pop(n)
             if data.get("stopped") == "interrupted" or data.get("skipped"):
                 return  # stopped halfway: run again on --resume
-            t, c, e = todo[n]
             record = {"tree": t, "cell": c, "episode": e, "seed": data["seed"], "vary": drawn(c, e),
                       **{k: data.get(k) for k in ("result", "ticks", "sim_time", "failed_node", "reason",
                                                   "goal_met", "world")}}
             record = stored.written(record, expect)
             appender.add(record)
-            records.append(record)
+            totals.add(record)
             progress.done_one(data)
 
-        count = len(todo)
         # a cluster of this machine's cores gets no more workers than --jobs would; a cluster
         # of others' runs at most --jobs episodes at once, on whatever nodes it has
         address = executors.ray_address(address) if executor == "ray" else None
@@ -178,20 +181,20 @@ def sweep_cmd(
         workers = _capped_jobs(jobs, max(count, 1)) if here else jobs
         try:
             with simulator_output_to_stderr(), progress:
-                interrupted = executors.run(specs, tasks, workers, on_done, executor, address)
+                interrupted = executors.run(specs, tasks(), count, workers, on_done, executor, address)
         except KeyboardInterrupt:
             interrupted = True
         finally:
             appender.close()
-    report = reports.build(records, names, cells, len(plan), meta)
+    report = totals.build(planned, meta)
     report["results"], report["picture"] = str(results), str(picture)
     for line in reports.lines(report):
         print(line, file=sys.stderr)
     if interrupted:
-        # the file's word: Ctrl-C may land between a line's write and the list
-        kept = len(stored.finished(results, stored.read(results)[1], expect)[0])
+        # the file's word: Ctrl-C may land between a line's write and any count kept here
+        kept = len(stored.scan(results, expect, lambda record: None)[0])
         if kept:
-            say(f"btuf: interrupted: {kept} of {len(plan)} episodes are in {results}; "
+            say(f"btuf: interrupted: {kept} of {planned} episodes are in {results}; "
                 "run the same command with --resume to finish")
         else:
             say("btuf: interrupted before an episode finished; nothing was written")
@@ -200,7 +203,7 @@ def sweep_cmd(
 
     text = json.dumps(report, ensure_ascii=False, indent=2, sort_keys=True) + "\n"
     store.write_atomic(output, text)
-    store.write_atomic(picture, draw(report, records))
+    store.write_atomic(picture, draw(report, totals))
     say(f"btuf: wrote {output} and {picture}")
     if as_json:
         print(text, end="")

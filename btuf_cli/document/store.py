@@ -174,13 +174,12 @@ def reading(path: Path, what: str, hint: str | None = None, folder: str | None =
 MAX_FILE_BYTES = 64 * 2**20
 
 
-def read_input(path: Path, what: str, hint: str | None = None, folder: str | None = None,
-               bounded: bool = True) -> bytes:
-    """An input file's bytes (a tree, a demonstration, a key script, an XML file…), every
-    reader's one way in. Only a plain file is read: a device (/dev/zero), a pipe or a socket
-    would never end or never answer, so it is refused before a byte is read (opened with
-    O_NONBLOCK, so that even a FIFO without a writer cannot block the open); and a file
-    larger than MAX_FILE_BYTES is refused too (unless not ``bounded``: btuf's own history)."""
+def open_input(path: Path, what: str, hint: str | None = None, folder: str | None = None) -> int:
+    """A descriptor of an input file, open for reading, once it is known to be a plain file:
+    a device (/dev/zero), a pipe or a socket would never end or never answer, so it is
+    refused before a byte is read (opened with O_NONBLOCK, so that even a FIFO without a
+    writer cannot block the open). Missing files and folders are one line as ``reading``
+    says them; the caller closes the descriptor."""
     import stat
 
     with reading(path, what, hint, folder):
@@ -192,6 +191,20 @@ def read_input(path: Path, what: str, hint: str | None = None, folder: str | Non
             if not stat.S_ISREG(mode):
                 raise BtufError(f"{path}: is not a plain file (a device, a pipe or a socket); btuf reads only "
                                 "plain files")
+        except BaseException:
+            os.close(fd)
+            raise
+    return fd
+
+
+def read_input(path: Path, what: str, hint: str | None = None, folder: str | None = None,
+               bounded: bool = True) -> bytes:
+    """An input file's bytes (a tree, a demonstration, a key script, an XML file…), every
+    reader's one way in: a plain file only (``open_input``), and one of at most
+    MAX_FILE_BYTES (unless not ``bounded``: btuf's own history)."""
+    fd = open_input(path, what, hint, folder)
+    try:
+        with reading(path, what, hint, folder):
             chunks, size = [], 0
             while not bounded or size <= MAX_FILE_BYTES:
                 chunk = os.read(fd, 2**20 if not bounded else min(2**20, MAX_FILE_BYTES + 1 - size))
@@ -199,8 +212,8 @@ def read_input(path: Path, what: str, hint: str | None = None, folder: str | Non
                     return b"".join(chunks)
                 chunks.append(chunk)
                 size += len(chunk)
-        finally:
-            os.close(fd)
+    finally:
+        os.close(fd)
     raise BtufError(f"{path}: larger than {MAX_FILE_BYTES // 2**20} MB (btuf's limit for a file it reads)")
 
 

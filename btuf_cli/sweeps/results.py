@@ -4,9 +4,11 @@ that says which sweep it belongs to.
 Append-only under the file's lock (``store.locked``: one sweep writes it at a time, and
 the kernel drops the lock of a killed one); each line is written in one ``write`` and
 synced, so a crash (kill -9, power loss) leaves at most a torn last line, which reading
-ignores and the next append cuts off. ``--resume`` reads what is there and runs the rest:
-the file is not trusted, so every other line is checked against the sweep's plan, and one
-that cannot be trusted is refused with its line number rather than counted or dropped.
+ignores and the next append cuts off. ``--resume`` reads what is there, line by line (a
+file of any length, none of it held), and runs the rest: the file is not trusted, so every
+other line is checked against the sweep's plan, and one that cannot be trusted (a field
+wrong, an episode outside the plan or on an earlier line too) is refused with its line
+number rather than counted or dropped.
 """
 
 from __future__ import annotations
@@ -31,26 +33,43 @@ RESULTS = ("SUCCESS", "FAILURE")
 _HEADER_START = b'{"btuf_sweep":'  # how every header line starts (its keys are sorted)
 
 
-def read(path: Path) -> tuple[dict | None, list[tuple[int, bytes]], int]:
-    """(header, [(line number, line)] of the lines after it, length of the intact part in
-    bytes); (None, [], 0) for no file or an empty one. Only a last line without its
-    newline, torn by a crash mid-write, is left out, for the next append to cut off;
-    ``finished`` checks the others."""
+def _lines(path: Path):
+    """(line number, line) of every complete line of the file, read as it is needed: a last
+    line without its newline was torn by a crash mid-write and is left out, for the next
+    append to cut off. No file: nothing."""
     if not (path.exists() or path.is_symlink()):
-        return None, [], 0
-    data = store.read_input(path, "results file", bounded=False)  # btuf appends to it, like a history
-    *complete, torn = data.split(b"\n")
-    if not complete:  # one line, torn: the header of a sweep killed as it started, or another file
-        if torn[:len(_HEADER_START)] != _HEADER_START[:len(torn)]:
-            raise BtufError(f"{path}: not a btuf sweep results file")
-        return None, [], 0
+        return
+    fd = store.open_input(path, "results file")
+    with store.reading(path, "results file"), os.fdopen(fd, "rb") as handle:
+        for number, line in enumerate(handle, 1):
+            if not line.endswith(b"\n"):
+                return
+            yield number, line
+
+
+def header(path: Path) -> tuple[dict | None, bool, int]:
+    """(the header, whether a finished episode's line follows it, the header's length in
+    bytes); (None, False, 0) for no file, an empty one, or only a header torn as its sweep
+    started. Any other file is no results file: refused, never written over."""
+    lines = _lines(path)
+    first = next(lines, None)
+    if first is None:
+        if path.exists():  # one line, torn: the header of a sweep killed as it started, or another file
+            fd = store.open_input(path, "results file")
+            try:
+                torn = os.read(fd, len(_HEADER_START))
+            finally:
+                os.close(fd)
+            if torn != _HEADER_START[:len(torn)]:
+                raise BtufError(f"{path}: not a btuf sweep results file")
+        return None, False, 0
     try:
-        header = schema.json_value(complete[0], str(path))
+        found = schema.json_value(first[1], str(path))
     except BtufError:
-        header = None
-    if not isinstance(header, dict) or header.get("btuf_sweep") != FORMAT:
+        found = None
+    if not isinstance(found, dict) or found.get("btuf_sweep") != FORMAT:
         raise BtufError(f"{path}: not a btuf sweep results file")
-    return header, list(enumerate(complete[1:], 2)), len(data) - len(torn)
+    return found, next(lines, None) is not None, len(first[1])
 
 
 @dataclass(frozen=True)
@@ -65,6 +84,15 @@ class Plan:
     seed: int
     drawn: Callable[[int, int], dict]
     max_ticks: int | None = None
+
+    def number(self, tree: int, cell: int, episode: int) -> int:
+        """The episode's place in the order a sweep runs them: episode-major, so that an
+        interrupted sweep holds paired results of every tree."""
+        return (cell * self.episodes + episode) * self.trees + tree
+
+    @property
+    def planned(self) -> int:
+        return self.trees * self.cells * self.episodes
 
 
 def check_record(item, plan: Plan, at: str) -> dict:
@@ -94,29 +122,42 @@ def check_record(item, plan: Plan, at: str) -> dict:
     return item
 
 
-def finished(path: Path, lines: list[tuple[int, bytes]], plan: Plan) -> tuple[list[dict], list[tuple[int, int]]]:
-    """The finished episodes ``lines`` (``read``'s) hold, each once, and the (line, earlier
-    line) of every line that repeats an earlier one exactly; a line that cannot be trusted
-    (not JSON, a field wrong, an episode outside the plan, an episode again with other
-    results) is a BtufError naming the file and the line."""
-    seen: dict[tuple, tuple[int, dict]] = {}
-    repeats = []
-    for number, line in lines:
+def scan(path: Path, plan: Plan, each: Callable[[dict], None]) -> tuple[Finished, int]:
+    """Check every finished episode's line of the file (after its header) against the plan,
+    handing each to ``each`` and keeping none: (the plan's episodes done, the length of the
+    intact part in bytes). A line that cannot be trusted — not JSON, a field wrong, an
+    episode outside the plan, an episode an earlier line holds too (btuf writes each once)
+    — is a BtufError naming the file and the line."""
+    done, good = Finished(), 0
+    for number, line in _lines(path):
+        good += len(line)
+        if number == 1:
+            continue  # the header: ``header`` checks it
         at = f"{path} line {number}"
         if not line.strip():
             raise BtufError(f"{at}: an empty line (each line after the header is one finished episode)")
         item = check_record(schema.json_value(line, at), plan, at)
-        key = (item["tree"], item["cell"], item["episode"])
-        if key in seen:
-            first, earlier = seen[key]
-            if earlier != item:
-                cell = f" in cell {key[1]}" if plan.cells > 1 else ""
-                raise BtufError(f"{at}: episode {key[2]} of tree {key[0]}{cell} is already on line {first}, "
-                                "with other results")
-            repeats.append((number, first))
+        place = plan.number(item["tree"], item["cell"], item["episode"])
+        if place in done:
+            cell = f" in cell {item['cell']}" if plan.cells > 1 else ""
+            raise BtufError(f"{at}: episode {item['episode']} of tree {item['tree']}{cell} is on line "
+                            f"{_first_line(path, plan, place)} too (a results file holds each episode once)")
+        done.add(place)
+        each(item)
+    return done, good
+
+
+def _first_line(path: Path, plan: Plan, place: int) -> int:
+    """The number of the first line that holds the plan's episode ``place`` (read again only
+    to say where, once a second one refused the file)."""
+    for number, line in _lines(path):
+        try:
+            item = json.loads(line)
+            if number > 1 and plan.number(item["tree"], item["cell"], item["episode"]) == place:
+                return number
+        except (ValueError, TypeError, KeyError):
             continue
-        seen[key] = (number, item)
-    return [item for _, item in seen.values()], repeats
+    return 0
 
 
 def written(record: dict, plan: Plan) -> dict:
@@ -141,6 +182,38 @@ def provenance(scene_path: str | None, registry) -> dict:
 
     software = {info.distribution or info.name: info.version for info in registry.plugins if not info.error}
     return {"scene_sha256": scene_fingerprint(scene_path), "software": dict(sorted(software.items()))}
+
+
+class Finished:
+    """Which episodes of a sweep's plan (numbered 0, 1, … in the order they are run) are
+    done: every number below ``prefix``, and those in ``beyond``. Episodes end about in
+    plan order, so ``beyond`` stays small however many are done."""
+
+    def __init__(self):
+        self.prefix = 0
+        self.beyond: set[int] = set()
+
+    def add(self, number: int) -> None:
+        if number < self.prefix:
+            return
+        self.beyond.add(number)
+        while self.prefix in self.beyond:
+            self.beyond.remove(self.prefix)
+            self.prefix += 1
+
+    def __contains__(self, number: int) -> bool:
+        return number < self.prefix or number in self.beyond
+
+    def __len__(self) -> int:
+        return self.prefix + len(self.beyond)
+
+    def missing(self, planned: int):
+        """The numbers not done, in order, as a generator."""
+        number = self.prefix
+        while number < planned:
+            if number not in self.beyond:
+                yield number
+            number += 1
 
 
 #: How a results file's header differs from this sweep's, part by part, in words.
