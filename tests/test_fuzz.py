@@ -512,10 +512,10 @@ def test_resume_counts_only_what_the_results_file_supports(swept, tmp_path_facto
     refused_alone(code, out, err, before, folder)
     lines = text.split("\n")[:-1]  # the torn end aside
     known = {json.dumps(json.loads(line), sort_keys=True) for line in good[1:]}
-    if lines and lines[0] == good[0] and all(
-            (strictly_json(line) is not None and json.dumps(strictly_json(line), sort_keys=True) in known)
-            for line in lines[1:]):
-        assert code == 0, err  # nothing but the sweep's own lines: never refused
+    own = [json.dumps(strictly_json(line), sort_keys=True) if strictly_json(line) is not None else None
+           for line in lines[1:]]
+    if lines and lines[0] == good[0] and all(line in known for line in own) and len(set(own)) == len(own):
+        assert code == 0, err  # nothing but the sweep's own lines, each once: never refused
     if any(not isinstance(strictly_json(line), dict) for line in lines):
         assert code == 2, err  # a line that is no standard JSON object (a blank one too) is never trusted
     if code == 0:

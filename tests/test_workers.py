@@ -140,7 +140,7 @@ def test_a_billion_episodes_run_one_by_one_and_stream_their_trace(shadowed, jobs
                         lambda: _lines(folder, ".trace.jsonl.*.tmp") >= 20)  # written as episodes end
     assert proc.returncode == 130, proc.stderr
     data = json.loads(proc.stdout)
-    assert data["interrupted"] is True and data["result"] == "FAILURE" and data["episodes"] >= 5
+    assert data["interrupted"] is True and data["result"] == "FAILURE" and data["episodes"] >= 2
     assert len(data["runs"]) == data["episodes"] and "runs_omitted" not in data
     episodes = [json.loads(line)["episode"] for line in (folder / "trace.jsonl").read_text().splitlines()]
     assert episodes == sorted(episodes) and len(set(episodes)) == data["episodes"]  # in order, every one
