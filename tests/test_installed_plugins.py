@@ -140,7 +140,7 @@ def test_a_second_reach_changes_nothing_for_the_experiments_trees(env):
     other = phase2(env, "other.toml", ("remove", "other.toml", "a2"),
                    ("add-action", "other.toml", "reacher:ReachObjectWithArm", "--at", "1"))
     ran = run_tree(env, other, "pick_place")
-    assert ran["result"] == "FAILURE" and ran["reason"] == "ReachObjectWithArm failed: the other plugin's reach", ran
+    assert ran["result"] == "FAILURE" and ran["reason"] == "reacher:ReachObjectWithArm failed: the other plugin's reach", ran
 
 
 @pytest.mark.parametrize("episodes", episode_counts(full=10, quick=4))

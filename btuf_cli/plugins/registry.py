@@ -445,7 +445,7 @@ def remembered_distributions(no_plugins: bool | None = None) -> dict:
         data = json.loads(_cache_path(no_plugins).read_text(encoding="utf-8"))
         known = data.get("distributions", {})
         return {str(k): str(v) for k, v in known.items()} if isinstance(known, dict) else {}
-    except (OSError, ValueError, AttributeError):
+    except (OSError, ValueError, AttributeError, RecursionError):  # damaged: nothing remembered
         return {}
 
 
