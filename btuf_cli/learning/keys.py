@@ -10,7 +10,7 @@ A key script is text, one key per line::
     0.5   w   1.20            hold w (forward) from 0.5 s for 1.2 s
     0.5   space               press space (start recording) at 0.5 s
 
-A motion key (w s a d r f z x) needs a DURATION: how long it is held; the other keys are
+A motion key (w s a d r f z x t g y h) needs a DURATION: how long it is held; the other keys are
 pressed once and take none. Times never go back; ``#`` starts a comment. The session
 ends when ``enter`` (finish) is pressed, so every script presses it.
 """
@@ -34,6 +34,10 @@ MOTION = {
     "f": ("z", -1, "hand down (-z)"),
     "z": ("yaw", +1, "turn the hand left (+yaw)"),
     "x": ("yaw", -1, "turn the hand right (-yaw)"),
+    "t": ("tilt", +1, "tilt the hand: fingers forward (+x)"),
+    "g": ("tilt", -1, "tilt the hand: fingers back (-x)"),
+    "y": ("roll", +1, "roll the hand: fingers left (+y)"),
+    "h": ("roll", -1, "roll the hand: fingers right (-y)"),
 }
 #: press keys: name → (action, what it does)
 PRESS = {
@@ -45,6 +49,7 @@ PRESS = {
 KEYS = tuple(MOTION) + tuple(PRESS)
 #: how fast a held key moves the hand: m/s along x, y, z; rad/s about the vertical
 SPEED = {"x": 0.1, "y": 0.1, "z": 0.1, "yaw": 0.5}
+SPEED.update(tilt=0.5, roll=0.5)  # rad/s about the world's y and x axes
 EPSILON = 1e-9
 
 

@@ -13,7 +13,7 @@ from treekit import OBSTACLE, PICK_PLACE, PLUGIN, ROOT
 
 
 def test_every_public_name_exists_and_says_what_it_is():
-    assert api.API_VERSION == "1.1"
+    assert api.API_VERSION == "1.2"
     missing = [name for name in api.__all__ if not hasattr(api, name)]
     assert missing == []
     undocumented = [name for name in api.__all__

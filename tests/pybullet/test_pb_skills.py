@@ -158,8 +158,11 @@ def test_held_by_friction_and_history_on_the_blackboard(world):
     result = treekit.run(world, root, behaviour, on_step=watch)
     assert result.ok, result.failure
     assert lifted_constraints and set(lifted_constraints) == {1}  # only the finger gear
-    for name in treekit.PICK_INSPECT_PLACE + ["Idler"]:
+    for name in treekit.PICK_INSPECT_PLACE[:-1] + ["Idler"]:
         assert board.read(name) == "SUCCESS", name
+    # The goal holds once the cube is let go on the table: the goal check pre-empts the place's retreat.
+    assert board.read("PlaceObjectOnTable") is None
+    assert [entry[2] for entry in result.log if entry[1] == "PlaceObjectOnTable"] == ["INVALID"]
     assert len(board.read(board.INSPECTED_FACES)) >= 3 and board.read(board.OBJECT_PLACED) is True
     assert check(world, "ObjectPlacedOnTable") and check(world, "ObjectInspectedWhileLiftedFromTable")
     world.reset(PICK_PLACE, 9)

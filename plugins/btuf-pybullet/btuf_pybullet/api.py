@@ -29,6 +29,7 @@ from __future__ import annotations
 from .board import publish, read
 from .conditions import WorldCondition
 from .geom import add, dot, hdist, norm, qaxis, qconj, qmul, rotate, scale, sub, top_down, wrap, yaw_of
+from .handling import object_inspected, object_placed
 from .motion import RUNNING, Check, Do, Grip, JointMove, LinearMove, Plan, Segment, Wait
 from .robot import FINGER_OPEN, Panda
 from .skill_base import GUARD_FLOOR, GUARD_OBSTACLE, GUARD_TABLE, NON_FINGER_LINKS, MotionSkill
@@ -43,7 +44,6 @@ from .state import (
     object_bottom,
     object_grasped,
     object_lifted,
-    object_placed,
     object_reached,
     obstacle_removed,
     resting_on_table,
@@ -51,7 +51,7 @@ from .state import (
 from .world import World
 
 #: The version of this API (see the module's docstring for what it promises).
-API_VERSION = "1.1"
+API_VERSION = "1.2"
 
 __all__ = [
     "API_VERSION",
@@ -79,6 +79,7 @@ __all__ = [
     "object_reached",
     "object_bottom",
     "object_placed",
+    "object_inspected",
     "obstacle_removed",
     "resting_on_table",
     "faces_towards",

@@ -17,9 +17,11 @@ NAMESPACE = "/btuf_pybullet/"
 ARM_FREE = "arm_free"                # bool: the arm is out from under the table
 OBJECT_GRASPED = "object_grasped"    # bool: the last grasp held the object
 PICK_POSITION = "pick_position"      # [x, y, z] where the object was grasped
-INSPECTED_FACES = "inspected_faces"  # sorted list of cube faces seen while lifted
-OBJECT_INSPECTED = "object_inspected"  # bool: an inspection finished with >= 3 faces
-OBJECT_PLACED = "object_placed"      # bool: a place skill succeeded since the last grasp
+# The world's handling history (handling.py) sets these three: what the camera saw since
+# the last grasp, and whether the cube was let go on the table since.
+INSPECTED_FACES = "inspected_faces"  # sorted list of cube faces turned to the camera while held lifted
+OBJECT_INSPECTED = "object_inspected"  # bool: ObjectInspectedWhileLiftedFromTable holds
+OBJECT_PLACED = "object_placed"      # bool: the cube was let go on the table since the last grasp
 PLACE_TARGET = "place_target"        # [x, y] where the last place aimed
 OBSTACLE_REMOVED = "obstacle_removed"  # bool: RemoveObstacleWithGripper succeeded
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import py_trees
 from py_trees.common import Status
 
-from . import board, state
+from . import handling, state
 
 
 class WorldCondition(py_trees.behaviour.Behaviour):
@@ -46,7 +46,7 @@ class ObstacleRemoved(WorldCondition):
 
 
 class ObjectReachedWithArm(WorldCondition):
-    """The open gripper points down around the object's centre."""
+    """The gripper points down around the object's centre, open or holding it."""
 
     def test(self):
         return state.object_reached(self.world)
@@ -67,20 +67,18 @@ class ObjectLiftedFromTable(WorldCondition):
 
 
 class ObjectInspectedWhileLiftedFromTable(WorldCondition):
-    """History: an inspection turned at least three faces to the camera since the last grasp."""
+    """History: since the last grasp, the object was held lifted in the inspection camera's
+    view for long enough and turned three faces to it (handling.py)."""
 
     def test(self):
-        faces = board.read(board.INSPECTED_FACES, [])
-        if board.read(board.OBJECT_INSPECTED, False) and len(faces) >= 3:
-            return None
-        return f"the object has not been inspected ({len(faces)} faces seen while lifted)"
+        return handling.object_inspected(self.world)
 
 
 class ObjectPlacedOnTable(WorldCondition):
-    """History and state: a place skill succeeded, and the object rests on the table where it was put."""
+    """History and state: the object was put down on the table and let go, and rests there (handling.py)."""
 
     def test(self):
-        return state.object_placed(self.world)
+        return handling.object_placed(self.world)
 
 
 class ArmBlockedByTable(WorldCondition):

@@ -27,6 +27,8 @@ PREDICATES = {
     "ObstacleRemoved": api.obstacle_removed,
     "ObjectReachedWithArm": api.object_reached,
     "ObjectGraspedWithGripper": api.object_grasped,
+    "ObjectLiftedFromTable": api.object_lifted,
+    "ObjectInspectedWhileLiftedFromTable": api.object_inspected,
     "ObjectPlacedOnTable": api.object_placed,
 }
 
@@ -144,12 +146,18 @@ class LearnedSkill(api.MotionSkill):
 
 
 def sample(world) -> dict:
-    """One sample of a demonstration: the hand's pose, the gripper's opening, the joints."""
+    """One sample of a demonstration: the hand's pose, the gripper's opening, the joints, and
+    the conditions that hold (the facts timeline)."""
     robot = world.robot
     pos, orn = robot.ee()
     f = robot.fingers()
     return {"t": world.time, "position": list(pos), "orientation": list(orn), "gripper": f[0] + f[1],
-            "joints": list(robot.q())}
+            "joints": list(robot.q()), "facts": facts(world)}
+
+
+def facts(world) -> list[str]:
+    """The conditions that hold now, measured from the world (sorted names)."""
+    return sorted(name for name, test in PREDICATES.items() if test(world) is None)
 
 
 def bodies(world) -> dict:
@@ -160,3 +168,29 @@ def bodies(world) -> dict:
             pos, orn = world.object_pose(body)
             out[name] = {"position": list(pos), "orientation": list(orn)}
     return out
+
+
+def _joints_of(world, sample, seed):
+    """The arm's joint targets for a sample: its joints, or inverse kinematics of its hand pose."""
+    if len(sample["joints"]) == 7:
+        return list(sample["joints"])
+    q, _ = world.robot.ik_local(sample["position"], sample["orientation"], seed)
+    return q
+
+
+def replay_start(world, sample) -> None:
+    """Put the arm where a replayed demonstration begins (``btuf demo facts``)."""
+    robot = world.robot
+    home = list(world.scene.robot.home)  # a comfortable arm for a hand pose alone: the skills' start
+    q = sample["joints"] if len(sample["joints"]) == 7 else robot.ik(sample["position"], sample["orientation"],
+                                                                      seed=home)[0]
+    robot.place_joints(q, min(api.FINGER_OPEN, sample["gripper"] / 2))
+    world.replay_seed = list(q)
+
+
+def replay(world, sample, gripper: str) -> None:
+    """Before the ticks up to a sample: its joint targets, and the gripper open or closing."""
+    q = _joints_of(world, sample, world.replay_seed)
+    world.replay_seed = q
+    world.robot.command(q)
+    world.robot.grip(api.FINGER_OPEN if gripper == "open" else 0.0)

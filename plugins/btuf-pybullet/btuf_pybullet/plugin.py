@@ -43,11 +43,12 @@ SKILLS = (
            requires=("!ArmBlockedByTable", "ObstacleRemoved"), achieves=("ObjectReachedWithArm",),
            skips_when_achieved=True),
     _skill("GraspObjectWithGripper", "Close the fingers on the object; fails when they close on nothing.", 4.0,
-           requires=("ObjectReachedWithArm",), achieves=("ObjectGraspedWithGripper",), skips_when_achieved=True),
+           requires=("ObjectReachedWithArm",), achieves=("ObjectGraspedWithGripper",),
+           # a new grasp picks the cube up off wherever it was put and starts a new inspection
+           violates=("ObjectPlacedOnTable", "ObjectInspectedWhileLiftedFromTable"), skips_when_achieved=True),
     _skill("LiftObjectFromTableWithArm", "Lift the grasped object straight up from the table.", 6.0,
            (Param("height", float, 0.15, "lift the object's bottom this far above the table (m)", min=0.0),),
-           requires=("ObjectGraspedWithGripper",), achieves=("ObjectLiftedFromTable",),
-           violates=("ObjectPlacedOnTable",), skips_when_achieved=True),
+           requires=("ObjectGraspedWithGripper",), achieves=("ObjectLiftedFromTable",), skips_when_achieved=True),
     _skill("InspectObjectWhileLiftedFromTable", "Turn and tilt the lifted object in front of the inspection camera.",
            25.0, requires=("ObjectGraspedWithGripper", "ObjectLiftedFromTable"),
            achieves=("ObjectInspectedWhileLiftedFromTable",)),
@@ -74,11 +75,12 @@ CONDITIONS = tuple(
     Condition(name=name, description=description, factory=f"btuf_pybullet.conditions:{name}", simulators=SIM)
     for name, description in (
         ("ObstacleRemoved", "No obstacle, or it stands at least 11 cm from the object, away from the robot."),
-        ("ObjectReachedWithArm", "The open gripper points down around the object's centre."),
+        ("ObjectReachedWithArm", "The gripper points down around the object's centre, open or holding it."),
         ("ObjectGraspedWithGripper", "Both fingers press on the object with more than 1 N."),
         ("ObjectLiftedFromTable", "The object is grasped and its bottom is at least 5 cm above the table."),
-        ("ObjectInspectedWhileLiftedFromTable", "An inspection showed three faces while lifted, since the last grasp."),
-        ("ObjectPlacedOnTable", "A place skill succeeded and the object rests on the table where it was put."),
+        ("ObjectInspectedWhileLiftedFromTable", "Since the last grasp, held lifted in the camera's view for 1.5 s "
+                                                "and turned three faces to it."),
+        ("ObjectPlacedOnTable", "The object was put down on the table and let go, and rests there."),
         ("ArmBlockedByTable", "Part of the arm is below the table top, under or next to it."),
     )
 )

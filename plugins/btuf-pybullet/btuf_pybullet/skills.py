@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 
-from . import board, geom, state
+from . import board, geom, handling, state
 from .motion import Check, Do, Grip, JointMove, LinearMove, Settle, Then, lies_still
 from .robot import ARM, FINGER_OPEN
 from .skill_base import NON_FINGER_LINKS, MotionSkill
@@ -143,9 +143,6 @@ class GraspObjectWithGripper(MotionSkill):
         w = self.world
         board.publish(board.OBJECT_GRASPED, True)
         board.publish(board.PICK_POSITION, w.object_pose()[0])
-        board.publish(board.OBJECT_PLACED, False)
-        board.publish(board.OBJECT_INSPECTED, False)
-        board.publish(board.INSPECTED_FACES, [])
 
 
 class LiftObjectFromTableWithArm(MotionSkill):
@@ -219,23 +216,11 @@ class InspectObjectWhileLiftedFromTable(MotionSkill):
         return segs
 
     def watch(self):
-        w = self.world
-        reason = state.object_grasped(w)
-        if reason:
-            return reason
-        if state.object_bottom(w) - w.table_top >= state.LIFTED:  # grasped (above) and lifted
-            seen = set(board.read(board.INSPECTED_FACES, []))
-            new = seen | set(state.faces_towards(w, w.scene.inspection.camera))
-            if new != seen:
-                board.publish(board.INSPECTED_FACES, sorted(new))
-        return None
+        return state.object_grasped(self.world)
 
     def succeeded(self):
-        faces = board.read(board.INSPECTED_FACES, [])
-        if len(faces) < 3:
-            return f"only {len(faces)} faces of the object were turned to the camera"
-        board.publish(board.OBJECT_INSPECTED, True)
-        return None
+        # What the camera saw is the world's own record (handling.py), as for a person's inspection.
+        return handling.object_inspected(self.world)
 
 
 class PlaceObjectOnTable(MotionSkill):
@@ -292,7 +277,6 @@ class PlaceObjectOnTable(MotionSkill):
         ]
 
     def succeeded(self):
-        board.publish(board.OBJECT_PLACED, True)
         board.publish(board.OBJECT_GRASPED, False)
         board.publish(board.PLACE_TARGET, list(self.target))
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 
-from . import board, geom
+from . import geom
 from .robot import FINGERS, HAND
 
 BLOCK_LINKS = range(3, 11)   # links that can end up under the table top (elbow .. fingers)
@@ -72,7 +72,8 @@ def object_lifted(world):
 
 
 def object_reached(world):
-    """None when the open gripper points down around the object's centre."""
+    """None when the gripper points down around the object's centre, its fingers open or
+    holding it: closing them on the object leaves it reached (a grasp reaches nothing new)."""
     ee, _ = world.robot.ee()
     obj, _ = world.object_pose()
     h = geom.hdist(ee, obj)
@@ -82,8 +83,8 @@ def object_reached(world):
         return f"the gripper is {abs(ee[2] - obj[2]) * 100:.1f} cm above or below the object's centre"
     if not world.robot.pointing_down():
         return "the gripper does not point down"
-    if min(world.robot.fingers()) < 0.03:
-        return "the fingers are not open"
+    if min(world.robot.fingers()) < 0.03 and object_grasped(world) is not None:
+        return "the fingers are neither open nor holding the object"
     return None
 
 
@@ -127,17 +128,3 @@ def obstacle_removed(world):
 def at_joints(world, q, tolerance) -> bool:
     """Whether every arm joint is within ``tolerance`` rad of ``q``."""
     return max(abs(a - b) for a, b in zip(world.robot.q(), q)) < tolerance
-
-
-def object_placed(world):
-    """The thesis's ObjectPlaced?: a place skill succeeded and the object rests near its target."""
-    if not board.read(board.OBJECT_PLACED, False):
-        return "no place skill has succeeded since the object was last grasped"
-    reason = resting_on_table(world, world.object, world.object_size)
-    if reason:
-        return "the object: " + reason
-    target = board.read(board.PLACE_TARGET)
-    pos, _ = world.object_pose()
-    if target is not None and geom.hdist(pos, target) > 0.03:
-        return f"the object lies {geom.hdist(pos, target) * 100:.1f} cm from where it was placed"
-    return None

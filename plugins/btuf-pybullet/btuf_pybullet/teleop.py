@@ -16,8 +16,10 @@ from .robot import FINGER_OPEN
 #: where the target may go: x and y (m, world), z above the table top (m)
 WORKSPACE = {"x": (0.25, 0.80), "y": (-0.40, 0.40), "z": (0.012, 0.45)}
 #: PyBullet key codes of btuf's key names (btuf_cli.learning.keys)
-CODES = {ord(k): k for k in "wsadrfzxoc"}
+CODES = {ord(k): k for k in "wsadrfzxtgyhoc"}
 CODES.update({ord(" "): "space", p.B3G_RETURN: "enter"})
+#: how far the hand may tilt or roll away from pointing down (rad)
+TIP_LIMIT = 1.0
 TEXT_COLOR = [0.1, 0.1, 0.1]
 STATUS_COLOR = [0.8, 0.1, 0.1]
 
@@ -32,6 +34,7 @@ class Teleop:
         pos, orn = robot.ee()
         self.position = list(pos)
         self.yaw = geom.yaw_of(orn)
+        self.tilt = self.roll = 0.0  # fingers tipped towards +x, towards +y (rad)
         self.seed = robot.q()
         self.text_ids: list[int] = []
         self.texts: list[str] = []
@@ -47,11 +50,20 @@ class Teleop:
                 lo, hi = lo + w.table_top, hi + w.table_top
             self.position[i] = min(hi, max(lo, self.position[i] + jog.get(axis, 0.0) * dt))
         self.yaw += jog.get("yaw", 0.0) * dt
-        q, _ = w.robot.ik_local(self.position, geom.top_down(self.yaw), self.seed)
+        self.tilt = min(TIP_LIMIT, max(-TIP_LIMIT, self.tilt + jog.get("tilt", 0.0) * dt))
+        self.roll = min(TIP_LIMIT, max(-TIP_LIMIT, self.roll + jog.get("roll", 0.0) * dt))
+        q, _ = w.robot.ik_local(self.position, self.orientation(), self.seed)
         self.seed = q
         w.robot.command(q)
         if gripper is not None:
             w.robot.grip(FINGER_OPEN if gripper == "open" else 0.0)
+
+    def orientation(self):
+        """The hand's target: pointing down turned by yaw, then tipped about the world's y axis
+        (tilt: fingers towards +x) and x axis (roll: fingers towards +y)."""
+        down = geom.top_down(self.yaw)
+        tipped = geom.qmul(geom.qaxis((0.0, 1.0, 0.0), -self.tilt), down)
+        return geom.qmul(geom.qaxis((1.0, 0.0, 0.0), self.roll), tipped)
 
     def keys(self) -> tuple[set, list]:
         events = p.getKeyboardEvents(physicsClientId=self.world.client)

@@ -17,6 +17,7 @@ from types import SimpleNamespace
 from btuf_cli.api import BtufError, SimulatorError
 
 from . import board, geom, png
+from .handling import Handling
 from .quiet_pybullet import p
 from .robot import Panda
 from .scene import DISTURBANCES, VARIABLES, bounds, load_scene
@@ -167,6 +168,7 @@ class World:
         self.active_skill = None
         self.static_bodies = frozenset()
         self.contacts: dict[tuple[int, int], float] = {}
+        self.handling = Handling()
         self.removed: set[str] = set()
         self.pending: list = []
         self.slipping: list = []
@@ -237,6 +239,7 @@ class World:
         self.guard_trip = None
         self.active_skill = None
         self.contacts = {}
+        self.handling = Handling()  # the cube's history, for the facts that need one
         board.clear()
         board.publish(board.ARM_FREE, scene.robot.start == "home")
         if self.gui:
@@ -361,6 +364,7 @@ class World:
                 self._check_guard(near)
         self.contacts = contacts
         self.time += self.tick_period
+        self.handling.update(self)
 
     def _check_guard(self, clusters=None):
         """After a physics step: trip the guard if an arm link is within its distance of a body.
@@ -507,6 +511,7 @@ class World:
             "start": self.start,
             "removed": sorted(self.removed),
             "bodies": self.bodies(),
+            "handling": self.handling.save(),
             "disturb": {
                 "pending": [i for i, d in enumerate(self.scene.disturb) if any(d is q for q in self.pending)],
                 "started": dict(sorted(self.started.items())),
@@ -528,6 +533,7 @@ class World:
             start = {str(k): [float(v) for v in pos] for k, pos in state["start"].items()}
             removed = [str(name) for name in state.get("removed", [])]
             disturb = state.get("disturb")  # absent from world files of btuf 0.1
+            handled = Handling.load(state["handling"]) if "handling" in state else None  # absent before 0.3
             if disturb is not None:
                 pending = [int(i) for i in disturb["pending"]]
                 started = {str(k): float(v) for k, v in disturb["started"].items()}
@@ -561,6 +567,10 @@ class World:
         self.robot.command(arm)
         self.robot.grip(fingers)
         self.time, self.steps, self.contacts, self.start = clock, steps, contacts, start
+        if handled is None:  # an older world file: what can be seen now (held or not; nothing inspected)
+            handled = Handling()
+            handled.update(self)
+        self.handling = handled
 
     def change(self, setting: str, value: str | None) -> None:
         """Change the world between runs, as the operator in the thesis's experiment did."""
@@ -620,16 +630,35 @@ class World:
 
     # -- demonstrations and learned skills (btuf run --record-demo, btuf teach) --
     def demo_sample(self) -> dict:
-        """One sample of a demonstration, now: time, the hand's pose, gripper, joints."""
+        """One sample of a demonstration, now: time, the hand's pose, gripper, joints, facts."""
         from .learned import sample
 
         return sample(self)
+
+    def demo_conditions(self) -> list[str]:
+        """The conditions every demonstration sample says hold or not (its ``facts``)."""
+        from .learned import PREDICATES
+
+        return sorted(PREDICATES)
 
     def demo_bodies(self) -> dict:
         """The free bodies' poses, now (where a demonstration starts)."""
         from .learned import bodies
 
         return bodies(self)
+
+    def replay_start(self, sample: dict) -> None:
+        """Start replaying a demonstration (``btuf demo facts``): the arm at its first sample."""
+        from .learned import replay_start
+
+        replay_start(self, sample)
+
+    def replay(self, sample: dict, gripper: str) -> None:
+        """Before the ticks up to a sample: its joint targets (inverse kinematics of its hand
+        pose where it has no joints) and the gripper ``"open"`` or ``"close"``."""
+        from .learned import replay
+
+        replay(self, sample, gripper)
 
     def teleop_start(self) -> None:
         """Start a teleoperation session (``btuf demo record``): the arm at its home pose,
@@ -639,7 +668,8 @@ class World:
         self._teleop = Teleop(self)
 
     def teleop(self, jog: dict, gripper: str | None = None) -> None:
-        """Before a tick: move the hand's target by ``jog`` (m/s along x, y, z; rad/s of yaw)
+        """Before a tick: move the hand's target by ``jog`` (m/s along x, y, z; rad/s of yaw,
+        tilt about the world's y axis and roll about its x axis)
         and open or close the gripper; inverse kinematics sets the joint targets."""
         self._teleop.move(jog, gripper)
 
