@@ -218,8 +218,8 @@ class SimulatorInterface:
                      "The demonstration file"), asked after every tick the recorded action ran.
     ``teleop_start()``, ``teleop(jog, gripper)``  offer teleoperation (optional; ``btuf demo
                      record``): begin a session on the reset world; before each tick move the
-                     hand by ``jog`` ({x, y, z} m/s, ``yaw`` rad/s, world frame) and open or
-                     close the gripper (``"open"``, ``"close"`` or None).
+                     hand by ``jog`` ({x, y, z} m/s, ``yaw``, ``tilt``, ``roll`` rad/s, world
+                     frame) and open or close the gripper (``"open"``, ``"close"`` or None).
     ``teleop_keys()``, ``teleop_text(lines, status)``  the window's side (optional): the
                      key names of btuf_cli/learning/keys.py held now and pressed since the
                      last call; show the key help and the session's status.

@@ -73,11 +73,73 @@ def record_cmd(
                         f"no demonstration written to {path}")
     how = f"--keys {keys_file}" if script is not None else "from the keyboard"
     header = {"simulator": simulator, "scene": name, "seed": seed, "bodies": took["bodies"],
-              "source": f"btuf demo record {how} --seed {seed}"}
+              "conditions": took["conditions"], "source": f"btuf demo record {how} --seed {seed}"}
     with store.locked(path):
         store.write_atomic(path, demo.dumps({k: v for k, v in header.items() if v is not None}, samples))
     print(f"btuf: recorded {len(samples)} samples ({len(samples) * sim.tick_period:.1f} s) in {path}", file=sys.stderr)
     print(path)
+
+
+@command("facts", on=demo_app)
+def facts_cmd(
+    path: Path = DEMO,
+    scene: Optional[str] = SCENE_OPTION,
+    seed: Optional[int] = typer.Option(None, "--seed", help="The scene's seed (default: the demonstration's, else 0)."),
+    world: Optional[Path] = typer.Option(None, "--world", metavar="FILE", help="Replay in the world a world "
+                                         "file holds (its scene and seed), not in a fresh scene."),
+    output: Optional[Path] = typer.Option(None, "-o", "--output", metavar="OUT", help="Write the demonstration "
+                                          "with its timeline here (default: over DEMO itself)."),
+):
+    """Replay a demonstration in the simulator (joint targets through motor control, as a
+    learned skill moves) and add its facts timeline: at every sample, which conditions hold."""
+    from btuf_cli.document import store
+    from btuf_cli.learning import demo, replay
+
+    out = path if output is None else output
+    if world is not None and os.path.realpath(out) == os.path.realpath(world):
+        raise BtufError(f"-o {out}: is the world file; write the demonstration elsewhere")
+    shown = demo.read(path)
+    simulator = shown.header.get("simulator", "pybullet")
+    if not isinstance(simulator, str):
+        raise BtufError(f"{path}: header.simulator must be a simulator's name")
+    from btuf_cli.plugins.registry import load_registry, warn_broken
+    from btuf_cli.running import world as worlds
+    from btuf_cli.running.episodes import make_world, release, resolve_scene
+
+    saved = worlds.read(world) if world is not None else None
+    if world is not None and saved is None:
+        raise BtufError(f"--world {world}: no such world file (run a tree with --world first)")
+    registry = load_registry(state["no_plugins"])
+    warn_broken(registry)
+    if simulator not in registry.entries["simulators"]:
+        make_world(registry, simulator, False)  # raises the explained error
+    wanted = scene or (saved["scene"] if saved else shown.header.get("scene"))
+    name, scene_path = resolve_scene(registry, simulator, wanted if isinstance(wanted, str) else None)
+    if seed is None:
+        seed = saved["seed"] if saved else shown.header.get("seed", 0)
+        seed = seed if isinstance(seed, int) and not isinstance(seed, bool) else 0
+    if saved is not None:
+        worlds.fits(saved, str(world), simulator, name, scene_path)
+    with simulator_output_to_stderr():
+        sim = make_world(registry, simulator, False)
+        try:
+            replay.require(sim, simulator)
+            if saved is not None:
+                worlds.restore(sim, saved, scene_path, str(world))
+            else:
+                sim.reset(scene_path, seed)
+            samples = replay.replay(sim, shown)
+            conditions = sorted(sim.demo_conditions())
+        finally:
+            release(sim)
+    header = {k: v for k, v in shown.header.items() if k not in ("format", "version")}
+    header["conditions"] = conditions
+    with store.locked(out):
+        store.write_atomic(out, demo.dumps(header, samples))
+    changes = sum(a["facts"] != b["facts"] for a, b in zip(samples, samples[1:]))
+    print(f"btuf: replayed {len(samples)} samples in {name} (seed {seed}): {changes} changes of facts; "
+          f"wrote {out}", file=sys.stderr)
+    print(out)
 
 
 @command("show", on=demo_app)

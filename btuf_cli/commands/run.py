@@ -160,8 +160,11 @@ def _run(tree, scene, simulator, seed, gui, repeat, episodes, jobs, max_ticks, t
     jobs = _capped_jobs(jobs, episodes or 1)
     text = store.read_text(tree)
     document = store.loads(text, str(tree))
-    if demo_node is not None and (demo_node not in document.nodes or document.nodes[demo_node].kind != "action"):
-        raise BtufError(f"--record-demo {demo_node}: {tree} has no action {demo_node!r} (see `btuf show {tree}`)")
+    whole = demo_node is not None and demo_node == document.root  # the whole run: one demonstration of the task
+    if demo_node is not None and not whole and (demo_node not in document.nodes
+                                                or document.nodes[demo_node].kind != "action"):
+        raise BtufError(f"--record-demo {demo_node}: {tree} has no action {demo_node!r}, and it is not the root "
+                        f"{document.root} (see `btuf show {tree}`)")
     required = bool(document.require_goal) if require_goal is None else require_goal
     if required and not goals.has_goal(document):
         why = "--require-goal" if require_goal else "its require-goal setting"
@@ -407,7 +410,7 @@ def _write_demo(path: str, data: dict, node, tree: str, simulator: str, scene: s
         raise BtufError(f"--record-demo {node.id}: {node.name} ran only {len(report['samples'])} ticks "
                         f"(a demonstration needs {demo.MIN_SAMPLES}); no demonstration written to {path}")
     header = {"simulator": simulator, "scene": scene, "seed": seed, "bodies": report["bodies"],
-              "source": f"btuf run {tree} --seed {seed}: {node.id} {node.name}"}
+              "conditions": report.get("conditions"), "source": f"btuf run {tree} --seed {seed}: {node.id} {node.name}"}
     store.write_atomic(Path(path), demo.dumps({k: v for k, v in header.items() if v is not None}, report["samples"]))
     print(f"btuf: recorded {len(report['samples'])} samples of {node.id} {node.name} in {path}", file=sys.stderr)
 

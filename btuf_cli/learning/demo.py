@@ -15,6 +15,7 @@ from pathlib import Path
 
 from btuf_cli.document.store import read_input
 from btuf_cli.errors import BtufError
+from btuf_cli.learning import timeline
 
 FORMAT = "btuf-demo"
 VERSION = 1
@@ -31,6 +32,7 @@ class Sample:
     orientation: tuple
     gripper: float
     joints: tuple = ()
+    facts: frozenset | None = None  # the conditions that held (timeline.py); None: no timeline
 
 
 @dataclass(frozen=True)
@@ -40,6 +42,7 @@ class Demo:
     samples: tuple
     sha256: str = ""
     bodies: dict = field(default_factory=dict)  # name → {"position": [...], "orientation": [...]} at the start
+    conditions: tuple = ()  # the conditions measured at every sample (timeline.py); empty: none
 
 
 def _numbers(value, count, what, where) -> tuple:
@@ -94,6 +97,7 @@ def parse(data: bytes, where: str) -> Demo:
     if not isinstance(bodies, dict):
         raise BtufError(f"{where}: header.bodies must be a table of body poses")
     bodies = {str(name): _pose(pose, f"header.bodies.{name}", where) for name, pose in sorted(bodies.items())}
+    conditions = timeline.conditions_of(header, where)
     samples = []
     for number, row in rows[1:]:
         at = f"{where} line {number}"
@@ -108,13 +112,14 @@ def parse(data: bytes, where: str) -> Demo:
             orientation=_unit(_numbers(row.get("orientation"), 4, "orientation", at), "orientation", at),
             gripper=_numbers([row.get("gripper", 0.0)], 1, "gripper", at)[0],
             joints=_numbers(row.get("joints", []), None, "joints", at),
+            facts=timeline.facts_of(row, conditions, at),
         )
         if samples and sample.t <= samples[-1].t:
             raise BtufError(f"{at}: time does not increase (t = {sample.t:g} after {samples[-1].t:g})")
         samples.append(sample)
     if len(samples) < MIN_SAMPLES:
         raise BtufError(f"{where}: too few samples ({len(samples)}; a demonstration needs at least {MIN_SAMPLES})")
-    return Demo(where, header, tuple(samples), hashlib.sha256(data).hexdigest(), bodies)
+    return Demo(where, header, tuple(samples), hashlib.sha256(data).hexdigest(), bodies, conditions)
 
 
 def read(path: Path) -> Demo:
@@ -136,5 +141,7 @@ def dumps(header: dict, samples: list[dict]) -> str:
         row = {"t": _round(s["t"]), "position": [_round(v) for v in s["position"]],
                "orientation": [_round(v) for v in s["orientation"]], "gripper": _round(s["gripper"]),
                "joints": [_round(v) for v in s.get("joints", ())]}
+        if head.get("conditions") and s.get("facts") is not None:
+            row["facts"] = sorted(s["facts"])
         lines.append(json.dumps(row, separators=(",", ":")))
     return "\n".join(lines) + "\n"

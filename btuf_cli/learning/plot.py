@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import io
 
-from btuf_cli.learning import frames
+from btuf_cli.learning import frames, timeline
 from btuf_cli.learning.primitive import Stepper, wxyz, xyzw
 
 #: how the body is moved for the generalisation: dx, dy (m) and a turn (rad) on the table
@@ -64,6 +64,7 @@ def curves(demo, doc=None) -> dict:
         "bodies": (shown, other),
         "frame": doc["frame"],
         "name": doc["name"],
+        "timeline": timeline.rows(demo),  # empty for a demonstration without its facts
     }
 
 
@@ -77,10 +78,15 @@ def picture(data: dict, kind: str, demo_name: str, skill_name: str | None) -> by
     matplotlib.rcParams["svg.hashsalt"] = "btuf"
     styles = (("demo", "demonstration", "k", "-"), ("reproduction", "reproduction", "tab:blue", "--"),
               ("generalisation", "generalisation (body moved)", "tab:orange", "-"))
-    fig = plt.figure(figsize=(10, 6), layout="constrained")
-    grid = fig.add_gridspec(3, 2, width_ratios=(1.2, 1))
+    facts = data.get("timeline", [])
+    rows = 3 + bool(facts)
+    heights = (1, 1, 1) + ((0.22 * len(facts) + 0.3,) if facts else ())
+    fig = plt.figure(figsize=(10, 6 + 0.3 * len(facts)), layout="constrained")
+    grid = fig.add_gridspec(rows, 2, width_ratios=(1.2, 1), height_ratios=heights)
     axes = [fig.add_subplot(grid[i, 0]) for i in range(3)]
-    top = fig.add_subplot(grid[:, 1])
+    top = fig.add_subplot(grid[:3, 1])
+    if facts:
+        _draw_timeline(fig.add_subplot(grid[3, :], sharex=axes[0]), facts)
     for key, label, color, line in styles:
         t, xyz = data[key]
         for i, ax in enumerate(axes):
@@ -90,7 +96,7 @@ def picture(data: dict, kind: str, demo_name: str, skill_name: str | None) -> by
     for i, ax in enumerate(axes):
         ax.set_ylabel(f"{'xyz'[i]} (m)")
         ax.grid(alpha=0.3)
-    axes[-1].set_xlabel("time (s)")
+    axes[-1].set_xlabel("" if facts else "time (s)")
     axes[0].legend(fontsize=8, loc="best")
     shown, other = data["bodies"]
     for pose, color, label in ((shown, "k", "body as shown"), (other, "tab:orange", "body moved")):
@@ -114,3 +120,14 @@ def picture(data: dict, kind: str, demo_name: str, skill_name: str | None) -> by
         fig.savefig(buffer, format="png", dpi=100, metadata={"Software": None})
     plt.close(fig)
     return buffer.getvalue()
+
+
+def _draw_timeline(ax, facts) -> None:
+    """The facts timeline under the motion: one row per condition, filled where it holds."""
+    for row, (name, spans) in enumerate(reversed(facts)):
+        ax.broken_barh([(a, b - a) for a, b in spans], (row + 0.15, 0.7), color="tab:green")
+    ax.set_yticks([row + 0.5 for row in range(len(facts))], [name for name, _ in reversed(facts)], fontsize=8)
+    ax.set_ylim(0, len(facts))
+    ax.set_xlabel("time (s)")
+    ax.set_title("facts (filled where the condition holds)", fontsize=9)
+    ax.grid(axis="x", alpha=0.3)

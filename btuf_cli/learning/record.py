@@ -54,4 +54,7 @@ class Recorder:
             self.result = "STOPPED"
 
     def report(self) -> dict:
-        return {"samples": self.samples, "bodies": self.bodies or {}, "result": self.result}
+        from btuf_cli.learning import timeline
+
+        return {"samples": self.samples, "bodies": self.bodies or {}, "result": self.result,
+                "conditions": timeline.measured(self.sim)}

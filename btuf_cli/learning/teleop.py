@@ -13,7 +13,7 @@ from __future__ import annotations
 import time as clock
 
 from btuf_cli.errors import BtufError
-from btuf_cli.learning import keys
+from btuf_cli.learning import keys, timeline
 
 NEEDED = ("teleop_start", "teleop", "demo_sample", "demo_bodies")
 
@@ -37,7 +37,8 @@ def jog_of(held) -> dict:
 def session(sim, script=None, pace: bool = False) -> dict:
     """Run a session on a reset simulator until ``enter``: from ``script`` (a ``keys.Script``)
     or, without one, from the window's keyboard. Returns the last recording:
-    {"samples": [...], "bodies": {...}, "seconds": session length}."""
+    {"samples": [...], "bodies": {...}, "seconds": session length, "conditions": the
+    simulator's conditions its samples' facts are measured over (or None)}."""
     show = getattr(sim, "teleop_text", None)
     show = show if callable(show) else None
     sim.teleop_start()
@@ -75,4 +76,4 @@ def session(sim, script=None, pace: bool = False) -> dict:
             ahead = (sim.time - t0) - (clock.monotonic() - wall0)
             if ahead > 0:
                 clock.sleep(ahead)
-    return {"samples": samples, "bodies": bodies, "seconds": sim.time - t0}
+    return {"samples": samples, "bodies": bodies, "seconds": sim.time - t0, "conditions": timeline.measured(sim)}

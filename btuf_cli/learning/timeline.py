@@ -1,0 +1,66 @@
+"""The facts timeline of a demonstration: at every sample, which of the simulator's
+conditions hold (what learning segments a demonstration by).
+
+In the file it is two optional fields: the header's ``conditions`` (the names the
+simulator measured, sorted) and each sample's ``facts`` (those of them that held after
+that tick). A demonstration without them has no timeline; one with ``conditions`` has a
+``facts`` list in every sample. Pure Python.
+"""
+
+from __future__ import annotations
+
+import re
+
+from btuf_cli.errors import BtufError
+
+NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
+
+
+def conditions_of(header: dict, where: str) -> tuple:
+    """The header's ``conditions`` (empty: no timeline)."""
+    names = header.get("conditions", [])
+    if not isinstance(names, list) or not all(isinstance(n, str) and NAME.match(n) for n in names):
+        raise BtufError(f"{where}: header.conditions must be a list of condition names")
+    if len(set(names)) != len(names):
+        raise BtufError(f"{where}: header.conditions names a condition twice")
+    return tuple(sorted(names))
+
+
+def facts_of(row: dict, conditions: tuple, at: str):
+    """A sample's ``facts`` as a frozenset, or None where the demonstration has no timeline."""
+    if not conditions:
+        if "facts" in row:
+            raise BtufError(f"{at}: facts without header.conditions (which conditions were measured?)")
+        return None
+    facts = row.get("facts")
+    if not isinstance(facts, list) or not all(isinstance(f, str) for f in facts):
+        raise BtufError(f"{at}: a sample needs its facts: a list of the header's conditions that hold")
+    unknown = sorted(set(facts) - set(conditions))
+    if unknown:
+        raise BtufError(f"{at}: facts names {unknown[0]!r}, which header.conditions does not list")
+    return frozenset(facts)
+
+
+def measured(sim) -> list | None:
+    """The conditions a simulator measures along a demonstration (``demo_conditions()``,
+    optional), or None where it measures none."""
+    offer = getattr(sim, "demo_conditions", None)
+    return sorted(offer()) if callable(offer) else None
+
+
+def rows(demo) -> list[tuple[str, list[tuple[float, float]]]]:
+    """For a picture: per condition, the time spans (from, to) in which it held."""
+    t0 = demo.samples[0].t
+    out = []
+    for name in demo.conditions:
+        spans, since = [], None
+        for s in demo.samples:
+            if name in s.facts and since is None:
+                since = s.t - t0
+            elif name not in s.facts and since is not None:
+                spans.append((since, s.t - t0))
+                since = None
+        if since is not None:
+            spans.append((since, demo.samples[-1].t - t0))
+        out.append((name, spans))
+    return out

@@ -1,0 +1,146 @@
+"""The facts timeline of a demonstration: its place in the demonstration file, recorded by
+`demo record` and `run --record-demo` (the root: the whole task), added by `demo facts`
+replaying a demonstration recorded elsewhere, and drawn by `demo show`."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from btuf_cli.errors import BtufError
+from btuf_cli.learning import demo, timeline
+from btuf_testing import build_phase2, run_btuf
+
+ROOT = Path(__file__).resolve().parent.parent
+KEYS = ROOT / "examples" / "pick_inspect_place.keys"
+CONDITIONS = ["Held", "Placed"]
+
+
+def demo_text(facts=None, conditions=CONDITIONS, n=12) -> str:
+    rows = [{"t": i / 30, "position": [0.4, 0.0, 0.8], "orientation": [1.0, 0.0, 0.0, 0.0], "gripper": 0.08,
+             "joints": [0.0] * 7, "facts": (facts or (lambda i: ["Held"] if 3 <= i < 8 else []))(i)}
+            for i in range(n)]
+    header = {"simulator": "pybullet", "scene": "pick_place", "seed": 0}
+    if conditions is not None:
+        header["conditions"] = conditions
+    return demo.dumps(header, rows)
+
+
+def test_the_timeline_reads_back_and_gives_the_spans_a_condition_held():
+    shown = demo.parse(demo_text().encode(), "d.jsonl")
+    assert shown.conditions == ("Held", "Placed")
+    assert shown.samples[3].facts == frozenset({"Held"}) and shown.samples[0].facts == frozenset()
+    assert timeline.rows(shown) == [("Held", [(pytest.approx(0.1), pytest.approx(8 / 30))]), ("Placed", [])]
+
+
+def test_a_demonstration_without_a_timeline_still_reads():
+    shown = demo.parse(demo_text(conditions=None).encode(), "d.jsonl")
+    assert shown.conditions == () and shown.samples[0].facts is None
+    assert '"facts"' not in demo_text(conditions=None)  # written without them, as before
+
+
+@pytest.mark.parametrize("change, message", [
+    (lambda h, r: r.update(facts=["Lifted"]), "facts names 'Lifted', which header.conditions does not list"),
+    (lambda h, r: r.pop("facts"), "a sample needs its facts"),
+    (lambda h, r: r.update(facts="Held"), "a sample needs its facts"),
+    (lambda h, r: h.update(conditions="Held"), "header.conditions must be a list of condition names"),
+    (lambda h, r: h.update(conditions=["Held", "Held"]), "names a condition twice"),
+    (lambda h, r: h.pop("conditions"), "facts without header.conditions"),
+])
+def test_a_damaged_timeline_is_refused_naming_the_line(change, message):
+    lines = [json.loads(line) for line in demo_text().splitlines()]
+    change(lines[0], lines[4])
+    data = "\n".join(json.dumps(line) for line in lines) + "\n"
+    with pytest.raises(BtufError, match=message):
+        demo.parse(data.encode(), "d.jsonl")
+
+
+def test_demo_facts_refuses_bad_input_in_one_line(tmp_path):
+    (tmp_path / "bad.jsonl").write_text('{"format": "btuf-demo", "version": 1}\n{"t": 0, "posi')
+    good = tmp_path / "good.jsonl"
+    good.write_text(demo_text(conditions=None))
+    before = good.read_bytes()
+    for args, message in (
+        (["demo", "facts", tmp_path / "bad.jsonl"], "truncated"),
+        (["demo", "facts", tmp_path / "missing.jsonl"], "missing.jsonl"),
+        (["demo", "facts", good, "--scene", "no_such_scene"], "no_such_scene"),
+        (["demo", "facts", good, "--world", tmp_path / "none.json"], "no such world file"),
+    ):
+        code, out, err = run_btuf(*args)
+        assert code == 2, (args, err)
+        assert err.count("\n") == 1 and err.startswith("btuf: error:") and message in err, err
+        assert out == ""
+    assert good.read_bytes() == before
+
+
+def changes(samples) -> list:
+    """The sequence of fact sets a timeline passes through."""
+    out = []
+    for s in samples:
+        facts = sorted(s["facts"] if isinstance(s, dict) else s.facts)
+        if not out or out[-1] != facts:
+            out.append(facts)
+    return out
+
+
+@pytest.mark.slow
+def test_recorded_then_replayed_demonstrations_give_the_same_facts(tmp_path):
+    """`demo record` writes the timeline; `demo facts` on the same motion recorded without it
+    (from its joints, and from its hand poses alone) measures the same sequence of facts."""
+    code, _, err = run_btuf("demo", "record", tmp_path / "pip.jsonl", "--scene", "pick_place", "--seed", "0",
+                            "--keys", KEYS)
+    assert code == 0, err
+    recorded = demo.read(tmp_path / "pip.jsonl")
+    assert "ObjectPlacedOnTable" in recorded.conditions and len(recorded.conditions) == 7
+    shown = changes(recorded.samples)
+    assert shown[0] == ["ObstacleRemoved"]
+    assert shown[-1] == ["ObjectInspectedWhileLiftedFromTable", "ObjectPlacedOnTable", "ObstacleRemoved"]
+    lines = [json.loads(line) for line in (tmp_path / "pip.jsonl").read_text().splitlines()]
+    del lines[0]["conditions"]
+    for row in lines[1:]:
+        del row["facts"]
+    (tmp_path / "bare.jsonl").write_text("".join(json.dumps(line) + "\n" for line in lines))
+    for row in lines[1:]:
+        row["joints"] = []
+    (tmp_path / "poses.jsonl").write_text("".join(json.dumps(line) + "\n" for line in lines))
+    for name in ("bare", "poses"):
+        code, out, err = run_btuf("demo", "facts", tmp_path / f"{name}.jsonl", "--scene", "pick_place")
+        assert code == 0, err
+        assert out.strip() == str(tmp_path / f"{name}.jsonl")
+        assert changes(demo.read(tmp_path / f"{name}.jsonl").samples) == shown, name
+
+
+@pytest.mark.slow
+def test_the_root_records_the_whole_run_as_one_demonstration(tmp_path):
+    def btuf(folder, *args):
+        code, _, err = run_btuf(*args[:1], folder / args[1], *args[2:])
+        assert code == 0, (args, err)
+
+    build_phase2(btuf, tmp_path)
+    code, out, err = run_btuf("run", tmp_path / "p2.toml", "--scene", "pick_place", "--seed", "0",
+                              "--record-demo", f"R0={tmp_path / 'task.jsonl'}", "--json")
+    assert code == 0, err
+    ticks = json.loads(out)["ticks"]
+    task = demo.read(tmp_path / "task.jsonl")
+    assert len(task.samples) == ticks and "R0" in task.header["source"]
+    facts = changes(task.samples)
+    assert facts[0] == ["ArmBlockedByTable", "ObstacleRemoved"]
+    assert facts[-1] == ["ObjectInspectedWhileLiftedFromTable", "ObjectPlacedOnTable", "ObstacleRemoved"]
+    code, _, err = run_btuf("run", tmp_path / "p2.toml", "--record-demo", f"S9={tmp_path / 'x.jsonl'}")
+    assert code == 2 and "not the root R0" in err and not (tmp_path / "x.jsonl").exists()
+
+
+def test_demo_show_draws_the_timeline_under_the_motion():
+    from btuf_cli.learning import plot
+
+    shown = demo.parse(demo_text(n=40).encode(), "d.jsonl")
+    data = {"demo": ([s.t for s in shown.samples], [list(s.position) for s in shown.samples])}
+    for key in ("reproduction", "generalisation"):
+        data[key] = data["demo"]
+    data.update(body=None, bodies=(None, None), frame="world", name="Shown", timeline=timeline.rows(shown))
+    with_facts = plot.picture(data, "svg", "d.jsonl", None)
+    without = plot.picture({**data, "timeline": []}, "svg", "d.jsonl", None)
+    assert b"facts (filled where the condition holds)" in with_facts and b"Placed" in with_facts
+    assert b"facts (filled" not in without
