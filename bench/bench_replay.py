@@ -5,8 +5,9 @@ The demonstration is ``examples/pick_inspect_place.keys`` recorded here, headles
 0 of ``pick_place`` (about 27 s simulated), its facts then dropped, as one recorded
 elsewhere would come. One row: the median real-time factor (simulated seconds over wall
 seconds) of the replay itself, in process, three times; goal >= 15x. The detail also gives the replay from the hand's poses alone (inverse
-kinematics every tick), and the factor of the same world stepped with its arm held still
-(the physics alone) as the baseline measured in the same run.
+kinematics every tick) and, as the baseline measured in the same run, the factor of the
+phase-2 tree's episode on the same scene and seed (bench_episode.py; 29x on the machine of
+the README's table), so a loaded machine shows as both factors falling together.
 
 ``python bench/run.py replay``.
 """
@@ -56,13 +57,13 @@ def _replay_rtf(world, shown) -> tuple[float, int]:
     return (world.time - t0) / wall, changes
 
 
-def _physics_rtf(world, seconds: float) -> float:
-    world.reset(SCENE, 0)
-    ticks = int(seconds / world.tick_period)
-    wall = time.perf_counter()
-    for _ in range(ticks):
-        world.step()
-    return ticks * world.tick_period / (time.perf_counter() - wall)
+def _episode_rtf() -> float:
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("bench_episode", os.path.join(ROOT, "bench", "bench_episode.py"))
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return statistics.median(module.episode(SCENE, 0, False)["rtf"] for _ in range(3))
 
 
 def run() -> list[dict]:
@@ -76,16 +77,16 @@ def run() -> list[dict]:
         runs = [_replay_rtf(world, shown) for _ in range(3)]
         rtf = statistics.median(r for r, _ in runs)
         ik_rtf, ik_changes = _replay_rtf(world, _without_joints(shown))
-        physics = _physics_rtf(world, seconds)
     finally:
         world.close()
+    episode = _episode_rtf()
     return [{
         "name": "demo facts: replaying a demonstration for its facts timeline, real-time factor",
         "ratio": rtf,
         "goal": GOAL_RTF,
         "higher_is_better": True,
         "detail": (f"{seconds:.1f} s demonstration, {len(shown.samples)} samples, {runs[0][1]} changes of facts; "
-                   f"from hand poses by IK {ik_rtf:.1f}x ({ik_changes} changes); physics alone {physics:.1f}x"),
+                   f"from hand poses by IK {ik_rtf:.1f}x ({ik_changes} changes); the phase-2 episode, same run: {episode:.1f}x"),
     }]
 
 

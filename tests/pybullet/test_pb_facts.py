@@ -139,3 +139,16 @@ def test_the_handling_history_survives_a_world_file(world):
     world.reset(PICK_PLACE, 0)
     world.restore(PICK_PLACE, 0, saved)
     assert world.handling.save() == saved["handling"]
+
+
+def test_tilt_and_roll_tip_the_fingers_the_way_the_key_help_says(world):
+    from btuf_pybullet import geom
+
+    for jog, axis, sign in (({"tilt": 0.5}, 0, +1), ({"roll": 0.5}, 1, +1), ({"roll": -0.5}, 1, -1)):
+        world.reset(PICK_PLACE, 0)
+        world.teleop_start()
+        for _ in range(30):  # 1 s held: 0.5 rad
+            world.teleop(jog)
+            world.step()
+        fingers = geom.rotate(world.robot.ee()[1], (0.0, 0.0, 1.0))  # where the fingers point
+        assert sign * fingers[axis] > 0.35 and fingers[2] < -0.8, (jog, fingers)
