@@ -109,7 +109,10 @@ def test_recorded_then_replayed_demonstrations_give_the_same_facts(tmp_path):
         code, out, err = run_btuf("demo", "facts", tmp_path / f"{name}.jsonl", "--scene", "pick_place")
         assert code == 0, err
         assert out.strip() == str(tmp_path / f"{name}.jsonl")
-        assert changes(demo.read(tmp_path / f"{name}.jsonl").samples) == shown, name
+        replayed = demo.read(tmp_path / f"{name}.jsonl")
+        assert changes(replayed.samples) == shown, name
+        assert replayed.header["scene"] == "pick_place" and "facts measured by btuf demo facts" in \
+            replayed.header["source"]
 
 
 @pytest.mark.slow

@@ -94,7 +94,8 @@ def test_far_out_on_the_table_the_inspection_is_not_pre_empted_by_the_lift(folde
     """12.5 cm further out the arm cannot lift the cube the lift's full 15 cm. With an
     unguarded lift in the reactive list, the list started the lift again at every tick of
     the inspection, and the episode ran into its 600 s timeout; guarded by Lifted?, the
-    lift runs once, until the cube is lifted, and the inspection runs to its end."""
+    lift runs once, until the cube is lifted, and the inspection runs once, until the world
+    measures the cube inspected (Inspected? then holds and ends it)."""
     proc = subprocess.run([btuf_executable(), "run", REGRASP, "--scene", "pick_place", "--json",
                            "--vary", "object.position.x=0.125", "--trace", "far.trace.jsonl"],
                           cwd=folder, capture_output=True, text=True)
@@ -103,7 +104,8 @@ def test_far_out_on_the_table_the_inspection_is_not_pre_empted_by_the_lift(folde
     trace = [json.loads(line) for line in (folder / "far.trace.jsonl").read_text().splitlines()]
     assert [e["new"] for e in trace if e["node"] == "a11"] == ["RUNNING", "INVALID"]  # one lift, until
     assert [e["new"] for e in trace if e["node"] == "c4" and "check" not in e] == ["FAILURE", "SUCCESS"]  # lifted
-    assert [e["new"] for e in trace if e["node"] == "a8" and "check" not in e] == ["RUNNING", "SUCCESS"]
+    assert [e["new"] for e in trace if e["node"] == "a8" and "check" not in e] == ["RUNNING", "INVALID"]
+    assert [e["new"] for e in trace if e["node"] == "c2" and "check" not in e][-1] == "SUCCESS"
 
 
 @pytest.mark.slow

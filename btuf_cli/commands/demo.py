@@ -133,7 +133,12 @@ def facts_cmd(
         finally:
             release(sim)
     header = {k: v for k, v in shown.header.items() if k not in ("format", "version")}
-    header["conditions"] = conditions
+    where = f"scene {name}, seed {seed}" + (f", world {world}" if world is not None else "")
+    was = f" (recorded in scene {header['scene']})" if header.get("scene") not in (None, name) else ""
+    source = header.get("source") if isinstance(header.get("source"), str) else "a demonstration"
+    # The timeline belongs to the world it was measured in: the header names that one.
+    header.update(scene=name, seed=seed, conditions=conditions,
+                  source=f"{source}{was}; facts measured by btuf demo facts in {where}")
     with store.locked(out):
         store.write_atomic(out, demo.dumps(header, samples))
     changes = sum(a["facts"] != b["facts"] for a, b in zip(samples, samples[1:]))

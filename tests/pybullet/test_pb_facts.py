@@ -152,3 +152,11 @@ def test_tilt_and_roll_tip_the_fingers_the_way_the_key_help_says(world):
             world.step()
         fingers = geom.rotate(world.robot.ee()[1], (0.0, 0.0, 1.0))  # where the fingers point
         assert sign * fingers[axis] > 0.35 and fingers[2] < -0.8, (jog, fingers)
+
+
+def test_a_world_file_without_the_history_starts_it_from_what_the_world_shows(world):
+    world.reset(PICK_PLACE, 0)
+    saved = world.save()
+    del saved["handling"]  # written before the world kept one
+    world.restore(PICK_PLACE, 0, saved)
+    assert world.handling.held is False and not measure(world)["ObjectPlacedOnTable"]

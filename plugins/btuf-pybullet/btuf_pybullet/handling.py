@@ -25,8 +25,8 @@ class Handling:
     and what the inspection camera saw of it since the last grasp."""
 
     def __init__(self):
-        self.held = False               # grasped, and not let go since (the fingers still touch it)
-        self.released_on_table = False  # the last let-go left it touching the table (put down, not dropped)
+        self.held = False               # grasped now (ObjectGraspedWithGripper at the last tick)
+        self.released_on_table = False  # the grasp last ended with it touching the table (put down, not dropped)
         self.faces: set[str] = set()    # faces turned to the camera while held lifted in view, since the grasp
         self.in_view = 0.0              # seconds held lifted in the camera's view, since the grasp
 
@@ -41,7 +41,7 @@ class Handling:
             board.publish(board.OBJECT_PLACED, False)
             board.publish(board.OBJECT_INSPECTED, False)
             board.publish(board.INSPECTED_FACES, [])
-        elif self.held and not grasped and world.normal_force(world.robot.body, world.object) <= 0.0:
+        elif self.held and not grasped:  # let go, or lost: where it was then, not where it lands
             self.held = False
             self.released_on_table = world.normal_force(world.object, world.table) > 0.0
             board.publish(board.OBJECT_PLACED, self.released_on_table)
