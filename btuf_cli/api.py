@@ -215,7 +215,15 @@ class SimulatorInterface:
     ``demo_bodies()``, ``demo_sample()``  offer demonstrations (optional; ``btuf run
                      --record-demo``): the free bodies' poses, and one sample of the robot
                      (``t``, ``position``, ``orientation``, ``gripper``, ``joints``; the README's
-                     "The demonstration file"), asked after every tick the recorded action ran.
+                     "The demonstration file"; ``facts`` with ``demo_conditions``), asked after
+                     every tick the recorded action ran.
+    ``demo_conditions()``  (optional) the condition names every ``demo_sample()`` measures
+                     as its ``facts`` (those that hold): the demonstration's facts timeline.
+    ``replay_start(sample)``, ``replay(sample, gripper)``  replay a demonstration (optional;
+                     ``btuf demo facts``): put the arm at the first sample, then before the
+                     ticks up to each sample set its joint targets (inverse kinematics of its
+                     hand pose where it has no joints) and open or close the gripper
+                     (``"open"`` / ``"close"``).
     ``teleop_start()``, ``teleop(jog, gripper)``  offer teleoperation (optional; ``btuf demo
                      record``): begin a session on the reset world; before each tick move the
                      hand by ``jog`` ({x, y, z} m/s, ``yaw``, ``tilt``, ``roll`` rad/s, world
