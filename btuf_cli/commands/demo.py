@@ -1,8 +1,9 @@
 """The `demo` commands (a sub-app on btuf's app): record a demonstration by teleoperation,
-and plot one against the movement primitive taught from it.
+replay one to measure its facts timeline, and plot one against the movement primitive
+taught from it.
 
-``record`` starts the simulator and ``show`` imports numpy and matplotlib, so both import
-them inside the command.
+``record`` and ``facts`` start the simulator and ``show`` imports numpy and matplotlib, so
+each imports them inside the command.
 """
 
 from __future__ import annotations
@@ -18,7 +19,8 @@ from btuf_cli.commands.base import SCENE_OPTION, SEED_OPTION, command, command_g
 from btuf_cli.errors import BtufError
 
 demo_app = command_group(
-    "demo", "Demonstrations: record one by teleoperating the robot (window or key script), plot one.")
+    "demo", "Demonstrations: record one by teleoperating the robot (window or key script), measure the "
+            "facts along one recorded elsewhere, plot one.")
 
 DEMO = typer.Argument(..., help="The demonstration file (JSON Lines; see the README).", metavar="DEMO")
 
