@@ -4,10 +4,11 @@ than real time it runs.
 The demonstration is ``examples/pick_inspect_place.keys`` recorded here, headless, at seed
 0 of ``pick_place`` (about 27 s simulated), its facts then dropped, as one recorded
 elsewhere would come. One row: the median real-time factor (simulated seconds over wall
-seconds) of the replay itself, in process, three times; goal >= 15x. The detail also gives the replay from the hand's poses alone (inverse
-kinematics every tick) and, as the baseline measured in the same run, the factor of the
-phase-2 tree's episode on the same scene and seed (bench_episode.py; 29x on the machine of
-the README's table), so a loaded machine shows as both factors falling together.
+seconds) of the replay itself, in process, three times; goal >= 15x. The detail also
+gives the replay from the hand's poses alone (inverse kinematics every tick) and, as the
+baseline measured in the same run, the factor of the phase-2 tree's episode on the same
+scene and seed (bench_episode.py; 29x on the machine of the README's table), so a loaded
+machine shows as both factors falling together.
 
 ``python bench/run.py replay``.
 """
@@ -86,7 +87,8 @@ def run() -> list[dict]:
         "goal": GOAL_RTF,
         "higher_is_better": True,
         "detail": (f"{seconds:.1f} s demonstration, {len(shown.samples)} samples, {runs[0][1]} changes of facts; "
-                   f"from hand poses by IK {ik_rtf:.1f}x ({ik_changes} changes); the phase-2 episode, same run: {episode:.1f}x"),
+                   f"from hand poses by IK {ik_rtf:.1f}x ({ik_changes} changes); "
+                   f"the phase-2 episode, same run: {episode:.1f}x"),
     }]
 
 

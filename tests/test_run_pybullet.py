@@ -36,7 +36,10 @@ def test_pick_inspect_place_succeeds_and_the_tree_is_unchanged(btuf, pick, tmp_p
     assert pick.read_bytes() == before
     finished = [json.loads(line) for line in trace.read_text().splitlines()]
     done = [line["node"] for line in finished if line["new"] == "SUCCESS" and line["node"].startswith("a")]
-    assert done == ["a1", "a2", "a3", "a4", "a5", "a6"]
+    assert done == ["a1", "a2", "a3", "a4", "a5"]
+    # The goal holds once the cube is let go on the table: the goal check ends the place's retreat.
+    place = [line["new"] for line in finished if line["node"] == "a6" and "check" not in line]
+    assert place == ["RUNNING", "INVALID"]
     assert sorted(p.name for p in (tmp_path / "pics").iterdir()) == ["end.png", "start.png"]
     assert (tmp_path / "pics" / "start.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
