@@ -16,6 +16,7 @@ from pathlib import Path
 from btuf_cli.document import schema
 from btuf_cli.document.store import read_input
 from btuf_cli.errors import BtufError
+from btuf_cli.learning import timeline
 
 FORMAT = "btuf-demo"
 VERSION = 1
@@ -32,6 +33,7 @@ class Sample:
     orientation: tuple
     gripper: float
     joints: tuple = ()
+    facts: frozenset | None = None  # the conditions that held (timeline.py); None: no timeline
 
 
 @dataclass(frozen=True)
@@ -41,12 +43,13 @@ class Demo:
     samples: tuple
     sha256: str = ""
     bodies: dict = field(default_factory=dict)  # name → {"position": [...], "orientation": [...]} at the start
+    conditions: tuple = ()  # the conditions measured at every sample (timeline.py); empty: none
 
 
 HEADER = ("format", "version")
-HEADER_OPTIONAL = ("simulator", "scene", "seed", "bodies", "source")
+HEADER_OPTIONAL = ("simulator", "scene", "seed", "bodies", "source", "conditions")
 SAMPLE = ("t", "position", "orientation")
-SAMPLE_OPTIONAL = ("gripper", "joints")
+SAMPLE_OPTIONAL = ("gripper", "joints", "facts")
 POSE = ("position", "orientation")
 
 
@@ -84,7 +87,8 @@ def _header(item, where: str, number: int) -> dict:
     return {name: _pose(pose, f"{at}: bodies.{schema.said(name)}") for name, pose in sorted(bodies.items())}
 
 
-def _sample(row, at: str) -> Sample:
+def _sample(row, at: str, conditions: tuple) -> Sample:
+    """One sample's fields, checked; its facts among the header's ``conditions`` (timeline.py)."""
     schema.fields(row, at, SAMPLE, SAMPLE_OPTIONAL)
     return Sample(
         t=schema.number(row["t"], f"{at}: t"),
@@ -92,6 +96,7 @@ def _sample(row, at: str) -> Sample:
         orientation=_unit(schema.numbers(row["orientation"], f"{at}: orientation", 4), f"{at}: orientation"),
         gripper=schema.number(row.get("gripper", 0.0), f"{at}: gripper"),
         joints=schema.numbers(row.get("joints", []), f"{at}: joints"),
+        facts=timeline.facts_of(row, conditions, at),
     )
 
 
@@ -118,16 +123,17 @@ def parse(data: bytes, where: str) -> Demo:
             raise
     number, header = rows[0]
     bodies = _header(header, where, number)
+    conditions = timeline.conditions_of(header, where)
     samples = []
     for number, row in rows[1:]:
         at = f"{where} line {number}"
-        sample = _sample(row, at)
+        sample = _sample(row, at, conditions)
         if samples and sample.t <= samples[-1].t:
             raise BtufError(f"{at}: t: time does not increase (t = {sample.t:g} after {samples[-1].t:g})")
         samples.append(sample)
     if len(samples) < MIN_SAMPLES:
         raise BtufError(f"{where}: too few samples ({len(samples)}; a demonstration needs at least {MIN_SAMPLES})")
-    return Demo(where, header, tuple(samples), hashlib.sha256(data).hexdigest(), bodies)
+    return Demo(where, header, tuple(samples), hashlib.sha256(data).hexdigest(), bodies, conditions)
 
 
 def read(path: Path) -> Demo:
@@ -149,5 +155,7 @@ def dumps(header: dict, samples: list[dict]) -> str:
         row = {"t": _round(s["t"]), "position": [_round(v) for v in s["position"]],
                "orientation": [_round(v) for v in s["orientation"]], "gripper": _round(s["gripper"]),
                "joints": [_round(v) for v in s.get("joints", ())]}
+        if head.get("conditions") and s.get("facts") is not None:
+            row["facts"] = sorted(s["facts"])
         lines.append(json.dumps(row, separators=(",", ":")))
     return "\n".join(lines) + "\n"

@@ -21,7 +21,7 @@ REACH = 5.0
 #: The most bytes a saved Bullet blob may have (a scene's is about 100 kB).
 MAX_BLOB = 16 * 1024 * 1024
 KEYS = {"bullet", "time", "steps", "contacts", "arm_target", "finger_target", "start", "removed", "bodies",
-        "disturb"}
+        "disturb", "handling"}
 REQUIRED = ("bullet", "time", "steps", "contacts", "arm_target", "finger_target", "start")
 COUNT_LIMIT = 2 ** 63
 
@@ -100,7 +100,23 @@ def check(state) -> dict:
     }
     if "disturb" in state:
         out["disturb"] = _disturb(state["disturb"])
+    out["handling"] = _handling(state["handling"]) if "handling" in state else None  # absent before btuf 0.2
     return out
+
+
+def _handling(handling) -> dict:
+    """How the cube was handled (handling.Handling.save's dict), checked field by field."""
+    from .state import FACES
+
+    if not isinstance(handling, dict) or set(handling) != {"held", "released_on_table", "faces", "in_view"}:
+        _wrong("handling", "an object of held, released_on_table, faces and in_view")
+    for key in ("held", "released_on_table"):
+        if not isinstance(handling[key], bool):
+            _wrong(f"handling.{key}", "true or false")
+    faces = _list(handling["faces"], "handling.faces")
+    if not set(faces) <= set(FACES) or len(faces) != len(set(faces)):
+        _wrong("handling.faces", f"a list of different faces among {', '.join(FACES)}")
+    return {**handling, "in_view": _number(handling["in_view"], "handling.in_view", 0.0)}
 
 
 def _disturb(disturb) -> dict:
