@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import re
 import shutil
 import subprocess
 import sys
@@ -70,7 +71,8 @@ def test_on_a_machine_with_other_physics_the_text_is_checked_against_its_fingerp
     readme = repo / "README.md"
     assert generate(repo, "--check", "--fast", "README.md").returncode == 0
     text = readme.read_text()
-    readme.write_text(text.replace("SUCCESS (787 ticks", "SUCCESS (788 ticks", 1))
+    ticks = re.search(r"SUCCESS \((\d+) ticks", text).group(1)  # the first run's, in the run session
+    readme.write_text(text.replace(f"SUCCESS ({ticks} ticks", f"SUCCESS ({int(ticks) + 1} ticks", 1))
     proc = generate(repo, "--check", "--fast", "README.md")
     assert proc.returncode == 1 and "physics" in proc.stderr and "README.md:run:1" in proc.stderr
 
