@@ -147,3 +147,14 @@ def test_demo_show_draws_the_timeline_under_the_motion():
     without = plot.picture({**data, "timeline": []}, "svg", "d.jsonl", None)
     assert b"facts (filled where the condition holds)" in with_facts and b"Placed" in with_facts
     assert b"facts (filled" not in without
+
+
+@pytest.mark.slow
+def test_demo_facts_shows_the_output_name_escaped(tmp_path):
+    good = tmp_path / "good.jsonl"
+    good.write_text(demo_text(conditions=None))
+    out = tmp_path / "out\x1b]0;owned\x07.jsonl"
+    code, _, err = run_btuf("demo", "facts", good, "-o", out)
+    assert code == 0, err
+    assert "\x1b" not in err and "\x07" not in err and "out\\x1b]0;owned\\x07.jsonl" in err
+    assert demo.read(out).conditions  # the timeline was written

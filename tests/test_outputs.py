@@ -120,6 +120,14 @@ REFUSED = [
     (("demo", "record", "w.json", "--keys", "k.keys", *NULL), "is a btuf world file"),
     (("demo", "record", "skills/Reach.toml", "--keys", "k.keys", *NULL), "is a learned-skill file"),
     (("demo", "show", "d.jsonl", "-o", "L-d.png"), "is the demonstration shown d.jsonl itself"),
+    # demo facts: over DEMO by default, never over a tree, a skill, the world it replays in
+    (("demo", "facts", "d.jsonl", "-o", "t.toml"), "is a btuf tree"),
+    (("demo", "facts", "d.jsonl", "-o", "L-t.toml"), "is a btuf tree"),
+    (("demo", "facts", "d.jsonl", "-o", ".t.toml.history"), "history"),
+    (("demo", "facts", "d.jsonl", "-o", "skills/Reach.toml"), "is a learned-skill file"),
+    (("demo", "facts", "d.jsonl", "-o", "w.json"), "is a btuf world file"),
+    (("demo", "facts", "d.jsonl", "--world", "w.json", "-o", "H-w.png"), "is the world file w.json itself"),
+    (("demo", "facts", "d.jsonl", "-o", "notes.txt", "--scene", "notes.txt"), "is the scene file itself"),
     # new and import: another tree's history or lock, the files they read, other kinds
     (("new", ".t.toml.history", "--force"), "history"),
     (("new", ".t.toml.history"), "history"),

@@ -95,12 +95,12 @@ def facts_cmd(
 ):
     """Replay a demonstration in the simulator (joint targets through motor control, as a
     learned skill moves) and add its facts timeline: at every sample, which conditions hold."""
-    from btuf_cli.document import store
+    from btuf_cli.document import outputs, store
     from btuf_cli.learning import demo, replay
 
     out = path if output is None else output
-    if world is not None and os.path.realpath(out) == os.path.realpath(world):
-        raise BtufError(f"-o {out}: is the world file; write the demonstration elsewhere")
+    # DEMO itself is the default output: a demonstration over a demonstration, its own kind
+    outputs.refuse(out, "the demonstration", [(world, "the world file"), *outputs.scene_file(scene)], own=outputs.DEMO)
     shown = demo.read(path)
     simulator = shown.header.get("simulator", "pybullet")
     if not isinstance(simulator, str):
@@ -145,8 +145,7 @@ def facts_cmd(
     with store.locked(out):
         store.write_atomic(out, demo.dumps(header, samples))
     changes = sum(a["facts"] != b["facts"] for a, b in zip(samples, samples[1:]))
-    print(f"btuf: replayed {len(samples)} samples in {name} (seed {seed}): {changes} changes of facts; "
-          f"wrote {out}", file=sys.stderr)
+    say(f"btuf: replayed {len(samples)} samples in {name} (seed {seed}): {changes} changes of facts; wrote {out}")
     print(out)
 
 
