@@ -240,3 +240,16 @@ def test_a_run_that_died_before_its_world_was_installed_is_not_counted(world, tr
     assert run_btuf("run", tree, "--world", world)[0] == 0  # the next writer settles it
     assert world_runs(tree) == 2 == good(world)["runs"]
     assert not [p.name for p in world.parent.iterdir() if p.name.endswith(".pending")]
+
+
+def test_a_history_from_someone_else_removes_no_file_it_names(tmp_path, tree):
+    """A run entry whose pending world is some other file: kept as a run, the file kept."""
+    precious = tmp_path / "precious.txt"
+    precious.write_text("mine\n")
+    entry = {"time": "2026-01-01T00:00:00+0000", "op": "run",
+             "world": {"file": str(tmp_path / "w.json"), "pending": str(precious)}}
+    with open(history.path_for(tree), "a") as handle:
+        handle.write(json.dumps(entry) + "\n")
+    assert history.entries(tree)[-1]["op"] == "run"
+    assert run_btuf("add-action", tree, "Wait")[0] == 0
+    assert precious.read_text() == "mine\n"

@@ -25,6 +25,7 @@ import contextlib
 import json
 import os
 import time
+import zlib
 from pathlib import Path
 
 from btuf_cli.document.cache import fingerprint
@@ -107,11 +108,11 @@ def _prior(entry: dict) -> str | None | bool:
     return False
 
 
-def _unlanded(lines: list[_Line], current: str | None) -> int | None:
+def _unlanded(lines: list[_Line], current: str | None, tree_path: Path) -> int | None:
     """The index of a last change that never reached the file (or a torn last line)."""
     if lines and lines[-1].entry is None:
         return len(lines) - 1
-    if lines and lines[-1].entry.get("op") == "run" and _world_unlanded(lines[-1].entry.get("world")):
+    if lines and lines[-1].entry.get("op") == "run" and _world_unlanded(lines[-1].entry.get("world"), tree_path):
         return len(lines) - 1
     for index in range(len(lines) - 1, -1, -1):
         entry = lines[index].entry
@@ -122,10 +123,23 @@ def _unlanded(lines: list[_Line], current: str | None) -> int | None:
     return None
 
 
-def _world_unlanded(world) -> bool:
+def pending_world(world, tree_path) -> str:
+    """Where a run with ``--world`` leaves its new world until it is installed: beside the
+    world file, named after the tree (``.WORLD.CRC.pending``, ``transaction.record_run``)."""
+    world = os.path.abspath(world)
+    crc = zlib.crc32(os.fsencode(os.path.abspath(tree_path)))
+    return os.path.join(os.path.dirname(world), f".{os.path.basename(world)}.{crc:08x}.pending")
+
+
+def _world_unlanded(world, tree_path: Path) -> bool:
     """Whether a run with ``--world`` died before its world file was installed: the new
-    world it prepared is still waiting beside the file (``transaction.record_run``)."""
-    return isinstance(world, dict) and isinstance(world.get("pending"), str) and os.path.lexists(world["pending"])
+    world it prepared is still waiting beside the file (``transaction.record_run``). The
+    history is anyone's to write, so only a file of the name btuf gives this tree's
+    pending world counts (and is ever removed), not any file an entry names."""
+    if not isinstance(world, dict) or not isinstance(world.get("file"), str) or not world["file"]:
+        return False
+    pending = world.get("pending")
+    return pending == pending_world(world["file"], tree_path) and os.path.lexists(pending)
 
 
 def _settled(lines: list[_Line], cut: int | None) -> list[dict]:
@@ -141,7 +155,7 @@ def entries(tree_path: Path) -> list[dict]:
     """The history as it stands for the file now: from the tree's last ``new`` on, without
     a change that never reached the file (see the module's docstring)."""
     lines, _ = _read_lines(tree_path)
-    return _settled(lines, _unlanded(lines, _fingerprint_of(tree_path)))
+    return _settled(lines, _unlanded(lines, _fingerprint_of(tree_path), tree_path))
 
 
 def recover(tree_path: Path) -> list[dict]:
@@ -152,7 +166,7 @@ def recover(tree_path: Path) -> list[dict]:
     lines, size = _read_lines(tree_path)
     if not lines:
         return []
-    cut = _unlanded(lines, _fingerprint_of(tree_path))
+    cut = _unlanded(lines, _fingerprint_of(tree_path), tree_path)
     if cut is not None and cut == len(lines) - 1:
         world = (lines[cut].entry or {}).get("world")
         if lines[cut].offset == 0:  # an empty history is no history: as before that command
@@ -161,7 +175,7 @@ def recover(tree_path: Path) -> list[dict]:
         else:
             truncate(tree_path, lines[cut].offset)
             lines.pop()
-        if _world_unlanded(world):  # only after the cut: dying here leaves the run dropped all the same
+        if _world_unlanded(world, tree_path):  # only after the cut: dying here leaves the run dropped all the same
             with contextlib.suppress(OSError):
                 os.unlink(world["pending"])
         if not lines:

@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import contextlib
 import os
-import zlib
 from pathlib import Path
 from typing import Callable, Optional
 
@@ -96,7 +95,7 @@ def record_run(path: Path, entry: dict, world: Path, text: str) -> None:
     the world file later."""
     real = store.target(path)
     world = Path(os.path.abspath(world))
-    pending = str(world.with_name(f".{world.name}.{zlib.crc32(os.fsencode(os.path.abspath(real))):08x}.pending"))
+    pending = history.pending_world(world, real)
     entry = {**entry, "world": {"file": str(world), "pending": pending}}
     tmp = store.prepare(world, text)
     try:
