@@ -48,6 +48,10 @@ def test_a_demonstration_without_a_timeline_still_reads():
     (lambda h, r: h.update(conditions="Held"), "header.conditions must be a list of condition names"),
     (lambda h, r: h.update(conditions=["Held", "Held"]), "names a condition twice"),
     (lambda h, r: h.pop("conditions"), "facts without header.conditions"),
+    (lambda h, r: r.update(facts=["Held", "Held"]), "facts names a condition twice"),
+    (lambda h, r: r.update(facts=["Held"] * 10**5), "facts names 100000 conditions; header.conditions lists 2"),
+    (lambda h, r: h.update(conditions=[f"C{i}" for i in range(257)]), "names 257 conditions \\(at most 256\\)"),
+    (lambda h, r: h.update(conditions=["Held\x1b[2J"]), "header.conditions must be a list of condition names"),
 ])
 def test_a_damaged_timeline_is_refused_naming_the_line(change, message):
     lines = [json.loads(line) for line in demo_text().splitlines()]

@@ -14,6 +14,9 @@ import re
 from btuf_cli.errors import BtufError
 
 NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
+#: The most conditions a timeline may measure (a simulator measures a few dozen): every
+#: sample is checked against them, and `demo show` draws one row for each.
+MAX_CONDITIONS = 256
 
 
 def conditions_of(header: dict, where: str) -> tuple:
@@ -21,6 +24,8 @@ def conditions_of(header: dict, where: str) -> tuple:
     names = header.get("conditions", [])
     if not isinstance(names, list) or not all(isinstance(n, str) and NAME.match(n) for n in names):
         raise BtufError(f"{where}: header.conditions must be a list of condition names")
+    if len(names) > MAX_CONDITIONS:
+        raise BtufError(f"{where}: header.conditions names {len(names)} conditions (at most {MAX_CONDITIONS})")
     if len(set(names)) != len(names):
         raise BtufError(f"{where}: header.conditions names a condition twice")
     return tuple(sorted(names))
@@ -35,6 +40,10 @@ def facts_of(row: dict, conditions: tuple, at: str):
     facts = row.get("facts")
     if not isinstance(facts, list) or not all(isinstance(f, str) for f in facts):
         raise BtufError(f"{at}: a sample needs its facts: a list of the header's conditions that hold")
+    if len(facts) > len(conditions):  # checked first: the list may be of any length
+        raise BtufError(f"{at}: facts names {len(facts)} conditions; header.conditions lists {len(conditions)}")
+    if len(set(facts)) != len(facts):
+        raise BtufError(f"{at}: facts names a condition twice")
     unknown = sorted(set(facts) - set(conditions))
     if unknown:
         raise BtufError(f"{at}: facts names {unknown[0]!r}, which header.conditions does not list")
