@@ -322,6 +322,17 @@ def test_skills_escapes_a_learned_skill_description_and_file_name(tmp_path, btuf
     assert "[red]x[/]" in proc.stdout and "learned skill skipped" in proc.stderr
 
 
+def test_check_escapes_the_tree_file_name_in_its_findings_and_summary(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    name = NASTY.replace("/", "") + ".toml"  # a file name, not a path
+    run_btuf("new", "t.toml")
+    os.rename("t.toml", name)
+    code, out, err = run_btuf("check", name, "--simulator", "null")
+    assert code == 1, err  # an empty action list is an error
+    _no_raw_control(out, err)
+    assert "fix: btuf add-action '\\x1b]0;owned" in err and "\n\\x1b]0;owned" in err  # a finding, the summary
+
+
 # --- pictures of huge labels, and on a full disk -----------------------------------------------
 
 

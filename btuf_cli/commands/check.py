@@ -18,6 +18,7 @@ import typer
 
 from btuf_cli.commands.base import TreeArg, edit, state, command, print_json
 from btuf_cli.errors import BtufError
+from btuf_cli.text import printable, say
 
 _COLOUR = {"error": "31", "warning": "33", "note": "36"}
 
@@ -68,7 +69,7 @@ def check_cmd(
         where = simulator + (f", scene {scene_name}" if scene_name else ", any registered scene" if scenes else "")
         summary = ", ".join(f"{n} {s}{'' if n == 1 else 's'}" for s, n in counts.items())
         extra = f", {report.ignored} ignored" if report.ignored else ""
-        print(f"{tree}: {summary}{extra} ({where})", file=sys.stderr)
+        say(f"{tree}: {summary}{extra} ({where})")
     failed = counts["error"] or (strict and counts["warning"])
     raise typer.Exit(1 if failed else 0)
 
@@ -103,7 +104,7 @@ def print_findings(findings) -> None:
     """One line a finding on stderr; the severity coloured on a terminal (unless NO_COLOR)."""
     colour = sys.stderr.isatty() and not os.environ.get("NO_COLOR")
     for finding in findings:
-        line = finding.line()
+        line = printable(finding.line())  # it quotes node, plugin and file names
         if colour:
             code = _COLOUR[finding.severity]
             line = f"\033[{code}m{finding.severity}\033[0m{line[len(finding.severity):]}"
