@@ -333,6 +333,20 @@ def test_check_escapes_the_tree_file_name_in_its_findings_and_summary(tmp_path, 
     assert "fix: btuf add-action '\\x1b]0;owned" in err and "\n\\x1b]0;owned" in err  # a finding, the summary
 
 
+def test_run_json_shows_the_tree_file_name_escaped_and_still_the_same_json(tmp_path, monkeypatch):
+    import json
+
+    monkeypatch.chdir(tmp_path)
+    name = NASTY.replace("/", "") + ".toml"
+    run_btuf("new", "t.toml")
+    run_btuf("add-action", "t.toml", "Wait")
+    os.rename("t.toml", name)
+    code, out, err = run_btuf("run", name, "--simulator", "null", "--json")
+    assert code == 0, err
+    _no_raw_control(out, err)
+    assert json.loads(out)["tree"] == name
+
+
 # --- pictures of huge labels, and on a full disk -----------------------------------------------
 
 

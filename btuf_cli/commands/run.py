@@ -6,7 +6,6 @@ are imported inside the command, so editing commands never pay for them.
 
 from __future__ import annotations
 
-import json
 import os
 import sys
 import time
@@ -15,7 +14,7 @@ from typing import List, Optional
 
 import typer
 
-from btuf_cli.commands.base import SEED_OPTION, command, simulator_output_to_stderr, state
+from btuf_cli.commands.base import SEED_OPTION, command, print_json, simulator_output_to_stderr, state
 from btuf_cli.errors import BtufError, SimulatorError
 from btuf_cli.text import markup, say
 
@@ -289,7 +288,7 @@ def _run(tree, scene, simulator, seed, gui, repeat, episodes, jobs, max_ticks, t
     if world is None:
         _record(tree, summary, count, repeat)
     if as_json:
-        print(json.dumps(summary, ensure_ascii=False))
+        print_json(summary, ensure_ascii=False)
     required_by = "--require-goal" if require_goal else "the tree's require-goal setting"
     _print_summary(summary, tally.listed_episodes(), count, repeat, console, document, required_by)
     if interrupted:
