@@ -10,6 +10,7 @@ import hashlib
 import json
 import os
 import shutil
+import stat
 from pathlib import Path
 
 import pytest
@@ -202,8 +203,31 @@ def test_a_fifo_is_never_opened(folder):
     assert outputs.kind_of(folder / "pipe") is None  # would block forever if it were opened
     before = snapshot(folder)
     code, _, err = run_btuf(*SWEEP, "1", "--results", "pipe")
-    assert code == 2 and "pipe: exists and is not a btuf sweep results file" in err
+    assert code == 2 and "pipe: is not a plain file" in err
     assert snapshot(folder) == before
+
+
+PIPES = ("pipe", "pipe.png", "pipe.toml", "pipe.xml", "pipe.json")
+
+
+@pytest.mark.parametrize("argv", [
+    ("demo", "facts", "d.jsonl", "-o", "pipe"), ("demo", "show", "d.jsonl", "-o", "pipe.png"),
+    ("teach", "Other", "d.jsonl", "-o", "pipe.toml"), ("run", "t.toml", *NULL, "--trace", "pipe"),
+    ("run", "t.toml", *NULL, "--world", "pipe"), ("render", "t.toml", "-o", "pipe.png"),
+    ("export", "t.toml", "-o", "pipe.xml"), ("new", "pipe.toml", "--force"),
+    ("sweep", "t.toml", *NULL, "--episodes", "1", "-o", "pipe.json"), ("render", "t.toml", "-o", "folder.png"),
+], ids=" ".join)
+def test_an_output_that_is_no_plain_file_is_refused_not_renamed_over(folder, argv):
+    """Renaming over ``/dev/null`` as root would replace the device: a FIFO stands for it."""
+    for name in PIPES:
+        os.mkfifo(folder / name)
+    (folder / "folder.png").mkdir()
+    before = snapshot(folder)
+    code, _, err = run_btuf(*argv)
+    assert code == 2, err
+    assert err.startswith("btuf: error: ") and "is not a plain file" in err and err.count("\n") == 1, err
+    assert snapshot(folder) == before
+    assert all(stat.S_ISFIFO(os.stat(folder / name).st_mode) for name in PIPES)
 
 
 # --- what a command owns, it may write again -------------------------------------------

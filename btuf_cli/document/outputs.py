@@ -5,6 +5,8 @@ An output path is refused, exit 2, when it is
 
 - one of the command's inputs: the same file by name, through a symbolic link, or a
   hard link of it (the same device and inode);
+- anything but a plain file (a device such as ``/dev/null``, a FIFO, a folder): a write
+  renames a new file over the output, which would replace the device itself;
 - btuf's history or lock of some file (``.NAME.history``, ``.NAME.lock``), by its name,
   whether it exists or not;
 - an existing file of one of btuf's own kinds (a tree, a history, a world file, a sweep's
@@ -177,6 +179,9 @@ def refuse(output: Where, what: str, inputs: Iterable[tuple[Where, str]] = (), o
         if given is not None and str(given) != "-" and same_file(out, given):
             also = f" {given}" if str(given) != str(output) else ""
             raise BtufError(f"{output}: is {description}{also} itself; write {what} elsewhere")
+    if _not_plain(out):
+        raise BtufError(f"{output}: is not a plain file (a device, a pipe, a socket or a folder); "
+                        f"btuf writes only plain files, so write {what} elsewhere")
     named = sidecar_name(out)
     if named is not None:
         raise BtufError(f"{output}: is named like {KIND_NAMES[named]} (.NAME.{named}); write {what} elsewhere")
@@ -189,6 +194,15 @@ def refuse(output: Where, what: str, inputs: Iterable[tuple[Where, str]] = (), o
                         f"write {what} elsewhere")
     if only_own and os.path.lexists(out) and not _empty_file(out):
         raise BtufError(f"{output}: exists and is not {KIND_NAMES[own]}; write {what} elsewhere (or remove it)")
+
+
+def _not_plain(path: Path) -> bool:
+    """Whether something other than a plain file is there (through a link): a write
+    renames a new file over it, which would replace ``/dev/null`` itself for root."""
+    try:
+        return not stat.S_ISREG(os.stat(path).st_mode)
+    except OSError:
+        return False  # nothing there (or a dangling link): a new file
 
 
 def _empty_file(path: Path) -> bool:
