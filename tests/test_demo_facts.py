@@ -162,3 +162,13 @@ def test_demo_facts_shows_the_output_name_escaped(tmp_path):
     assert code == 0, err
     assert "\x1b" not in err and "\x07" not in err and "out\\x1b]0;owned\\x07.jsonl" in err
     assert demo.read(out).conditions  # the timeline was written
+
+
+@pytest.mark.slow
+def test_demo_facts_over_a_link_writes_the_demonstration_it_points_at(tmp_path):
+    good = tmp_path / "good.jsonl"
+    good.write_text(demo_text(conditions=None))
+    (tmp_path / "link.jsonl").symlink_to("good.jsonl")
+    code, _, err = run_btuf("demo", "facts", tmp_path / "link.jsonl")
+    assert code == 0, err
+    assert (tmp_path / "link.jsonl").is_symlink() and demo.read(good).conditions

@@ -142,8 +142,8 @@ def facts_cmd(
     # The timeline belongs to the world it was measured in: the header names that one.
     header.update(scene=name, seed=seed, conditions=conditions,
                   source=f"{source}{was}; facts measured by btuf demo facts in {where}")
-    with store.locked(out):
-        store.write_atomic(out, demo.dumps(header, samples))
+    with store.locked(store.target(out)):  # a link to DEMO stays a link
+        store.write_atomic(store.target(out), demo.dumps(header, samples))
     changes = sum(a["facts"] != b["facts"] for a, b in zip(samples, samples[1:]))
     say(f"btuf: replayed {len(samples)} samples in {name} (seed {seed}): {changes} changes of facts; wrote {out}")
     print(out)
