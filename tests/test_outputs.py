@@ -215,13 +215,12 @@ PIPES = ("pipe", "pipe.png", "pipe.toml", "pipe.xml", "pipe.json")
     ("teach", "Other", "d.jsonl", "-o", "pipe.toml"), ("run", "t.toml", *NULL, "--trace", "pipe"),
     ("run", "t.toml", *NULL, "--world", "pipe"), ("render", "t.toml", "-o", "pipe.png"),
     ("export", "t.toml", "-o", "pipe.xml"), ("new", "pipe.toml", "--force"),
-    ("sweep", "t.toml", *NULL, "--episodes", "1", "-o", "pipe.json"), ("render", "t.toml", "-o", "folder.png"),
+    ("sweep", "t.toml", *NULL, "--episodes", "1", "-o", "pipe.json"),
 ], ids=" ".join)
 def test_an_output_that_is_no_plain_file_is_refused_not_renamed_over(folder, argv):
     """Renaming over ``/dev/null`` as root would replace the device: a FIFO stands for it."""
     for name in PIPES:
         os.mkfifo(folder / name)
-    (folder / "folder.png").mkdir()
     before = snapshot(folder)
     code, _, err = run_btuf(*argv)
     assert code == 2, err

@@ -5,8 +5,8 @@ An output path is refused, exit 2, when it is
 
 - one of the command's inputs: the same file by name, through a symbolic link, or a
   hard link of it (the same device and inode);
-- anything but a plain file (a device such as ``/dev/null``, a FIFO, a folder): a write
-  renames a new file over the output, which would replace the device itself;
+- a device (``/dev/null``), a FIFO or a socket: a write renames a new file over the
+  output, which would replace the device itself;
 - btuf's history or lock of some file (``.NAME.history``, ``.NAME.lock``), by its name,
   whether it exists or not;
 - an existing file of one of btuf's own kinds (a tree, a history, a world file, a sweep's
@@ -180,7 +180,7 @@ def refuse(output: Where, what: str, inputs: Iterable[tuple[Where, str]] = (), o
             also = f" {given}" if str(given) != str(output) else ""
             raise BtufError(f"{output}: is {description}{also} itself; write {what} elsewhere")
     if _not_plain(out):
-        raise BtufError(f"{output}: is not a plain file (a device, a pipe, a socket or a folder); "
+        raise BtufError(f"{output}: is not a plain file (a device, a pipe or a socket); "
                         f"btuf writes only plain files, so write {what} elsewhere")
     named = sidecar_name(out)
     if named is not None:
@@ -197,12 +197,14 @@ def refuse(output: Where, what: str, inputs: Iterable[tuple[Where, str]] = (), o
 
 
 def _not_plain(path: Path) -> bool:
-    """Whether something other than a plain file is there (through a link): a write
-    renames a new file over it, which would replace ``/dev/null`` itself for root."""
+    """Whether a device, a FIFO or a socket is there (through a link): a write renames a
+    new file over it, which would replace ``/dev/null`` itself for root. A folder is no
+    such thing (``run --snapshot DIR`` writes into one; a rename over one fails)."""
     try:
-        return not stat.S_ISREG(os.stat(path).st_mode)
+        mode = os.stat(path).st_mode
     except OSError:
         return False  # nothing there (or a dangling link): a new file
+    return not (stat.S_ISREG(mode) or stat.S_ISDIR(mode))
 
 
 def _empty_file(path: Path) -> bool:
