@@ -219,6 +219,27 @@ def test_snapshots_are_taken(good, tmp_path, monkeypatch):
     assert sorted(p.name for p in (tmp_path / "ko").iterdir()) == ["end.png", "failure.png", "start.png"]
 
 
+def test_snapshots_replace_links_planted_in_the_folder_and_write_through_none(good, tmp_path, monkeypatch):
+    import os
+
+    from btuf_cli.plugins import builtin_behaviours
+
+    def snapshot(self, path):
+        with open(path, "wb") as handle:
+            handle.write(b"PNG")
+
+    monkeypatch.setattr(builtin_behaviours.NullWorld, "snapshot", snapshot, raising=False)
+    before = good.read_bytes()
+    shots = tmp_path / "shots"
+    shots.mkdir()
+    (shots / "start.png").symlink_to(good)
+    os.link(good, shots / "end.png")
+    assert btuf("run", good, *NULL, "--snapshot", shots).exit_code == 0
+    assert good.read_bytes() == before
+    assert [(shots / n).read_bytes() for n in ("start.png", "end.png")] == [b"PNG", b"PNG"]
+    assert not (shots / "start.png").is_symlink() and sorted(p.name for p in shots.iterdir()) == ["end.png", "start.png"]
+
+
 def test_suggestions_for_a_failed_condition_and_action(tmp_path, monkeypatch):
     from btuf_cli.plugins import registry as plugins
 

@@ -8,6 +8,7 @@ blackboard is process-global: it is cleared at the start of every episode.
 
 from __future__ import annotations
 
+import os
 import traceback
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -140,9 +141,21 @@ def _snapshot(sim, folder: Path | None, name: str, warned: list) -> None:
             warned.append(True)
             say("btuf: warning: this simulator cannot take snapshots; --snapshot ignored")
         return
+    import shutil
+    import tempfile
+
+    from btuf_cli.document import store
+
     folder.mkdir(parents=True, exist_ok=True)
     try:
-        take(str(folder / name))
+        # taken in a new folder of btuf's, then renamed over NAME: a link or a FIFO planted
+        # at NAME in someone else's folder is replaced, never written through or waited on
+        fresh = tempfile.mkdtemp(prefix=".btuf-", dir=folder)
+        try:
+            take(os.path.join(fresh, name))
+            store.install(os.path.join(fresh, name), folder / name)
+        finally:
+            shutil.rmtree(fresh, ignore_errors=True)
     except Exception as exc:  # noqa: BLE001 - a picture is never worth a failed run
         if not warned:
             warned.append(True)
