@@ -405,3 +405,28 @@ def test_a_video_needs_a_simulator_that_takes_pictures(tmp_path):
     code, out, err = run_btuf("run", tree, "--simulator", "null", "--video", tmp_path / "v.mp4")
     assert code == 2 and "cannot take pictures" in err and err.count("\n") == 1
     assert not (tmp_path / "v.mp4").exists() and not list(tmp_path.glob(".v.mp4*"))
+
+
+def test_a_video_is_encoded_under_no_name_a_planted_link_could_take(tmp_path, monkeypatch):
+    """The encoder writes by name: a link planted where it writes would be written through."""
+    import types
+
+    from btuf_cli.running.video import Video
+
+    imageio = pytest.importorskip("imageio.v2")
+
+    def get_writer(path, **_):
+        return types.SimpleNamespace(append_data=lambda frame: None,
+                                     close=lambda: open(path, "wb").write(b"VIDEO"))
+
+    monkeypatch.setattr(imageio, "get_writer", get_writer)
+    tree = tmp_path / "t.toml"
+    tree.write_text("mine\n")
+    for planted in (".v.mp4.partial.mp4", ".v.gif.partial.gif"):
+        (tmp_path / planted).symlink_to(tree)
+    for name in ("v.mp4", "v.gif"):
+        Video(types.SimpleNamespace(time=0.0), tmp_path / name, 10.0, "wide").close()
+        assert (tmp_path / name).read_bytes() == b"VIDEO"
+    assert tree.read_text() == "mine\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".v.gif.partial.gif", ".v.mp4.partial.mp4", "t.toml",
+                                                          "v.gif", "v.mp4"]

@@ -315,6 +315,23 @@ def discard(tmp: str) -> None:
         os.unlink(tmp)
 
 
+def fresh_beside(path: Path) -> Path:
+    """Where a program that writes a file by its name (a simulator's picture, a video
+    writer) writes ``path``: under its own name, in a new folder of btuf's beside it, so
+    that no link or FIFO planted under a name it could guess is written through or
+    waited on. ``install`` the file over ``path``, then ``drop_fresh``."""
+    import tempfile
+
+    return Path(tempfile.mkdtemp(prefix=".btuf-", dir=path.parent)) / path.name
+
+
+def drop_fresh(fresh: Path) -> None:
+    """Remove what ``fresh_beside`` made (and whatever is still in it)."""
+    import shutil
+
+    shutil.rmtree(fresh.parent, ignore_errors=True)
+
+
 def new_file_mode() -> int:
     """The permissions a newly created file gets (rw for all, less the umask): temporary
     files start at 0600, so a file that replaces nothing is given these."""

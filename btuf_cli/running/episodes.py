@@ -8,7 +8,6 @@ blackboard is process-global: it is cleared at the start of every episode.
 
 from __future__ import annotations
 
-import os
 import traceback
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -141,21 +140,16 @@ def _snapshot(sim, folder: Path | None, name: str, warned: list) -> None:
             warned.append(True)
             say("btuf: warning: this simulator cannot take snapshots; --snapshot ignored")
         return
-    import shutil
-    import tempfile
-
     from btuf_cli.document import store
 
     folder.mkdir(parents=True, exist_ok=True)
     try:
-        # taken in a new folder of btuf's, then renamed over NAME: a link or a FIFO planted
-        # at NAME in someone else's folder is replaced, never written through or waited on
-        fresh = tempfile.mkdtemp(prefix=".btuf-", dir=folder)
+        fresh = store.fresh_beside(folder / name)  # a link planted at NAME is replaced, not written through
         try:
-            take(os.path.join(fresh, name))
-            store.install(os.path.join(fresh, name), folder / name)
+            take(str(fresh))
+            store.install(str(fresh), folder / name)
         finally:
-            shutil.rmtree(fresh, ignore_errors=True)
+            store.drop_fresh(fresh)
     except Exception as exc:  # noqa: BLE001 - a picture is never worth a failed run
         if not warned:
             warned.append(True)

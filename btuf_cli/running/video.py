@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from btuf_cli.document import store
 from btuf_cli.errors import BtufError
 
 FORMATS = (".mp4", ".gif")
@@ -54,7 +55,7 @@ class Video:
         self.sim, self.path, self.fps, self.camera, self.size = sim, Path(path), fps, camera, size
         self.path.parent.mkdir(parents=True, exist_ok=True)
         # Written beside the target and renamed at the end: a reader never sees half a video.
-        self.partial = self.path.with_name(f".{self.path.name}.partial{self.path.suffix}")
+        self.partial = store.fresh_beside(self.path)
         if self.path.suffix.lower() == ".gif":
             self.writer = imageio.get_writer(self.partial, mode="I", duration=1000.0 / fps, loop=0)
         else:
@@ -80,13 +81,14 @@ class Video:
         self.frames += 1
 
     def close(self) -> None:
-        import os
-
         self.writer.close()
-        os.replace(self.partial, self.path)
+        try:
+            store.install(str(self.partial), self.path)
+        finally:
+            store.drop_fresh(self.partial)
 
     def discard(self) -> None:
         try:
             self.writer.close()
         finally:
-            self.partial.unlink(missing_ok=True)
+            store.drop_fresh(self.partial)
