@@ -153,6 +153,17 @@ def test_demo_show_draws_the_timeline_under_the_motion():
     assert b"facts (filled" not in without
 
 
+def test_demo_show_titles_a_file_name_with_dollars_as_text():
+    from btuf_cli.learning import plot
+
+    shown = demo.parse(demo_text(n=12).encode(), "d.jsonl")
+    data = {"demo": ([s.t for s in shown.samples], [list(s.position) for s in shown.samples])}
+    data.update(reproduction=data["demo"], generalisation=data["demo"], body="x^{", bodies=(None, None),
+                frame="object", name="$\\frac{$", timeline=[])
+    png = plot.picture(data, "png", "b$\\frac{$.jsonl", "s$\\frac{$.toml")  # mathtext would raise here
+    assert png.startswith(b"\x89PNG")
+
+
 @pytest.mark.slow
 def test_demo_facts_shows_the_output_name_escaped(tmp_path):
     good = tmp_path / "good.jsonl"

@@ -112,7 +112,8 @@ def picture(data: dict, kind: str, demo_name: str, skill_name: str | None) -> by
     top.legend(fontsize=8, loc="best")
     follows = f"frame object ({data['body']})" if data["frame"] == "object" else "frame world"
     source = f"skill {data['name']} ({skill_name})" if skill_name else "a primitive fitted to it"
-    fig.suptitle(f"{demo_name} against {source}, {follows}", fontsize=10)
+    # file and skill names are anyone's: "$...$" in one is text, not mathtext to parse
+    fig.suptitle(f"{demo_name} against {source}, {follows}", fontsize=10, parse_math=False)
     buffer = io.BytesIO()
     if kind == "svg":
         fig.savefig(buffer, format="svg", metadata={"Date": None})
