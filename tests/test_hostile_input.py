@@ -347,6 +347,16 @@ def test_run_json_shows_the_tree_file_name_escaped_and_still_the_same_json(tmp_p
     assert json.loads(out)["tree"] == name
 
 
+def test_a_sweep_draws_a_tree_name_with_dollars_as_text(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    run_btuf("new", "t.toml")
+    run_btuf("add-action", "t.toml", "Wait")
+    os.rename("t.toml", "a$\\frac{$.toml")  # malformed mathtext, were it parsed
+    code, _, err = run_btuf("sweep", "a$\\frac{$.toml", "--simulator", "null", "--episodes", "1", "-o", "r.json")
+    assert code == 0, err
+    assert (tmp_path / "r.png").read_bytes().startswith(b"\x89PNG")
+
+
 # --- pictures of huge labels, and on a full disk -----------------------------------------------
 
 

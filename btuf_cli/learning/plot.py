@@ -70,12 +70,9 @@ def curves(demo, doc=None) -> dict:
 
 def picture(data: dict, kind: str, demo_name: str, skill_name: str | None) -> bytes:
     """The PNG or SVG's bytes."""
-    import matplotlib
+    from btuf_cli.pictures.charts import pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    matplotlib.rcParams["svg.hashsalt"] = "btuf"
+    plt = pyplot()
     styles = (("demo", "demonstration", "k", "-"), ("reproduction", "reproduction", "tab:blue", "--"),
               ("generalisation", "generalisation (body moved)", "tab:orange", "-"))
     facts = data.get("timeline", [])
@@ -112,8 +109,7 @@ def picture(data: dict, kind: str, demo_name: str, skill_name: str | None) -> by
     top.legend(fontsize=8, loc="best")
     follows = f"frame object ({data['body']})" if data["frame"] == "object" else "frame world"
     source = f"skill {data['name']} ({skill_name})" if skill_name else "a primitive fitted to it"
-    # file and skill names are anyone's: "$...$" in one is text, not mathtext to parse
-    fig.suptitle(f"{demo_name} against {source}, {follows}", fontsize=10, parse_math=False)
+    fig.suptitle(f"{demo_name} against {source}, {follows}", fontsize=10)
     buffer = io.BytesIO()
     if kind == "svg":
         fig.savefig(buffer, format="svg", metadata={"Date": None})

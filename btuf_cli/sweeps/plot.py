@@ -10,12 +10,9 @@ import io
 def picture(report: dict, totals) -> bytes:
     """The PNG's bytes (the same bytes for the same report); ``totals``: the ``report.Report``
     that built it, for the points along the varied parameter."""
-    import matplotlib
+    from btuf_cli.pictures.charts import pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    matplotlib.rcParams["svg.hashsalt"] = "btuf"
+    plt = pyplot()
     trees = report["trees"]
     grid = report["variation"]["grid"]
     if len(grid) == 2:
