@@ -66,17 +66,20 @@ def test_demo_facts_refuses_bad_input_in_one_line(tmp_path):
     good = tmp_path / "good.jsonl"
     good.write_text(demo_text(conditions=None))
     before = good.read_bytes()
+    (tmp_path / "read-only.jsonl").write_bytes(before)
+    (tmp_path / "read-only.jsonl").chmod(0o444)
     for args, message in (
         (["demo", "facts", tmp_path / "bad.jsonl"], "truncated"),
         (["demo", "facts", tmp_path / "missing.jsonl"], "missing.jsonl"),
         (["demo", "facts", good, "--scene", "no_such_scene"], "no_such_scene"),
         (["demo", "facts", good, "--world", tmp_path / "none.json"], "no such world file"),
+        (["demo", "facts", tmp_path / "read-only.jsonl"], "read-only.jsonl is read-only"),
     ):
         code, out, err = run_btuf(*args)
         assert code == 2, (args, err)
         assert err.count("\n") == 1 and err.startswith("btuf: error:") and message in err, err
         assert out == ""
-    assert good.read_bytes() == before
+    assert good.read_bytes() == before == (tmp_path / "read-only.jsonl").read_bytes()
 
 
 def changes(samples) -> list:

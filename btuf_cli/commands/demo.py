@@ -101,6 +101,7 @@ def facts_cmd(
     out = path if output is None else output
     # DEMO itself is the default output: a demonstration over a demonstration, its own kind
     outputs.refuse(out, "the demonstration", [(world, "the world file"), *outputs.scene_file(scene)], own=outputs.DEMO)
+    store.refuse_read_only(out, out, "write its facts timeline there")  # as a read-only tree is kept
     shown = demo.read(path)
     simulator = shown.header.get("simulator", "pybullet")
     if not isinstance(simulator, str):
