@@ -48,6 +48,10 @@ def test_a_demonstration_without_a_timeline_still_reads():
     (lambda h, r: h.update(conditions="Held"), "header.conditions must be a list of condition names"),
     (lambda h, r: h.update(conditions=["Held", "Held"]), "names a condition twice"),
     (lambda h, r: h.pop("conditions"), "facts without header.conditions"),
+    (lambda h, r: r.update(facts=["Held", "Held"]), "facts names a condition twice"),
+    (lambda h, r: r.update(facts=["Held"] * 10**5), "facts names 100000 conditions; header.conditions lists 2"),
+    (lambda h, r: h.update(conditions=[f"C{i}" for i in range(257)]), "names 257 conditions \\(at most 256\\)"),
+    (lambda h, r: h.update(conditions=["Held\x1b[2J"]), "header.conditions must be a list of condition names"),
 ])
 def test_a_damaged_timeline_is_refused_naming_the_line(change, message):
     lines = [json.loads(line) for line in demo_text().splitlines()]
@@ -62,17 +66,20 @@ def test_demo_facts_refuses_bad_input_in_one_line(tmp_path):
     good = tmp_path / "good.jsonl"
     good.write_text(demo_text(conditions=None))
     before = good.read_bytes()
+    (tmp_path / "read-only.jsonl").write_bytes(before)
+    (tmp_path / "read-only.jsonl").chmod(0o444)
     for args, message in (
         (["demo", "facts", tmp_path / "bad.jsonl"], "truncated"),
         (["demo", "facts", tmp_path / "missing.jsonl"], "missing.jsonl"),
         (["demo", "facts", good, "--scene", "no_such_scene"], "no_such_scene"),
         (["demo", "facts", good, "--world", tmp_path / "none.json"], "no such world file"),
+        (["demo", "facts", tmp_path / "read-only.jsonl"], "read-only.jsonl is read-only"),
     ):
         code, out, err = run_btuf(*args)
         assert code == 2, (args, err)
         assert err.count("\n") == 1 and err.startswith("btuf: error:") and message in err, err
         assert out == ""
-    assert good.read_bytes() == before
+    assert good.read_bytes() == before == (tmp_path / "read-only.jsonl").read_bytes()
 
 
 def changes(samples) -> list:
@@ -147,3 +154,35 @@ def test_demo_show_draws_the_timeline_under_the_motion():
     without = plot.picture({**data, "timeline": []}, "svg", "d.jsonl", None)
     assert b"facts (filled where the condition holds)" in with_facts and b"Placed" in with_facts
     assert b"facts (filled" not in without
+
+
+def test_demo_show_titles_a_file_name_with_dollars_as_text():
+    from btuf_cli.learning import plot
+
+    shown = demo.parse(demo_text(n=12).encode(), "d.jsonl")
+    data = {"demo": ([s.t for s in shown.samples], [list(s.position) for s in shown.samples])}
+    data.update(reproduction=data["demo"], generalisation=data["demo"], body="x^{", bodies=(None, None),
+                frame="object", name="$\\frac{$", timeline=[])
+    png = plot.picture(data, "png", "b$\\frac{$.jsonl", "s$\\frac{$.toml")  # mathtext would raise here
+    assert png.startswith(b"\x89PNG")
+
+
+@pytest.mark.slow
+def test_demo_facts_shows_the_output_name_escaped(tmp_path):
+    good = tmp_path / "good.jsonl"
+    good.write_text(demo_text(conditions=None))
+    out = tmp_path / "out\x1b]0;owned\x07.jsonl"
+    code, _, err = run_btuf("demo", "facts", good, "-o", out)
+    assert code == 0, err
+    assert "\x1b" not in err and "\x07" not in err and "out\\x1b]0;owned\\x07.jsonl" in err
+    assert demo.read(out).conditions  # the timeline was written
+
+
+@pytest.mark.slow
+def test_demo_facts_over_a_link_writes_the_demonstration_it_points_at(tmp_path):
+    good = tmp_path / "good.jsonl"
+    good.write_text(demo_text(conditions=None))
+    (tmp_path / "link.jsonl").symlink_to("good.jsonl")
+    code, _, err = run_btuf("demo", "facts", tmp_path / "link.jsonl")
+    assert code == 0, err
+    assert (tmp_path / "link.jsonl").is_symlink() and demo.read(good).conditions

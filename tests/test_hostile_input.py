@@ -322,6 +322,41 @@ def test_skills_escapes_a_learned_skill_description_and_file_name(tmp_path, btuf
     assert "[red]x[/]" in proc.stdout and "learned skill skipped" in proc.stderr
 
 
+def test_check_escapes_the_tree_file_name_in_its_findings_and_summary(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    name = NASTY.replace("/", "") + ".toml"  # a file name, not a path
+    run_btuf("new", "t.toml")
+    os.rename("t.toml", name)
+    code, out, err = run_btuf("check", name, "--simulator", "null")
+    assert code == 1, err  # an empty action list is an error
+    _no_raw_control(out, err)
+    assert "fix: btuf add-action '\\x1b]0;owned" in err and "\n\\x1b]0;owned" in err  # a finding, the summary
+
+
+def test_run_json_shows_the_tree_file_name_escaped_and_still_the_same_json(tmp_path, monkeypatch):
+    import json
+
+    monkeypatch.chdir(tmp_path)
+    name = NASTY.replace("/", "") + ".toml"
+    run_btuf("new", "t.toml")
+    run_btuf("add-action", "t.toml", "Wait")
+    os.rename("t.toml", name)
+    code, out, err = run_btuf("run", name, "--simulator", "null", "--json")
+    assert code == 0, err
+    _no_raw_control(out, err)
+    assert json.loads(out)["tree"] == name
+
+
+def test_a_sweep_draws_a_tree_name_with_dollars_as_text(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    run_btuf("new", "t.toml")
+    run_btuf("add-action", "t.toml", "Wait")
+    os.rename("t.toml", "a$\\frac{$.toml")  # malformed mathtext, were it parsed
+    code, _, err = run_btuf("sweep", "a$\\frac{$.toml", "--simulator", "null", "--episodes", "1", "-o", "r.json")
+    assert code == 0, err
+    assert (tmp_path / "r.png").read_bytes().startswith(b"\x89PNG")
+
+
 # --- pictures of huge labels, and on a full disk -----------------------------------------------
 
 

@@ -10,6 +10,7 @@ import hashlib
 import json
 import os
 import shutil
+import stat
 from pathlib import Path
 
 import pytest
@@ -120,6 +121,14 @@ REFUSED = [
     (("demo", "record", "w.json", "--keys", "k.keys", *NULL), "is a btuf world file"),
     (("demo", "record", "skills/Reach.toml", "--keys", "k.keys", *NULL), "is a learned-skill file"),
     (("demo", "show", "d.jsonl", "-o", "L-d.png"), "is the demonstration shown d.jsonl itself"),
+    # demo facts: over DEMO by default, never over a tree, a skill, the world it replays in
+    (("demo", "facts", "d.jsonl", "-o", "t.toml"), "is a btuf tree"),
+    (("demo", "facts", "d.jsonl", "-o", "L-t.toml"), "is a btuf tree"),
+    (("demo", "facts", "d.jsonl", "-o", ".t.toml.history"), "history"),
+    (("demo", "facts", "d.jsonl", "-o", "skills/Reach.toml"), "is a learned-skill file"),
+    (("demo", "facts", "d.jsonl", "-o", "w.json"), "is a btuf world file"),
+    (("demo", "facts", "d.jsonl", "--world", "w.json", "-o", "H-w.png"), "is the world file w.json itself"),
+    (("demo", "facts", "d.jsonl", "-o", "notes.txt", "--scene", "notes.txt"), "is the scene file itself"),
     # new and import: another tree's history or lock, the files they read, other kinds
     (("new", ".t.toml.history", "--force"), "history"),
     (("new", ".t.toml.history"), "history"),
@@ -194,8 +203,30 @@ def test_a_fifo_is_never_opened(folder):
     assert outputs.kind_of(folder / "pipe") is None  # would block forever if it were opened
     before = snapshot(folder)
     code, _, err = run_btuf(*SWEEP, "1", "--results", "pipe")
-    assert code == 2 and "pipe: exists and is not a btuf sweep results file" in err
+    assert code == 2 and "pipe: is not a plain file" in err
     assert snapshot(folder) == before
+
+
+PIPES = ("pipe", "pipe.png", "pipe.toml", "pipe.xml", "pipe.json")
+
+
+@pytest.mark.parametrize("argv", [
+    ("demo", "facts", "d.jsonl", "-o", "pipe"), ("demo", "show", "d.jsonl", "-o", "pipe.png"),
+    ("teach", "Other", "d.jsonl", "-o", "pipe.toml"), ("run", "t.toml", *NULL, "--trace", "pipe"),
+    ("run", "t.toml", *NULL, "--world", "pipe"), ("render", "t.toml", "-o", "pipe.png"),
+    ("export", "t.toml", "-o", "pipe.xml"), ("new", "pipe.toml", "--force"),
+    ("sweep", "t.toml", *NULL, "--episodes", "1", "-o", "pipe.json"),
+], ids=" ".join)
+def test_an_output_that_is_no_plain_file_is_refused_not_renamed_over(folder, argv):
+    """Renaming over ``/dev/null`` as root would replace the device: a FIFO stands for it."""
+    for name in PIPES:
+        os.mkfifo(folder / name)
+    before = snapshot(folder)
+    code, _, err = run_btuf(*argv)
+    assert code == 2, err
+    assert err.startswith("btuf: error: ") and "is not a plain file" in err and err.count("\n") == 1, err
+    assert snapshot(folder) == before
+    assert all(stat.S_ISFIFO(os.stat(folder / name).st_mode) for name in PIPES)
 
 
 # --- what a command owns, it may write again -------------------------------------------

@@ -219,6 +219,27 @@ def test_snapshots_are_taken(good, tmp_path, monkeypatch):
     assert sorted(p.name for p in (tmp_path / "ko").iterdir()) == ["end.png", "failure.png", "start.png"]
 
 
+def test_snapshots_replace_links_planted_in_the_folder_and_write_through_none(good, tmp_path, monkeypatch):
+    import os
+
+    from btuf_cli.plugins import builtin_behaviours
+
+    def snapshot(self, path):
+        with open(path, "wb") as handle:
+            handle.write(b"PNG")
+
+    monkeypatch.setattr(builtin_behaviours.NullWorld, "snapshot", snapshot, raising=False)
+    before = good.read_bytes()
+    shots = tmp_path / "shots"
+    shots.mkdir()
+    (shots / "start.png").symlink_to(good)
+    os.link(good, shots / "end.png")
+    assert btuf("run", good, *NULL, "--snapshot", shots).exit_code == 0
+    assert good.read_bytes() == before
+    assert [(shots / n).read_bytes() for n in ("start.png", "end.png")] == [b"PNG", b"PNG"]
+    assert not (shots / "start.png").is_symlink() and sorted(p.name for p in shots.iterdir()) == ["end.png", "start.png"]
+
+
 def test_suggestions_for_a_failed_condition_and_action(tmp_path, monkeypatch):
     from btuf_cli.plugins import registry as plugins
 
@@ -384,3 +405,28 @@ def test_a_video_needs_a_simulator_that_takes_pictures(tmp_path):
     code, out, err = run_btuf("run", tree, "--simulator", "null", "--video", tmp_path / "v.mp4")
     assert code == 2 and "cannot take pictures" in err and err.count("\n") == 1
     assert not (tmp_path / "v.mp4").exists() and not list(tmp_path.glob(".v.mp4*"))
+
+
+def test_a_video_is_encoded_under_no_name_a_planted_link_could_take(tmp_path, monkeypatch):
+    """The encoder writes by name: a link planted where it writes would be written through."""
+    import types
+
+    from btuf_cli.running.video import Video
+
+    imageio = pytest.importorskip("imageio.v2")
+
+    def get_writer(path, **_):
+        return types.SimpleNamespace(append_data=lambda frame: None,
+                                     close=lambda: open(path, "wb").write(b"VIDEO"))
+
+    monkeypatch.setattr(imageio, "get_writer", get_writer)
+    tree = tmp_path / "t.toml"
+    tree.write_text("mine\n")
+    for planted in (".v.mp4.partial.mp4", ".v.gif.partial.gif"):
+        (tmp_path / planted).symlink_to(tree)
+    for name in ("v.mp4", "v.gif"):
+        Video(types.SimpleNamespace(time=0.0), tmp_path / name, 10.0, "wide").close()
+        assert (tmp_path / name).read_bytes() == b"VIDEO"
+    assert tree.read_text() == "mine\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".v.gif.partial.gif", ".v.mp4.partial.mp4", "t.toml",
+                                                          "v.gif", "v.mp4"]

@@ -95,12 +95,13 @@ def facts_cmd(
 ):
     """Replay a demonstration in the simulator (joint targets through motor control, as a
     learned skill moves) and add its facts timeline: at every sample, which conditions hold."""
-    from btuf_cli.document import store
+    from btuf_cli.document import outputs, store
     from btuf_cli.learning import demo, replay
 
     out = path if output is None else output
-    if world is not None and os.path.realpath(out) == os.path.realpath(world):
-        raise BtufError(f"-o {out}: is the world file; write the demonstration elsewhere")
+    # DEMO itself is the default output: a demonstration over a demonstration, its own kind
+    outputs.refuse(out, "the demonstration", [(world, "the world file"), *outputs.scene_file(scene)], own=outputs.DEMO)
+    store.refuse_read_only(out, out, "write its facts timeline there")  # as a read-only tree is kept
     shown = demo.read(path)
     simulator = shown.header.get("simulator", "pybullet")
     if not isinstance(simulator, str):
@@ -142,11 +143,10 @@ def facts_cmd(
     # The timeline belongs to the world it was measured in: the header names that one.
     header.update(scene=name, seed=seed, conditions=conditions,
                   source=f"{source}{was}; facts measured by btuf demo facts in {where}")
-    with store.locked(out):
-        store.write_atomic(out, demo.dumps(header, samples))
+    with store.locked(store.target(out)):  # a link to DEMO stays a link
+        store.write_atomic(store.target(out), demo.dumps(header, samples))
     changes = sum(a["facts"] != b["facts"] for a, b in zip(samples, samples[1:]))
-    print(f"btuf: replayed {len(samples)} samples in {name} (seed {seed}): {changes} changes of facts; "
-          f"wrote {out}", file=sys.stderr)
+    say(f"btuf: replayed {len(samples)} samples in {name} (seed {seed}): {changes} changes of facts; wrote {out}")
     print(out)
 
 

@@ -70,12 +70,9 @@ def curves(demo, doc=None) -> dict:
 
 def picture(data: dict, kind: str, demo_name: str, skill_name: str | None) -> bytes:
     """The PNG or SVG's bytes."""
-    import matplotlib
+    from btuf_cli.pictures.charts import pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    matplotlib.rcParams["svg.hashsalt"] = "btuf"
+    plt = pyplot()
     styles = (("demo", "demonstration", "k", "-"), ("reproduction", "reproduction", "tab:blue", "--"),
               ("generalisation", "generalisation (body moved)", "tab:orange", "-"))
     facts = data.get("timeline", [])

@@ -140,9 +140,16 @@ def _snapshot(sim, folder: Path | None, name: str, warned: list) -> None:
             warned.append(True)
             say("btuf: warning: this simulator cannot take snapshots; --snapshot ignored")
         return
+    from btuf_cli.document import store
+
     folder.mkdir(parents=True, exist_ok=True)
     try:
-        take(str(folder / name))
+        fresh = store.fresh_beside(folder / name)  # a link planted at NAME is replaced, not written through
+        try:
+            take(str(fresh))
+            store.install(str(fresh), folder / name)
+        finally:
+            store.drop_fresh(fresh)
     except Exception as exc:  # noqa: BLE001 - a picture is never worth a failed run
         if not warned:
             warned.append(True)
