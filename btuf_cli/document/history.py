@@ -30,7 +30,7 @@ from pathlib import Path
 
 from btuf_cli.document.cache import fingerprint
 from btuf_cli.errors import BtufError
-from btuf_cli.document.store import os_error, read_input, sidecar
+from btuf_cli.document.store import os_error, read_input, sidecar, write_all
 
 #: Entries that change the tree file.
 CHANGES = ("new", "edit", "undo", "redo")
@@ -214,9 +214,7 @@ def _write_end(tree_path: Path, data: bytes) -> tuple[int, bool]:
     try:
         offset = os.lseek(fd, 0, os.SEEK_END)
         try:
-            view = memoryview(data)
-            while view:
-                view = view[os.write(fd, view):]
+            write_all(fd, data)
             os.fsync(fd)
         except BaseException as exc:
             _cut(fd, offset)

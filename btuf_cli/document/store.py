@@ -257,6 +257,13 @@ def os_error(path: Path | str, exc: OSError, doing: str) -> BtufError:
     return BtufError(f"{path}: cannot {doing}: {exc.strerror or exc}")
 
 
+def write_all(fd: int, data: bytes) -> None:
+    """Write every byte of ``data`` to ``fd`` (a write may take fewer than it was given)."""
+    view = memoryview(data)
+    while view:
+        view = view[os.write(fd, view):]
+
+
 def write_atomic(path: Path, text: str | bytes) -> None:
     """Replace ``path`` with ``text`` (or bytes) so that a crash leaves the old or the new file."""
     tmp = prepare(path, text)
@@ -280,9 +287,7 @@ def prepare(path: Path, text: str | bytes) -> str:
     fd, tmp = temporary_beside(path)
     try:
         try:
-            view = memoryview(data)
-            while view:
-                view = view[os.write(fd, view):]
+            write_all(fd, data)
             os.fsync(fd)
             os.fchmod(fd, mode)
         finally:

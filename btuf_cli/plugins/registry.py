@@ -410,8 +410,8 @@ def registry_cached(no_plugins: bool | None = None) -> Registry:
     if no_plugins is None:
         no_plugins = plugins_disabled()
     path = _cache_path(no_plugins)
+    data = _read_cache(path)
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
         if (
             data.get("format") == CACHE_FORMAT
             and data.get("for") == _cache_for(no_plugins)
@@ -426,7 +426,7 @@ def registry_cached(no_plugins: bool | None = None) -> Registry:
     from btuf_cli.plugins.learned import watched
 
     files = _plugin_files(registry) + watched()
-    known = {**remembered_distributions(no_plugins),
+    known = {**_distributions(data),
              **{p.name: p.distribution for p in registry.plugins if p.distribution and not p.builtin}}
     data = {"format": CACHE_FORMAT, "for": _cache_for(no_plugins), "fingerprint": _fingerprint(files),
             "files": files, "distributions": known, **_to_json(registry)}
@@ -441,12 +441,21 @@ def remembered_distributions(no_plugins: bool | None = None) -> dict:
     installed (kept when a plugin is uninstalled, so that a message can say what to install)."""
     if no_plugins is None:
         no_plugins = plugins_disabled()
+    return _distributions(_read_cache(_cache_path(no_plugins)))
+
+
+def _read_cache(path: Path):
+    """The registry cache's parsed JSON, or None where it is missing or damaged."""
     try:
-        data = json.loads(_cache_path(no_plugins).read_text(encoding="utf-8"))
-        known = data.get("distributions", {})
-        return {str(k): str(v) for k, v in known.items()} if isinstance(known, dict) else {}
-    except (OSError, ValueError, AttributeError, RecursionError):  # damaged: nothing remembered
-        return {}
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError, RecursionError):
+        return None
+
+
+def _distributions(data) -> dict:
+    """Plugin → distribution, as the cache ``data`` remembers them (a damaged part: none)."""
+    known = data.get("distributions", {}) if isinstance(data, dict) else {}
+    return {str(k): str(v) for k, v in known.items()} if isinstance(known, dict) else {}
 
 
 def _plugin_files(registry: Registry) -> list[str]:

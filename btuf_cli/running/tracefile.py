@@ -49,11 +49,11 @@ class TraceFile:
             self.lines.extend(lines)
         if self.fd is None or not lines:
             return
+        from btuf_cli.document import store
+
         data = "".join(json.dumps(line, ensure_ascii=False, separators=(",", ":")) + "\n" for line in lines)
         try:
-            view = memoryview(data.encode("utf-8"))
-            while view:
-                view = view[os.write(self.fd, view):]
+            store.write_all(self.fd, data.encode("utf-8"))
         except OSError as exc:
             self.discard()
             raise BtufError(f"cannot write the trace: {self.path}: {exc.strerror}", BAD_INPUT) from None

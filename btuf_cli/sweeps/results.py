@@ -51,25 +51,22 @@ def header(path: Path) -> tuple[dict | None, bool, int]:
     """(the header, whether a finished episode's line follows it, the header's length in
     bytes); (None, False, 0) for no file, an empty one, or only a header torn as its sweep
     started. Any other file is no results file: refused, never written over."""
-    lines = _lines(path)
-    first = next(lines, None)
-    if first is None:
-        if path.exists():  # one line, torn: the header of a sweep killed as it started, or another file
-            fd = store.open_input(path, "results file")
-            try:
-                torn = os.read(fd, len(_HEADER_START))
-            finally:
-                os.close(fd)
-            if torn != _HEADER_START[:len(torn)]:
-                raise BtufError(f"{path}: not a btuf sweep results file")
+    if not (path.exists() or path.is_symlink()):
+        return None, False, 0
+    fd = store.open_input(path, "results file")
+    with store.reading(path, "results file"), os.fdopen(fd, "rb") as handle:
+        first, following = handle.readline(), handle.readline()
+    if not first.endswith(b"\n"):  # empty, or one line torn: a sweep killed as it started, or another file
+        if first[:len(_HEADER_START)] != _HEADER_START[:len(first)]:
+            raise BtufError(f"{path}: not a btuf sweep results file")
         return None, False, 0
     try:
-        found = schema.json_value(first[1], str(path))
+        found = schema.json_value(first, str(path))
     except BtufError:
         found = None
     if not isinstance(found, dict) or found.get("btuf_sweep") != FORMAT:
         raise BtufError(f"{path}: not a btuf sweep results file")
-    return found, next(lines, None) is not None, len(first[1])
+    return found, following.endswith(b"\n"), len(first)
 
 
 @dataclass(frozen=True)
@@ -264,9 +261,7 @@ class Appender:
     def add(self, record: dict) -> None:
         line = (json.dumps(record, ensure_ascii=False, sort_keys=True, separators=(",", ":")) + "\n").encode()
         try:
-            view = memoryview(line)
-            while view:
-                view = view[os.write(self.fd, view):]
+            store.write_all(self.fd, line)
             os.fsync(self.fd)
         except OSError as exc:
             raise store.os_error(self.path, exc, "write the results file") from None
