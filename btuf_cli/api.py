@@ -49,7 +49,7 @@ hookimpl = pluggy.HookimplMarker("btuf")
 
 #: The version of this plugin interface: a minor version adds optional fields (with
 #: defaults that keep what existing plugins meant), a major one changes what they mean.
-#: 1.1: ``Skill.skips_when_achieved``.
+#: 1.1: ``Skill.skips_when_achieved``; ``Param.shown``.
 API_VERSION = "1.1"
 
 #: A factory: a callable, or a lazy ``"package.module:attribute"`` reference.
@@ -73,6 +73,12 @@ class Param:
     ``choices`` (the only values allowed) and ``min``/``max`` (inclusive bounds, for
     numbers) are optional; btuf refuses other values when a tree is edited or run, and
     ``btuf skills`` shows them.
+
+    ``shown`` (API 1.1, optional): how the parameter shows in a demonstration, for ``btuf
+    learn``: a ``"module:function"`` reference (imported only while learning) or a callable,
+    called as ``shown(segment)`` with a :class:`Shown` and returning the value the person
+    demonstrated, or None where the demonstration does not show it (the default stays).
+    Round the value to the precision that matters: a value equal to the default is left out.
     """
 
     name: str
@@ -82,6 +88,7 @@ class Param:
     choices: tuple = ()
     min: int | float | None = None
     max: int | float | None = None
+    shown: Factory | None = None
 
     def __post_init__(self):
         if self.type not in PARAM_TYPES:
@@ -98,10 +105,31 @@ class Param:
                 raise TypeError(f"parameter {self.name!r}: {bound} is for int and float parameters, as a number")
         if self.min is not None and self.max is not None and self.min > self.max:
             raise TypeError(f"parameter {self.name!r}: min {self.min} is above max {self.max}")
+        if self.shown is not None and not (callable(self.shown) or (isinstance(self.shown, str) and ":" in self.shown)):
+            raise TypeError(f"parameter {self.name!r}: shown must be a callable or a \"module:function\" reference")
 
     @property
     def type_name(self) -> str:
         return PARAM_TYPES[self.type]
+
+
+@dataclass(frozen=True)
+class Shown:
+    """One segment of a demonstration, as ``Param.shown`` sees it (API 1.1).
+
+    ``samples``: the whole demonstration's samples, in order, each with ``t`` (s),
+    ``position`` (m, world), ``orientation`` (x, y, z, w), ``gripper`` (m), ``joints`` (rad)
+    and ``facts`` (the frozenset of conditions that held, smoothed as the segmentation saw
+    them); ``start`` and ``end``: the indices of the segment's first and last sample (at
+    ``end`` the facts it achieved first hold); ``bodies``: the free bodies' poses at the start
+    (name → {"position", "orientation"}); ``skill``: the skill that explains the segment.
+    """
+
+    samples: tuple
+    start: int
+    end: int
+    bodies: dict
+    skill: str
 
 
 @dataclass(frozen=True)
@@ -255,6 +283,7 @@ __all__ = [
     "Scene",
     "Simulator",
     "SimulatorError",
+    "Shown",
     "SimulatorInterface",
     "Skill",
     "hookimpl",

@@ -257,10 +257,11 @@ def parse_params(pairs):
 
 
 def create(ctx: typer.Context, tree: Path, text: str, force: bool, copied_from: Optional[str] = None,
-           inputs: tuple = ()) -> None:
-    """Write a new tree and start its history (``new``, ``import``): one ``new`` entry,
-    noting where a copy came from; with ``force`` an existing tree is replaced, but never
-    one of the command's ``inputs`` (path, description) nor another kind of btuf's files."""
+           inputs: tuple = (), learned_from: Optional[list] = None) -> None:
+    """Write a new tree and start its history (``new``, ``import``, ``learn``): one ``new``
+    entry, noting where a copy came from or the demonstrations it was learned from; with
+    ``force`` an existing tree is replaced, but never one of the command's ``inputs`` (path,
+    description) nor another kind of btuf's files."""
     from btuf_cli.document import outputs
     from btuf_cli.document.transaction import changing
 
@@ -274,6 +275,8 @@ def create(ctx: typer.Context, tree: Path, text: str, force: bool, copied_from: 
         entry = {"op": "new", "command": invocation(ctx)}
         if copied_from:
             entry["from"] = copied_from
+        if learned_from:
+            entry["demos"] = learned_from
         tx.commit(text, entry, current)
 
 

@@ -40,7 +40,8 @@ HOOKS = {
     "simulators": "btuf_register_simulators",
     "scenes": "btuf_register_scenes",
 }
-CACHE_FORMAT = 3  # 2: start facts of simulators and scenes, parameter choices and bounds; 3: skips_when_achieved
+CACHE_FORMAT = 4  # 2: start facts of simulators and scenes, parameter choices and bounds; 3: skips_when_achieved;
+# 4: how a parameter shows in a demonstration
 
 
 def plugins_disabled() -> bool:
@@ -276,6 +277,8 @@ def _param_json(param) -> dict:
     for bound in ("min", "max"):
         if getattr(param, bound) is not None:
             data[bound] = getattr(param, bound)
+    if isinstance(param.shown, str):
+        data["shown"] = param.shown
     return data
 
 

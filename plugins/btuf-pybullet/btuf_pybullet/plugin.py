@@ -33,6 +33,12 @@ def _skill(name, description, timeout, extra=(), **facts):
     )
 
 
+def _place_offsets(dx: float) -> tuple[Param, ...]:
+    return (Param("dx", float, dx, "offset from the pick position, away from the robot (m)",
+                  shown="btuf_pybullet.shown:place_dx"),
+            Param("dy", float, 0.0, "sideways offset from the pick position (m)", shown="btuf_pybullet.shown:place_dy"))
+
+
 # skips_when_achieved: the skills whose done_already() is their goal succeed at once where it
 # holds (Inspect and the Places always act; the Idler achieves nothing and always may undo).
 SKILLS = (
@@ -47,20 +53,19 @@ SKILLS = (
            # a new grasp picks the cube up off wherever it was put and starts a new inspection
            violates=("ObjectPlacedOnTable", "ObjectInspectedWhileLiftedFromTable"), skips_when_achieved=True),
     _skill("LiftObjectFromTableWithArm", "Lift the grasped object straight up from the table.", 6.0,
-           (Param("height", float, 0.15, "lift the object's bottom this far above the table (m)", min=0.0),),
+           (Param("height", float, 0.15, "lift the object's bottom this far above the table (m)", min=0.0,
+                  shown="btuf_pybullet.shown:lift_height"),),
            requires=("ObjectGraspedWithGripper",), achieves=("ObjectLiftedFromTable",), skips_when_achieved=True),
     _skill("InspectObjectWhileLiftedFromTable", "Turn and tilt the lifted object in front of the inspection camera.",
            25.0, requires=("ObjectGraspedWithGripper", "ObjectLiftedFromTable"),
            achieves=("ObjectInspectedWhileLiftedFromTable",)),
     _skill("PlaceObjectOnTable", "Put the held object back where it was picked, let go, retreat upwards.", 15.0,
-           (Param("dx", float, 0.0, "offset from the pick position, away from the robot (m)"),
-            Param("dy", float, 0.0, "sideways offset from the pick position (m)")),
+           _place_offsets(0.0),
            requires=("ObjectGraspedWithGripper",), achieves=("ObjectPlacedOnTable",),
            violates=("ObjectGraspedWithGripper", "ObjectLiftedFromTable", "ObjectReachedWithArm")),
     _skill("PlaceObjectFurtherAwayOnTable", "Put the held object down 10 cm further from the robot, let go, retreat.",
            15.0,
-           (Param("dx", float, 0.10, "offset from the pick position, away from the robot (m)"),
-            Param("dy", float, 0.0, "sideways offset from the pick position (m)")),
+           _place_offsets(0.10),
            requires=("ObjectGraspedWithGripper",), achieves=("ObjectPlacedOnTable",),
            violates=("ObjectGraspedWithGripper", "ObjectLiftedFromTable", "ObjectReachedWithArm")),
     _skill("RemoveObstacleWithGripper", "Grasp the obstacle, carry it aside and put it down; at once if none.", 30.0,

@@ -1,0 +1,157 @@
+"""The `learn` command: a behaviour tree from demonstrations of the task, or (``--adapt``)
+the edit that adds to a tree what a new demonstration shows it lacks. The reasoning is
+btuf_cli/treelearning's; this module reads, checks and writes."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+from btuf_cli.commands.base import (
+    SCENE_OPTION, RenderOpt, TreeArg, command, create, edit, maybe_render, print_json, state, tell,
+)
+from btuf_cli.errors import BtufError
+from btuf_cli.text import say
+
+
+def _registry():
+    from btuf_cli.plugins.registry import load_registry, warn_broken
+
+    registry = load_registry(state["no_plugins"])
+    warn_broken(registry)
+    return registry
+
+
+def _check_goal(registry, goal: list[str], demos: list) -> list[str]:
+    from btuf_cli.document.model import split_name
+
+    checked = []
+    for text in goal:
+        _plugin, name = split_name(text.rstrip("?"), "condition")
+        registry.find("conditions", name)  # an unknown condition: exit 2 with the close names
+        if not any(name in d.conditions for d in demos):
+            raise BtufError(f"--goal {text}: the demonstrations do not measure {name} (their timelines: "
+                            f"{', '.join(demos[0].conditions) or 'none'})")
+        checked.append(name)
+    return checked
+
+
+def _unexplained(lesson) -> BtufError:
+    shown, seg = lesson.unexplained[0]
+    t0 = shown.samples[0].t
+    changed = sorted(seg.made_true) + [f"!{f}" for f in sorted(seg.made_false)]
+    closest = "; ".join(f"{name} {why}" for name, why in seg.refused[:3])
+    return BtufError(f"{shown.demo.where}: no skill explains the segment {shown.samples[seg.start].t - t0:.2f}–"
+                     f"{shown.samples[seg.end].t - t0:.2f} s ({', '.join(changed)}): {closest}; teach a skill from "
+                     f"it with --teach-missing")
+
+
+def _write_taught(taught, demos, force: bool) -> None:
+    from btuf_cli.document import outputs, store
+
+    for path, text, name in taught:
+        outputs.refuse(path, "the learned skill", [(d, "a demonstration") for d in demos], own=outputs.SKILL,
+                       owns=lambda p, name=name: outputs.skill_name(p) == name)
+        if path.exists() and path.read_bytes() != text.encode() and not force:
+            raise BtufError(f"{path} exists with other contents (use --force to write over it)")
+    for path, text, name in taught:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with store.locked(path):
+            store.write_atomic(path, text)
+        say(f"btuf: taught {name} from its segment: {path}")
+
+
+@command("learn")
+def learn_cmd(
+    ctx: typer.Context,
+    tree: Path = TreeArg,
+    demos: List[Path] = typer.Argument(..., help="Demonstrations of the task (JSON Lines with a facts timeline).",
+                                       metavar="DEMO…"),
+    scene: Optional[str] = SCENE_OPTION,
+    goal: Optional[List[str]] = typer.Option(None, "--goal", help="A condition the task achieves (repeatable; "
+                                             "default: what every demonstration made hold)."),
+    teach_missing: bool = typer.Option(False, "--teach-missing", help="Teach a skill from each segment no "
+                                       "skill explains (into ./skills/)."),
+    adapt: bool = typer.Option(False, "--adapt", help="Add to the existing TREE what the demonstrations show "
+                               "that it lacks (one edit)."),
+    explain: bool = typer.Option(False, "--explain", help="Print the segmentation: each segment, the skill "
+                                 "chosen, why, and the alternatives."),
+    as_json: bool = typer.Option(False, "--json", help="The segmentation and the plan as JSON on stdout."),
+    force: bool = typer.Option(False, "--force", help="Overwrite an existing tree (and taught skills)."),
+    name: Optional[str] = typer.Option(None, "--name", help="The new tree's name (default: the file's stem)."),
+    render: Optional[Path] = RenderOpt,
+):
+    """Learn a tree from demonstrations: cut each where its facts change, explain every
+    segment by a skill, and build the guided tree (or, with --adapt, add what TREE lacks)."""
+    from btuf_cli.analysis.factflow import start_facts
+    from btuf_cli.document import model, store
+    from btuf_cli.learning import demo as demofile
+    from btuf_cli.treelearning import build, explain as explaining, lesson as lessons, missing
+
+    if adapt and (name is not None or force):
+        raise BtufError("--adapt edits TREE as it is: leave out --name and --force")
+    if adapt and as_json:
+        raise BtufError("--adapt prints the new ids, as an edit does: leave out --json (--explain shows the segments)")
+    name = name or tree.stem
+    model.check_text(name, "--name")
+    inputs = [(path, "a demonstration") for path in demos]
+    read = [demofile.read(path) for path in demos]
+    for shown in read:
+        if not shown.conditions:
+            raise BtufError(f"{shown.where}: the demonstration has no facts timeline (measure it with "
+                            f"`btuf demo facts {shown.where}`)")
+    registry = _registry()
+    simulator, scene_name = lessons.origin(read, scene)
+    if simulator not in registry.entries["simulators"]:
+        raise BtufError(f"the demonstrations come from the simulator {simulator!r}, which is not installed")
+    wanted = _check_goal(registry, goal or [], read)
+    declared, _closed = start_facts(registry, simulator, scene_name)
+    lesson = lessons.study(read, registry, simulator, scene_name, wanted, declared)
+    if lesson.unexplained and not teach_missing:
+        raise _unexplained(lesson)
+    if lesson.unexplained:
+        taught = missing.teach(lesson, explaining.candidates(registry, simulator), registry)
+        _write_taught(taught, demos, force)
+        registry = _registry()  # the taught skills are installed now: learn again with them
+        lesson = lessons.study(read, registry, simulator, scene_name, wanted, declared)
+        taught_names = {n: str(p) for p, _t, n in taught}
+        for shown in lesson.shown:
+            for seg in shown.segments:
+                if seg.chosen is not None and seg.chosen.name in taught_names:
+                    seg.taught = taught_names[seg.chosen.name]
+        if lesson.unexplained:
+            raise BtufError("a taught skill does not explain the segment it was taught from", 3)
+    if adapt:
+        steps = [s for shown in lesson.shown for s in _explained_steps(shown.segments)]
+        _show(lesson, explain, as_json, tree)
+        lacking = build.lacking(store.load(tree), steps)
+        if not lacking:
+            tell(f"{tree}: unchanged (it has every action the demonstrations show)")
+            return
+        edit(ctx, tree, lambda t: build.adapt(t, registry, build.lacking(t, steps)), render, tuple(inputs))
+        return
+    lessons.conclude(lesson, registry, wanted)
+    _show(lesson, explain, as_json, tree)
+    learned = build.new_tree(name, registry, lesson)
+    create(ctx, tree, store.dumps(learned), force, inputs=tuple(inputs),
+           learned_from=[{"file": d.where, "sha256": d.sha256} for d in read])
+    tell(f"{tree}: learned {name!r} from {len(read)} demonstration(s): {len(learned.nodes)} nodes")
+    maybe_render(learned, render)
+
+
+def _explained_steps(segments) -> list:
+    from btuf_cli.treelearning.plan import Step
+
+    return [Step(s.chosen, dict(s.params), s.made_true, s, s.why) for s in segments]
+
+
+def _show(lesson, explain: bool, as_json: bool, tree: Path) -> None:
+    from btuf_cli.treelearning import report
+
+    if explain:
+        for line in report.table(lesson):
+            say(line)
+    if as_json:
+        print_json({"tree": str(tree), **report.as_json(lesson)}, ensure_ascii=False)
