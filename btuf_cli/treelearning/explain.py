@@ -107,6 +107,13 @@ def _explained(skills, before, after, measured):
     return [(skill, why) for _u, _o, skill, why in fits]
 
 
+def _closest(skills, before, after, measured) -> list[tuple[str, str]]:
+    """Why each skill does not explain a change, those that achieve some of it first."""
+    made = {(f, True) for f in after - before} | {(f, False) for f in before - after}
+    ranked = sorted(enumerate(skills), key=lambda p: (not made & {literal(t) for t in p[1].achieves}, p[0]))
+    return [(s.name, judge(s, before, after, measured)[1]) for _order, s in ranked]
+
+
 def segment(samples, cuts, skills, measured: frozenset) -> list[Segment]:
     """Cut the demonstration into explained segments (``chosen`` None where no skill explains one)."""
     facts = [samples[0].facts] + [samples[c.index].facts for c in cuts]  # facts[k]: after the k-th change
@@ -126,7 +133,7 @@ def segment(samples, cuts, skills, measured: frozenset) -> list[Segment]:
         if found is None and all(facts[j] == before for j in range(i, len(cuts) + 1)):
             break  # the changes left cancel out: they join the segment before
         if found is None:
-            refused = [(s.name, judge(s, before, facts[i], measured)[1]) for s in skills]
+            refused = _closest(skills, before, facts[i], measured)
             out.append(Segment(start, points[i], points[i], before, facts[i], refused=refused))
             i += 1
             continue

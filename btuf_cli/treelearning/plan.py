@@ -47,13 +47,17 @@ class Item:
 
 
 def goal_facts(shown: list, given: list[str]) -> list[str]:
-    """The goal: the ``given`` conditions, or those that every demonstration made hold by its end."""
+    """The goal: the ``given`` conditions (each made to hold in every demonstration), or the
+    facts that every demonstration made hold by its end."""
     if given:
         for fact in given:
-            for demo, samples, _segments in shown:
-                if fact not in samples[-1].facts:
-                    raise BtufError(f"--goal {fact}: {demo.where} ends without it (the goal must hold at the end "
-                                    f"of every demonstration)")
+            missing = [demo.where for demo, _samples, segments in shown
+                       if not any(fact in seg.made_true for seg in segments)]
+            if len(missing) == len(shown):
+                raise BtufError(f"--goal {fact}: no demonstration makes it hold")
+            if missing:
+                raise BtufError(f"--goal {fact}: {missing[0]} does not make it hold (a goal is achieved in every "
+                                f"demonstration)")
         return list(dict.fromkeys(given))
     common = None
     for _demo, samples, _segments in shown:
@@ -74,19 +78,26 @@ def steps_of(segments, goal: list[str]) -> list[Step]:
 
 
 def _achiever(skills, text: str, state: dict, depth: int):
-    """A skill that achieves ``text`` from ``state`` (prerequisites first), as steps; None if none."""
+    """A skill that achieves ``text`` from ``state`` (its own prerequisites first), as steps
+    whose effects ``state`` takes on; None if no skill can."""
     for skill in skills:
         if text in skill.achieves:
-            before = prerequisites(skills, skill, state, depth + 1)
+            trial = dict(state)
+            before = prerequisites(skills, skill, trial, depth + 1)
             if before is not None:
-                return before + [Step(skill, made_true=frozenset({literal(text)[0]} if literal(text)[1] else ()),
-                                      why=f"the world starts without {text}, which a later action requires")]
+                fact, want = literal(text)
+                step = Step(skill, made_true=frozenset({fact} if want else ()),
+                            why=f"the world starts without {text}, which a later action requires")
+                apply(trial, step)
+                state.clear()
+                state.update(trial)
+                return before + [step]
     return None
 
 
 def prerequisites(skills, skill, state: dict, depth: int = 0) -> list[Step] | None:
     """Steps that bring about the requirements of ``skill`` that ``state`` (fact → bool, as
-    far as known) says do not hold; ``state`` moves on through them."""
+    far as known) says do not hold; ``state`` moves on through them (None: no skill can)."""
     if depth > MAX_CHAIN:
         return None
     added: list[Step] = []
@@ -120,10 +131,7 @@ def with_prerequisites(skills, steps: list[Step], start: dict) -> list[Step]:
     state = dict(start)
     out: list[Step] = []
     for step in steps:
-        before = prerequisites(skills, step.skill, state) or []
-        for extra in before:
-            apply(state, extra)
-        out += before
+        out += prerequisites(skills, step.skill, state) or []
         apply(state, step)
         out.append(step)
     return out
