@@ -272,6 +272,9 @@ def _run(tree, scene, simulator, seed, gui, repeat, episodes, jobs, max_ticks, t
             summary.update({"tree": str(tree), "simulator": simulator, "scene": scene_name, "seed": seed})
             if required:
                 summary["goal_required"] = True
+            demonstrate = _demonstrate(summary, tree, world, count * repeat, required)
+            if demonstrate:
+                summary["demonstrate"] = demonstrate
             if interrupted:
                 summary["interrupted"] = True
             if world is not None and first is not None and "world_file" in first:
@@ -314,6 +317,21 @@ def _refuse_outputs(tree, scene, world, trace, snapshot, btlog, record_demo, vid
     outputs.refuse_all([(world, "the world file", outputs.WORLD), (trace, "the trace", outputs.TRACE),
                         (btlog, "the Groot2 log", outputs.BTLOG), (demo_path, "the demonstration", outputs.DEMO),
                         (snapshot, "the snapshots", None), (video, "the video", None)], inputs)
+
+
+def _demonstrate(summary: dict, tree: Path, world, runs: int, required: bool) -> str | None:
+    """For one failed run: the commands that record a demonstration where it failed and add
+    what it shows to the tree (`btuf learn --adapt`)."""
+    import shlex
+
+    failed = summary["result"] != "SUCCESS" or (required and summary.get("goal_met") is not True)
+    if runs != 1 or not failed or summary.get("interrupted"):
+        return None
+    demo = shlex.quote(f"{tree.stem}_fix.jsonl")
+    where = (f"--world {shlex.quote(str(world))}" if world is not None else
+             " ".join(shlex.quote(w) for w in ("--simulator", summary["simulator"], *(
+                 ("--scene", summary["scene"]) if summary.get("scene") else ()), "--seed", str(summary["seed"]))))
+    return f"btuf demo record {demo} {where} && btuf learn {shlex.quote(str(tree))} {demo} --adapt"
 
 
 def _run_options(simulator: str, scene: str | None, repeat: int, max_ticks: int | None, timeout: float) -> tuple:
@@ -620,6 +638,9 @@ def _print_summary(summary: dict, results: list[dict], count: int, repeat: int, 
         for suggested, why in zip(summary["suggestions"], summary.get("hints", [])):
             lines.append(f"    [bold]{markup(suggested)}[/]")
             lines.append(f"      [dim]{markup(why)}[/]")
+    if summary.get("demonstrate"):
+        lines.append(f"  {'or ' if summary.get('suggestions') else ''}show btuf what to do, and learn it into the tree:")
+        lines.append(f"    [bold]{markup(summary['demonstrate'])}[/]")
     if console is None:
         from rich.console import Console
 
