@@ -81,6 +81,8 @@ def learn_cmd(
     as_json: bool = typer.Option(False, "--json", help="The segmentation and the plan as JSON on stdout."),
     force: bool = typer.Option(False, "--force", help="Overwrite an existing tree (and taught skills)."),
     name: Optional[str] = typer.Option(None, "--name", help="The new tree's name (default: the file's stem)."),
+    plot: Optional[Path] = typer.Option(None, "--plot", metavar="PNG|SVG", help="Draw the segmented "
+                                        "demonstrations: the segments and their skills over the facts timeline."),
     render: Optional[Path] = RenderOpt,
 ):
     """Learn a tree from demonstrations: cut each where its facts change, explain every
@@ -97,6 +99,8 @@ def learn_cmd(
     name = name or tree.stem
     model.check_text(name, "--name")
     inputs = [(path, "a demonstration") for path in demos]
+    if plot is not None:
+        _check_plot(plot, tree, inputs)
     read = [demofile.read(path) for path in demos]
     for shown in read:
         if not shown.conditions:
@@ -131,6 +135,7 @@ def learn_cmd(
             tell(f"{tree}: unchanged (it has every action the demonstrations show)")
             return
         edit(ctx, tree, lambda t: build.adapt(t, registry, build.lacking(t, steps)), render, tuple(inputs))
+        _plot(lesson, plot)
         return
     lessons.conclude(lesson, registry, wanted)
     _show(lesson, explain, as_json, tree)
@@ -139,6 +144,27 @@ def learn_cmd(
            learned_from=[{"file": d.where, "sha256": d.sha256} for d in read])
     tell(f"{tree}: learned {name!r} from {len(read)} demonstration(s): {len(learned.nodes)} nodes")
     maybe_render(learned, render)
+    _plot(lesson, plot)
+
+
+def _check_plot(plot: Path, tree: Path, inputs: list) -> None:
+    from btuf_cli.document import outputs
+
+    if plot.suffix.lower() not in (".png", ".svg"):
+        raise BtufError(f"--plot {plot}: write a .png or .svg picture")
+    outputs.refuse(plot, "the picture", [(tree, "the tree"), *inputs])
+
+
+def _plot(lesson, plot: Optional[Path]) -> None:
+    if plot is None:
+        return
+    from btuf_cli.document import store
+    from btuf_cli.treelearning import picture
+
+    data = picture.picture(lesson, plot.suffix.lower().lstrip("."))
+    with store.locked(plot):
+        store.write_atomic(plot, data)
+    say(f"btuf: wrote {plot}")
 
 
 def _explained_steps(segments) -> list:
