@@ -41,7 +41,8 @@ def table(lesson) -> list[str]:
     """The segmentation as lines of text, one block per demonstration."""
     lines = []
     for s in lesson.shown:
-        lines.append(f"{printable(s.demo.where)}: {len(s.segments)} segments")
+        count = len(s.segments)
+        lines.append(f"{printable(s.demo.where)}: {count} segment{'s' if count != 1 else ''}")
         for seg in s.segments:
             start, end = _span(s.samples, seg)
             skill = seg.chosen.name if seg.chosen else "(no skill explains it)"
