@@ -48,7 +48,7 @@ from dataclasses import dataclass, field as dataclass_field
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
-DOCUMENTS = ["README.md", "docs/tutorial.md", "docs/teaching.md", "docs/robustness.md"]
+DOCUMENTS = ["README.md", "docs/tutorial.md", "docs/teaching.md", "docs/robustness.md", "docs/learning.md"]
 FINGERPRINTS = "docs/generated.json"
 
 MARKER = re.compile(r"^<!-- docs: (?P<head>[^>]*?) -->$")
