@@ -41,6 +41,13 @@ state = {"no_plugins": None, "debug": False, "registry": None}
 # Options that mean the same in the commands that start a world from a scene.
 SCENE_OPTION = typer.Option(None, "--scene", help="A scene registered by a plugin, or a scene file.")
 SEED_OPTION = typer.Option(0, "--seed", help="Seed of the world's randomization.")
+#: The options a world file also says (``--world``): given, they must agree with it.
+WORLD_SAYS = ("scene", "simulator", "seed")
+
+
+def given_options(ctx: typer.Context, names: tuple = WORLD_SAYS) -> dict:
+    """The options of ``names`` the user set on the command line (name → value)."""
+    return {name: ctx.params[name] for name in names if ctx.get_parameter_source(name).name != "DEFAULT"}
 
 
 def command_group(name: str, help: str) -> typer.Typer:

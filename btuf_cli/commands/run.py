@@ -14,7 +14,7 @@ from typing import List, Optional
 
 import typer
 
-from btuf_cli.commands.base import SEED_OPTION, command, print_json, simulator_output_to_stderr, state
+from btuf_cli.commands.base import SEED_OPTION, command, given_options, print_json, simulator_output_to_stderr, state
 from btuf_cli.errors import BtufError, SimulatorError
 from btuf_cli.text import markup, say
 
@@ -91,10 +91,10 @@ def run_cmd(
                         "(a world file holds one world)")
     _refuse_outputs(tree, scene, world, trace, snapshot, btlog, record_demo, video)
     if world is None:
-        return _run(**options, world=None, given=set())
+        return _run(**options, world=None, given={})
     from btuf_cli.document import store
 
-    given = {name for name in ("scene", "simulator", "seed") if ctx.get_parameter_source(name).name != "DEFAULT"}
+    given = given_options(ctx)
     with store.locked(store.target(world)):  # one run at a time continues a world
         return _run(**options, world=world, given=given)
 
@@ -102,7 +102,8 @@ def run_cmd(
 def _run(tree, scene, simulator, seed, gui, repeat, episodes, jobs, max_ticks, timeout, as_json, trace, snapshot,
          btlog, require_goal, check_promises, sim_option, world, given, record_demo=None, video=None, fps=10.0,
          camera="wide", varied=(None, None, None)):
-    """`run` itself; with ``world``, its lock is held and ``given`` names the options the user set."""
+    """`run` itself; with ``world``, its lock is held and ``given`` holds the options the user set
+    that the world file also says (name → value)."""
     import gc
 
     gc.enable()  # off for one-shot commands (__main__.py); physics runs are long and make cycles
@@ -177,13 +178,7 @@ def _run(tree, scene, simulator, seed, gui, repeat, episodes, jobs, max_ticks, t
         saved = worlds.read(world)
         worlds.refuse_read_only(world)
         if saved is not None:  # the world file says where it came from; options may only agree
-            if "seed" in given and seed != saved["seed"]:
-                raise BtufError(f"{world}: a world of seed {saved['seed']}, not {seed} (leave out --seed)")
-            seed = saved["seed"]
-            if "simulator" in given and simulator != saved["simulator"]:
-                raise BtufError(f"{world}: a world of simulator {saved['simulator']!r}, not {simulator!r}")
-            simulator = saved["simulator"]
-            scene = scene if "scene" in given else saved["scene"]
+            simulator, scene, seed = worlds.agree(saved, str(world), given)
     registry = load_registry(state["no_plugins"])
     warn_broken(registry)
     if simulator not in registry.entries["simulators"]:
@@ -451,7 +446,8 @@ def _write_demo(path: str, data: dict, node, tree: str, simulator: str, scene: s
         raise BtufError(f"--record-demo {node.id}: {node.name} ran only {len(report['samples'])} ticks "
                         f"(a demonstration needs {demo.MIN_SAMPLES}); no demonstration written to {path}")
     header = {"simulator": simulator, "scene": scene, "seed": seed, "bodies": report["bodies"],
-              "conditions": report.get("conditions"), "source": f"btuf run {tree} --seed {seed}: {node.id} {node.name}"}
+              "conditions": report.get("conditions"), "world_facts": report.get("world_facts"),
+              "source": f"btuf run {tree} --seed {seed}: {node.id} {node.name}"}
     store.write_atomic(Path(path), demo.dumps({k: v for k, v in header.items() if v is not None}, report["samples"]))
     say(f"btuf: recorded {len(report['samples'])} samples of {node.id} {node.name} in {path}")
 

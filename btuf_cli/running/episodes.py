@@ -174,10 +174,7 @@ def episode(spec: Spec, seed: int, registry, sim, plan, live=None, index: int | 
     from btuf_cli.running import world as worlds
 
     saved = spec.world["doc"] if spec.world else None
-    if saved is not None:
-        worlds.restore(sim, saved, spec.scene, spec.world["where"], spec.no_plugins)  # the world as the last run left it
-    else:
-        worlds.start(sim, spec.scene, seed, overrides)
+    worlds.begin(sim, saved, spec.scene, seed, spec.world and spec.world["where"], spec.no_plugins, overrides)
     compiled = compiler.build(plan, sim)
     _snapshot(sim, folder, "start.png", warned)
     took_failure = []

@@ -223,6 +223,15 @@ def read(path: Path) -> dict | None:
     return decode(store.read_text(path, "world", hint), str(path))
 
 
+def read_existing(path: Path) -> dict:
+    """The world a file holds, for a command that only reads it (it starts no new world)."""
+    doc = read(path)
+    if doc is None:
+        raise BtufError(f"--world {path}: no such world file (make one with `btuf world new {path} --scene S`, "
+                        "or run a tree with --world)")
+    return doc
+
+
 def refuse_read_only(path: Path) -> None:
     """A world file without write permission is kept as it is, like a read-only tree."""
     store.refuse_read_only(path, path, "continue or change the world")
@@ -241,6 +250,18 @@ def require(sim, simulator: str) -> None:
     if not supports(sim):
         raise BtufError(f"simulator {simulator!r} cannot save and restore its world (no save/restore); "
                         "run without --world")
+
+
+def agree(doc: dict, where: str, given: dict) -> tuple[str, str | None, int]:
+    """The simulator, scene and seed of a command that continues the world ``doc``: the
+    world file says where it came from, and the options the user gave (``given``: name →
+    value, of simulator, scene and seed) may only agree. A scene's name is compared later,
+    once it is resolved (``fits``)."""
+    if "seed" in given and given["seed"] != doc["seed"]:
+        raise BtufError(f"{where}: a world of seed {doc['seed']}, not {given['seed']} (leave out --seed)")
+    if "simulator" in given and given["simulator"] != doc["simulator"]:
+        raise BtufError(f"{where}: a world of simulator {doc['simulator']!r}, not {given['simulator']!r}")
+    return doc["simulator"], given.get("scene", doc["scene"]), doc["seed"]
 
 
 def fits(doc: dict, where: str, simulator: str, scene_name: str | None, scene_path: str | None) -> None:
@@ -325,6 +346,16 @@ def check_state(sim, doc: dict, where: str) -> None:
         raise BtufError(f"{where}: {exc}") from None
     except Exception as exc:  # noqa: BLE001 - a state the check cannot even look at is damaged
         raise BtufError(f"{where}: the simulator's saved state is damaged ({type(exc).__name__})") from None
+
+
+def begin(sim, doc: dict | None, scene_path: str | None, seed: int, where: str | None, no_plugins: bool = False,
+          overrides: dict | None = None) -> None:
+    """The world a command starts in: the one a world file holds (``doc``, read from
+    ``where``), else a new one from the scene, the seed and the ``overrides``."""
+    if doc is not None:
+        restore(sim, doc, scene_path, where, no_plugins)
+    else:
+        start(sim, scene_path, seed, overrides)
 
 
 def start(sim, scene_path: str | None, seed: int, overrides: dict | None = None) -> None:
