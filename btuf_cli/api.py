@@ -216,7 +216,9 @@ class SimulatorInterface:
                      --record-demo``): the free bodies' poses, and one sample of the robot
                      (``t``, ``position``, ``orientation``, ``gripper``, ``joints``; the README's
                      "The demonstration file"; ``facts`` with ``demo_conditions``), asked after
-                     every tick the recorded action ran.
+                     every tick the recorded action ran; with ``demo_conditions``, also once
+                     right after the reset or restore, before anything moves (``teleop_start``,
+                     ``replay_start``, the first tick), for the header's ``world_facts``.
     ``demo_conditions()``  (optional) the condition names every ``demo_sample()`` measures
                      as its ``facts`` (those that hold): the demonstration's facts timeline.
     ``replay_start(sample)``, ``replay(sample, gripper)``  replay a demonstration (optional;

@@ -151,6 +151,29 @@ def test_bad_input_exits_2_with_one_line_and_writes_nothing(tmp_path, btuf, args
     assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before
 
 
+@pytest.mark.parametrize("args, needle", [
+    (["d.jsonl", "--world", "w.json", "--vary", "obstacle.probability=0"], "--world cannot be combined with --vary"),
+    (["d.jsonl", "--world", "w.json", "--seed", "3"], "w.json: a world of seed 0, not 3 (leave out --seed)"),
+    (["d.jsonl", "--world", "w.json", "--scene", "pick_place"], "a world of scene 'pick_place_obstacle', not 'pick_place'"),
+    (["d.jsonl", "--world", "w.json", "--simulator", "null"], "w.json: a world of simulator 'pybullet', not 'null'"),
+    (["d.jsonl", "--world", "missing.json"], "--world missing.json: no such world file"),
+    (["w.json", "--world", "w.json"], "w.json: is the world file itself"),
+    (["d.jsonl", "--scene", "pick_place_obstacle", "--vary", "obstacle.probability=0..1"], "a range draws a value"),
+    (["d.jsonl", "--scene", "pick_place_obstacle", "--vary", "obstacle.probability=2"], "2 is out of range [0, 1]"),
+    (["d.jsonl", "--scene", "pick_place_obstacle", "--vary", "nope=1"], "unknown scene field 'nope'"),
+    (["d.jsonl", "--scene", "pick_place_obstacle", "--vary", "obstacle.probability"], "expected PATH=VALUE"),
+    (["d.jsonl", "--scene", "pick_place_obstacle", "--vary", "obstacle.probability=0,1"], "several values make a grid"),
+])
+def test_demo_record_refuses_a_bad_world_or_variation_and_keeps_the_world(tmp_path, btuf, args, needle):
+    btuf("world", "new", "w.json", "--scene", "pick_place_obstacle", check=0)
+    (tmp_path / "good.keys").write_text(REACH)
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    proc = btuf("demo", "record", *args, "--keys", "good.keys")
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.startswith("btuf: error:") and proc.stderr.count("\n") == 1 and needle in proc.stderr
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before
+
+
 def test_demo_commands_refuse_bad_input_without_heavy_imports(tmp_path):
     (tmp_path / "bad.keys").write_text("0 jump\n")
     heavy = ("numpy", "scipy", "movement_primitives", "pybullet", "py_trees", "matplotlib")

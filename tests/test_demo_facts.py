@@ -61,6 +61,45 @@ def test_a_damaged_timeline_is_refused_naming_the_line(change, message):
         demo.parse(data.encode(), "d.jsonl")
 
 
+def test_the_world_facts_and_the_varied_fields_read_back():
+    lines = [json.loads(line) for line in demo_text().splitlines()]
+    lines[0].update(world_facts=["Placed"], vary={"obstacle.probability": 0, "object.mass": 0.25})
+    shown = demo.parse(("\n".join(json.dumps(line) for line in lines) + "\n").encode(), "d.jsonl")
+    assert shown.world_facts == frozenset({"Placed"}) and shown.samples[0].facts == frozenset()
+    assert shown.vary == {"obstacle.probability": 0.0, "object.mass": 0.25}
+    older = demo.parse(demo_text().encode(), "d.jsonl")  # written before either field
+    assert older.world_facts is None and older.vary == {}
+    text = demo.dumps({"conditions": CONDITIONS, "world_facts": ["Placed", "Held"]}, [])
+    assert '"world_facts":["Held","Placed"]' in text  # sorted, as conditions and facts are
+
+
+@pytest.mark.parametrize("change, message", [
+    (lambda h, rows: h.update(world_facts="Held"), "header.world_facts must be a list of the header's conditions"),
+    (lambda h, rows: h.update(world_facts=[1]), "header.world_facts must be a list of the header's conditions"),
+    (lambda h, rows: h.update(world_facts=["Lifted"]), "world_facts names 'Lifted', which header.conditions does not"),
+    (lambda h, rows: h.update(world_facts=["Held", "Held"]), "header.world_facts names a condition twice"),
+    (lambda h, rows: h.update(world_facts=["Held"] * 10**5), "world_facts names 100000 conditions; header.conditions"),
+    (lambda h, rows: [h.pop("conditions"), h.update(world_facts=[])] + [r.pop("facts") for r in rows],
+     "header.world_facts without header.conditions"),
+    (lambda h, rows: h.update(vary=[["obstacle.probability", 0]]), "vary must be a table of at most 64 scene fields"),
+    (lambda h, rows: h.update(vary={f"f{i}": 0 for i in range(65)}), "vary must be a table of at most 64"),
+    (lambda h, rows: h.update(vary={"obstacle probability": 0}), "vary: 'obstacle probability' is no scene field"),
+    (lambda h, rows: h.update(vary={"obstacle.probability": "0"}), "vary.obstacle.probability: '0' is not a number"),
+    (lambda h, rows: h.update(vary={"obstacle.probability": True}), "vary.obstacle.probability: True is not a number"),
+    (lambda h, rows: h.update(vary={"obstacle.probability": float("nan")}), "vary.obstacle.probability: not a finite"),
+])
+def test_bad_world_facts_or_varied_fields_are_refused_naming_the_field(tmp_path, change, message):
+    lines = [json.loads(line) for line in demo_text().splitlines()]
+    change(lines[0], lines[1:])
+    data = "\n".join(json.dumps(line) for line in lines) + "\n"
+    with pytest.raises(BtufError, match=message):
+        demo.parse(data.encode(), "d.jsonl")
+    (tmp_path / "d.jsonl").write_text(data)
+    code, out, err = run_btuf("demo", "show", tmp_path / "d.jsonl", "-o", tmp_path / "d.png")
+    assert code == 2 and out == "" and err.startswith("btuf: error:") and err.count("\n") == 1, err
+    assert not (tmp_path / "d.png").exists()
+
+
 def test_demo_facts_refuses_bad_input_in_one_line(tmp_path):
     (tmp_path / "bad.jsonl").write_text('{"format": "btuf-demo", "version": 1}\n{"t": 0, "posi')
     good = tmp_path / "good.jsonl"
@@ -68,7 +107,12 @@ def test_demo_facts_refuses_bad_input_in_one_line(tmp_path):
     before = good.read_bytes()
     (tmp_path / "read-only.jsonl").write_bytes(before)
     (tmp_path / "read-only.jsonl").chmod(0o444)
+    assert run_btuf("world", "new", tmp_path / "w.json", "--scene", "pick_place")[0] == 0
+    world = (tmp_path / "w.json").read_bytes()
     for args, message in (
+        (["demo", "facts", good, "--world", tmp_path / "w.json", "--seed", "5"], "a world of seed 0, not 5"),
+        (["demo", "facts", good, "--world", tmp_path / "w.json", "--scene", "pick_place_obstacle"],
+         "a world of scene 'pick_place', not 'pick_place_obstacle'"),
         (["demo", "facts", tmp_path / "bad.jsonl"], "truncated"),
         (["demo", "facts", tmp_path / "missing.jsonl"], "missing.jsonl"),
         (["demo", "facts", good, "--scene", "no_such_scene"], "no_such_scene"),
@@ -80,6 +124,7 @@ def test_demo_facts_refuses_bad_input_in_one_line(tmp_path):
         assert err.count("\n") == 1 and err.startswith("btuf: error:") and message in err, err
         assert out == ""
     assert good.read_bytes() == before == (tmp_path / "read-only.jsonl").read_bytes()
+    assert (tmp_path / "w.json").read_bytes() == world
 
 
 def changes(samples) -> list:
@@ -101,11 +146,12 @@ def test_recorded_then_replayed_demonstrations_give_the_same_facts(tmp_path):
     assert code == 0, err
     recorded = demo.read(tmp_path / "pip.jsonl")
     assert "ObjectPlacedOnTable" in recorded.conditions and len(recorded.conditions) == 7
+    assert "ArmBlockedByTable" in recorded.world_facts and "ArmBlockedByTable" not in recorded.samples[0].facts
     shown = changes(recorded.samples)
     assert shown[0] == ["ObstacleRemoved"]
     assert shown[-1] == ["ObjectInspectedWhileLiftedFromTable", "ObjectPlacedOnTable", "ObstacleRemoved"]
     lines = [json.loads(line) for line in (tmp_path / "pip.jsonl").read_text().splitlines()]
-    del lines[0]["conditions"]
+    del lines[0]["conditions"], lines[0]["world_facts"]  # as if recorded elsewhere: no timeline
     for row in lines[1:]:
         del row["facts"]
     (tmp_path / "bare.jsonl").write_text("".join(json.dumps(line) + "\n" for line in lines))
@@ -118,6 +164,8 @@ def test_recorded_then_replayed_demonstrations_give_the_same_facts(tmp_path):
         assert out.strip() == str(tmp_path / f"{name}.jsonl")
         replayed = demo.read(tmp_path / f"{name}.jsonl")
         assert changes(replayed.samples) == shown, name
+        # measured after the reset, before the replay put the arm at the first sample
+        assert replayed.world_facts == {"ArmBlockedByTable", "ObstacleRemoved"}, name
         assert replayed.header["scene"] == "pick_place" and "facts measured by btuf demo facts" in \
             replayed.header["source"]
 
@@ -135,6 +183,7 @@ def test_the_root_records_the_whole_run_as_one_demonstration(tmp_path):
     ticks = json.loads(out)["ticks"]
     task = demo.read(tmp_path / "task.jsonl")
     assert len(task.samples) == ticks and "R0" in task.header["source"]
+    assert task.world_facts == {"ArmBlockedByTable", "ObstacleRemoved"}  # before the first tick
     facts = changes(task.samples)
     assert facts[0] == ["ArmBlockedByTable", "ObstacleRemoved"]
     assert facts[-1] == ["ObjectInspectedWhileLiftedFromTable", "ObjectPlacedOnTable", "ObstacleRemoved"]

@@ -11,11 +11,12 @@ from __future__ import annotations
 import os
 import sys
 from pathlib import Path
-from typing import Optional
+from typing import List, Optional
 
 import typer
 
-from btuf_cli.commands.base import SCENE_OPTION, SEED_OPTION, command, command_group, simulator_output_to_stderr, state
+from btuf_cli.commands.base import (SCENE_OPTION, SEED_OPTION, command, command_group, given_options,
+                                   simulator_output_to_stderr, state)
 from btuf_cli.errors import BtufError
 from btuf_cli.text import say
 
@@ -28,6 +29,7 @@ DEMO = typer.Argument(..., help="The demonstration file (JSON Lines; see the REA
 
 @command("record", on=demo_app)
 def record_cmd(
+    ctx: typer.Context,
     path: Path = DEMO,
     scene: Optional[str] = SCENE_OPTION,
     seed: int = SEED_OPTION,
@@ -35,6 +37,10 @@ def record_cmd(
     keys_file: Optional[Path] = typer.Option(None, "--keys", metavar="FILE", help="A key script (timed key "
                                              "presses, see the README): headless, unless --gui is given too."),
     gui: bool = typer.Option(False, "--gui", help="Open the window also when a key script drives the session."),
+    world: Optional[Path] = typer.Option(None, "--world", metavar="FILE", help="Start in the world a world file "
+                                         "holds (its scene and seed), not in a fresh scene; the file is only read."),
+    vary: Optional[List[str]] = typer.Option(None, "--vary", metavar="PATH=VALUE", help="Set a scene field, as "
+                                             "`btuf run --vary` does (one value); repeatable."),
 ):
     """Record a demonstration: teleoperate the arm from the keyboard in the simulator's window
     (the window lists the keys), or play a key script; `enter` finishes and writes DEMO."""
@@ -42,8 +48,10 @@ def record_cmd(
     from btuf_cli.learning import demo, keys, teleop
 
     script = None
-    inputs = [(keys_file, "the key script")] if keys_file is not None else []
+    inputs = [(keys_file, "the key script"), (world, "the world file")]
     outputs.refuse(path, "the demonstration", inputs + outputs.scene_file(scene), own=outputs.DEMO)
+    if world is not None and vary:
+        raise BtufError("--world cannot be combined with --vary (a world file holds one world)")
     if keys_file is not None:
         script = keys.Script(keys.read(keys_file))
     window = gui or script is None
@@ -51,18 +59,31 @@ def record_cmd(
         raise BtufError("teleoperating from the keyboard needs the window, and DISPLAY is not set "
                         "(give a key script with --keys FILE to record headless)")
     from btuf_cli.plugins.registry import load_registry, warn_broken
+    from btuf_cli.running import world as worlds
     from btuf_cli.running.episodes import make_world, release, resolve_scene
 
+    saved = worlds.read_existing(world) if world is not None else None
+    if saved is not None:
+        simulator, scene, seed = worlds.agree(saved, str(world), given_options(ctx))
     registry = load_registry(state["no_plugins"])
     warn_broken(registry)
     if simulator not in registry.entries["simulators"]:
         make_world(registry, simulator, False)  # raises the explained error
     name, scene_path = resolve_scene(registry, simulator, scene)
+    if saved is not None:
+        worlds.fits(saved, str(world), simulator, name, scene_path)
+    overrides = None
+    if vary:
+        from btuf_cli.sweeps import variation
+
+        overrides = variation.fixed(vary, registry, simulator, scene_path)
     with simulator_output_to_stderr():
         sim = make_world(registry, simulator, window)
         try:
             teleop.require(sim, simulator, keyboard=script is None)
-            sim.reset(scene_path, seed)
+            if saved is not None:
+                worlds.require(sim, simulator)
+            worlds.begin(sim, saved, scene_path, seed, world and str(world), state["no_plugins"], overrides)
             if window:
                 say("btuf: teleoperating in the window; its text lists the keys (enter: finish)")
             took = teleop.session(sim, script, pace=window)
@@ -75,8 +96,11 @@ def record_cmd(
         raise BtufError(f"the recording holds only {len(samples)} ticks (a demonstration needs {demo.MIN_SAMPLES}); "
                         f"no demonstration written to {path}")
     how = f"--keys {keys_file}" if script is not None else "from the keyboard"
+    where = (f" --world {world}" if world is not None else "") + f" --seed {seed}"
+    where += "".join(f" --vary {field}={value:g}" for field, value in (overrides or {}).items())
     header = {"simulator": simulator, "scene": name, "seed": seed, "bodies": took["bodies"],
-              "conditions": took["conditions"], "source": f"btuf demo record {how} --seed {seed}"}
+              "conditions": took["conditions"], "world_facts": took["world_facts"], "vary": overrides,
+              "source": f"btuf demo record {how}{where}"}
     with store.locked(path):
         store.write_atomic(path, demo.dumps({k: v for k, v in header.items() if v is not None}, samples))
     say(f"btuf: recorded {len(samples)} samples ({len(samples) * sim.tick_period:.1f} s) in {path}")
@@ -85,6 +109,7 @@ def record_cmd(
 
 @command("facts", on=demo_app)
 def facts_cmd(
+    ctx: typer.Context,
     path: Path = DEMO,
     scene: Optional[str] = SCENE_OPTION,
     seed: Optional[int] = typer.Option(None, "--seed", help="The scene's seed (default: the demonstration's, else 0)."),
@@ -96,7 +121,7 @@ def facts_cmd(
     """Replay a demonstration in the simulator (joint targets through motor control, as a
     learned skill moves) and add its facts timeline: at every sample, which conditions hold."""
     from btuf_cli.document import outputs, store
-    from btuf_cli.learning import demo, replay
+    from btuf_cli.learning import demo, replay, timeline
 
     out = path if output is None else output
     # DEMO itself is the default output: a demonstration over a demonstration, its own kind
@@ -110,17 +135,17 @@ def facts_cmd(
     from btuf_cli.running import world as worlds
     from btuf_cli.running.episodes import make_world, release, resolve_scene
 
-    saved = worlds.read(world) if world is not None else None
-    if world is not None and saved is None:
-        raise BtufError(f"--world {world}: no such world file (run a tree with --world first)")
+    saved = worlds.read_existing(world) if world is not None else None
+    if saved is not None:
+        _, scene, seed = worlds.agree(saved, str(world), given_options(ctx, ("scene", "seed")))
     registry = load_registry(state["no_plugins"])
     warn_broken(registry)
     if simulator not in registry.entries["simulators"]:
         make_world(registry, simulator, False)  # raises the explained error
-    wanted = scene or (saved["scene"] if saved else shown.header.get("scene"))
+    wanted = scene or shown.header.get("scene")
     name, scene_path = resolve_scene(registry, simulator, wanted if isinstance(wanted, str) else None)
     if seed is None:
-        seed = saved["seed"] if saved else shown.header.get("seed", 0)
+        seed = shown.header.get("seed", 0)
         seed = seed if isinstance(seed, int) and not isinstance(seed, bool) else 0
     if saved is not None:
         worlds.fits(saved, str(world), simulator, name, scene_path)
@@ -129,19 +154,19 @@ def facts_cmd(
         try:
             replay.require(sim, simulator)
             if saved is not None:
-                worlds.restore(sim, saved, scene_path, str(world))
-            else:
-                sim.reset(scene_path, seed)
+                worlds.require(sim, simulator)
+            worlds.begin(sim, saved, scene_path, seed, world and str(world), state["no_plugins"])
+            began = timeline.holding(sim)  # before the replay places the arm at the first sample
             samples = replay.replay(sim, shown)
             conditions = sorted(sim.demo_conditions())
         finally:
             release(sim)
-    header = {k: v for k, v in shown.header.items() if k not in ("format", "version")}
+    header = {k: v for k, v in shown.header.items() if k not in ("format", "version", "vary")}
     where = f"scene {name}, seed {seed}" + (f", world {world}" if world is not None else "")
     was = f" (recorded in scene {header['scene']})" if header.get("scene") not in (None, name) else ""
     source = header.get("source") if isinstance(header.get("source"), str) else "a demonstration"
-    # The timeline belongs to the world it was measured in: the header names that one.
-    header.update(scene=name, seed=seed, conditions=conditions,
+    # The timeline belongs to the world it was measured in: the header names that one (not varied).
+    header.update(scene=name, seed=seed, conditions=conditions, world_facts=began,
                   source=f"{source}{was}; facts measured by btuf demo facts in {where}")
     with store.locked(store.target(out)):  # a link to DEMO stays a link
         store.write_atomic(store.target(out), demo.dumps(header, samples))

@@ -10,6 +10,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -44,13 +45,17 @@ class Demo:
     sha256: str = ""
     bodies: dict = field(default_factory=dict)  # name → {"position": [...], "orientation": [...]} at the start
     conditions: tuple = ()  # the conditions measured at every sample (timeline.py); empty: none
+    world_facts: frozenset | None = None  # those that held as the world began (timeline.py); None: not said
+    vary: dict = field(default_factory=dict)  # scene field → the value it was set to (``--vary``); empty: none
 
 
 HEADER = ("format", "version")
-HEADER_OPTIONAL = ("simulator", "scene", "seed", "bodies", "source", "conditions")
+HEADER_OPTIONAL = ("simulator", "scene", "seed", "bodies", "source", "conditions", "world_facts", "vary")
 SAMPLE = ("t", "position", "orientation")
 SAMPLE_OPTIONAL = ("gripper", "joints", "facts")
 POSE = ("position", "orientation")
+VARIED = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*\Z")  # a scene field's path
+MAX_VARIED = 64  # scene fields set at once (a scene has a few dozen)
 
 
 def _unit(q: tuple, at: str) -> tuple:
@@ -85,6 +90,16 @@ def _header(item, where: str, number: int) -> dict:
     if not isinstance(bodies, dict):
         raise BtufError(f"{at}: bodies: {schema.shown(bodies)} is not a table of body poses")
     return {name: _pose(pose, f"{at}: bodies.{schema.said(name)}") for name, pose in sorted(bodies.items())}
+
+
+def _vary(value, at: str) -> dict:
+    """The header's ``vary``: the scene fields the world was varied by, {path: number}."""
+    if not isinstance(value, dict) or len(value) > MAX_VARIED:
+        raise BtufError(f"{at}: vary must be a table of at most {MAX_VARIED} scene fields and their values")
+    for path in value:
+        if not VARIED.match(path):
+            raise BtufError(f"{at}: vary: {schema.shown(path)} is no scene field's path")
+    return {path: schema.number(number, f"{at}: vary.{path}") for path, number in value.items()}
 
 
 def _sample(row, at: str, conditions: tuple) -> Sample:
@@ -124,6 +139,8 @@ def parse(data: bytes, where: str) -> Demo:
     number, header = rows[0]
     bodies = _header(header, where, number)
     conditions = timeline.conditions_of(header, where)
+    world_facts = timeline.world_facts_of(header, conditions, where)
+    vary = _vary(header.get("vary", {}), f"{where} line {number}")
     samples = []
     for number, row in rows[1:]:
         at = f"{where} line {number}"
@@ -133,7 +150,7 @@ def parse(data: bytes, where: str) -> Demo:
         samples.append(sample)
     if len(samples) < MIN_SAMPLES:
         raise BtufError(f"{where}: too few samples ({len(samples)}; a demonstration needs at least {MIN_SAMPLES})")
-    return Demo(where, header, tuple(samples), hashlib.sha256(data).hexdigest(), bodies, conditions)
+    return Demo(where, header, tuple(samples), hashlib.sha256(data).hexdigest(), bodies, conditions, world_facts, vary)
 
 
 def read(path: Path) -> Demo:
@@ -147,6 +164,8 @@ def _round(v: float) -> float:
 def dumps(header: dict, samples: list[dict]) -> str:
     """The file's text: the header, then one sample per line (numbers to 9 digits)."""
     head = {"format": FORMAT, "version": VERSION, **header}
+    if "world_facts" in head:
+        head["world_facts"] = sorted(head["world_facts"])
     if "bodies" in head:
         head["bodies"] = {name: {k: [_round(v) for v in values] for k, values in pose.items()}
                           for name, pose in head["bodies"].items()}

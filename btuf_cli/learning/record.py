@@ -4,6 +4,8 @@
 The simulator offers the samples (optional methods, see ``SimulatorInterface`` in
 btuf_cli/api.py): ``demo_bodies()`` when the action starts, and ``demo_sample()`` after
 every tick in which it ran, the last one included. Only the action's first run is recorded.
+Recording the root (the whole run) also notes the conditions that hold before the first
+tick (the header's ``world_facts``): the world the task began in.
 """
 
 from __future__ import annotations
@@ -39,6 +41,11 @@ class Recorder:
         self.samples: list[dict] = []
         self.bodies: dict | None = None
         self.result: str | None = None  # "SUCCESS" or "FAILURE" once the action finished
+        self.world_facts = None  # the root's recording: the conditions that held before the first tick
+        if node == compiled.tree.root:
+            from btuf_cli.learning import timeline
+
+            self.world_facts = timeline.holding(sim)
 
     def __call__(self, tick, final=False):
         if self.result is not None:
@@ -57,4 +64,4 @@ class Recorder:
         from btuf_cli.learning import timeline
 
         return {"samples": self.samples, "bodies": self.bodies or {}, "result": self.result,
-                "conditions": timeline.measured(self.sim)}
+                "conditions": timeline.measured(self.sim), "world_facts": self.world_facts}

@@ -38,9 +38,11 @@ def session(sim, script=None, pace: bool = False) -> dict:
     """Run a session on a reset simulator until ``enter``: from ``script`` (a ``keys.Script``)
     or, without one, from the window's keyboard. Returns the last recording:
     {"samples": [...], "bodies": {...}, "seconds": session length, "conditions": the
-    simulator's conditions its samples' facts are measured over (or None)}."""
+    simulator's conditions its samples' facts are measured over (or None), "world_facts":
+    those that held before the session put the arm at home (or None)}."""
     show = getattr(sim, "teleop_text", None)
     show = show if callable(show) else None
+    began = timeline.holding(sim)  # the world's own start, not the session's
     sim.teleop_start()
     t0, wall0 = sim.time, clock.monotonic()
     recording, samples, bodies = False, [], {}
@@ -76,4 +78,5 @@ def session(sim, script=None, pace: bool = False) -> dict:
             ahead = (sim.time - t0) - (clock.monotonic() - wall0)
             if ahead > 0:
                 clock.sleep(ahead)
-    return {"samples": samples, "bodies": bodies, "seconds": sim.time - t0, "conditions": timeline.measured(sim)}
+    return {"samples": samples, "bodies": bodies, "seconds": sim.time - t0, "conditions": timeline.measured(sim),
+            "world_facts": began}

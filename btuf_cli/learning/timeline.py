@@ -4,7 +4,9 @@ conditions hold (what learning segments a demonstration by).
 In the file it is two optional fields: the header's ``conditions`` (the names the
 simulator measured, sorted) and each sample's ``facts`` (those of them that held after
 that tick). A demonstration without them has no timeline; one with ``conditions`` has a
-``facts`` list in every sample. Pure Python.
+``facts`` list in every sample. The optional header field ``world_facts`` says which of
+them held in the world as it began, before the demonstration moved anything (a
+teleoperated one starts with the arm already at home). Pure Python.
 """
 
 from __future__ import annotations
@@ -37,17 +39,40 @@ def facts_of(row: dict, conditions: tuple, at: str):
         if "facts" in row:
             raise BtufError(f"{at}: facts without header.conditions (which conditions were measured?)")
         return None
-    facts = row.get("facts")
-    if not isinstance(facts, list) or not all(isinstance(f, str) for f in facts):
-        raise BtufError(f"{at}: a sample needs its facts: a list of the header's conditions that hold")
-    if len(facts) > len(conditions):  # checked first: the list may be of any length
-        raise BtufError(f"{at}: facts names {len(facts)} conditions; header.conditions lists {len(conditions)}")
-    if len(set(facts)) != len(facts):
-        raise BtufError(f"{at}: facts names a condition twice")
-    unknown = sorted(set(facts) - set(conditions))
+    return _names(row.get("facts"), conditions, f"{at}: facts",
+                  f"{at}: a sample needs its facts: a list of the header's conditions that hold")
+
+
+def _names(names, conditions: tuple, field: str, wrong: str) -> frozenset:
+    """A list of some of ``conditions``, each named once, as a frozenset."""
+    if not isinstance(names, list) or not all(isinstance(f, str) for f in names):
+        raise BtufError(wrong)
+    if len(names) > len(conditions):  # checked first: the list may be of any length
+        raise BtufError(f"{field} names {len(names)} conditions; header.conditions lists {len(conditions)}")
+    if len(set(names)) != len(names):
+        raise BtufError(f"{field} names a condition twice")
+    unknown = sorted(set(names) - set(conditions))
     if unknown:
-        raise BtufError(f"{at}: facts names {unknown[0]!r}, which header.conditions does not list")
-    return frozenset(facts)
+        raise BtufError(f"{field} names {unknown[0]!r}, which header.conditions does not list")
+    return frozenset(names)
+
+
+def world_facts_of(header: dict, conditions: tuple, where: str):
+    """The header's ``world_facts`` as a frozenset, or None where the file has none."""
+    if "world_facts" not in header:
+        return None
+    if not conditions:
+        raise BtufError(f"{where}: header.world_facts without header.conditions (which conditions were measured?)")
+    return _names(header["world_facts"], conditions, f"{where}: header.world_facts",
+                  f"{where}: header.world_facts must be a list of the header's conditions that held")
+
+
+def holding(sim) -> list | None:
+    """The simulator's conditions that hold now (sorted names), or None where it measures
+    none: asked right after a reset or a restore, the world's start."""
+    if measured(sim) is None:
+        return None
+    return sorted(sim.demo_sample().get("facts", []))
 
 
 def measured(sim) -> list | None:

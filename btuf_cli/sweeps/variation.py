@@ -131,3 +131,16 @@ def check(variation: Variation, registry, simulator: str, scene_path: str | None
         return
     for cell in variation.cells():  # one sample episode per cell: bounds and disturbances
         check_overrides(scene_path, variation.overrides(0, cell) or {})
+
+
+def fixed(vary: list[str], registry, simulator: str, scene_path: str | None) -> dict:
+    """The scene overrides of ``--vary PATH=VALUE`` for a command that starts one world,
+    not episodes (``btuf demo record``): parsed and checked as ``run`` checks them."""
+    variables, _ = simulator_offers(registry, simulator)
+    variation = parse(vary, None, None, variables, simulator)
+    if variation.ranges:
+        path, low, high = variation.ranges[0]
+        raise BtufError(f"--vary {path}={low:g}..{high:g}: a range draws a value per episode, and this is one "
+                        f"world; give one value (--vary {path}=VALUE)")
+    check(variation, registry, simulator, scene_path)
+    return dict(variation.fixed)
