@@ -1,4 +1,4 @@
-"""The key scripts in tests/demos/ recorded in real headless PyBullet (slow): each shows a
+"""The key scripts in examples/ that show whole tasks, recorded in real headless PyBullet (slow): each shows a
 task, and its facts timeline says the task was done in the right order. They guard the
 scripts against changes of the physics, the scenes and the facts."""
 
@@ -14,7 +14,7 @@ from btuf_testing import build_phase2, run_btuf
 
 pytestmark = pytest.mark.slow
 
-DEMOS = Path(__file__).resolve().parent / "demos"
+DEMOS = Path(__file__).resolve().parent.parent / "examples"
 PICK = ["ObjectReachedWithArm", "ObjectGraspedWithGripper", "ObjectLiftedFromTable",
         "ObjectInspectedWhileLiftedFromTable", "ObjectPlacedOnTable"]
 DONE = {"ObjectPlacedOnTable", "ObjectInspectedWhileLiftedFromTable"}
@@ -80,7 +80,7 @@ def test_the_thesis_loop_a_push_recorded_in_the_failed_runs_world(tmp_path):
     code, out, err = run_btuf("run", tree, "--scene", "pick_place_obstacle", "--seed", "0", "--world", world, "--json")
     assert code == 1 and json.loads(out)["failed_node"] == "a2", err  # the reach, stopped at the obstacle
     saved = world.read_bytes()
-    shown = record(tmp_path / "push.jsonl", "push_from_world.keys", "--world", world)
+    shown = record(tmp_path / "push.jsonl", "push.keys", "--world", world)
     assert world.read_bytes() == saved  # only read
     assert shown.header["scene"] == "pick_place_obstacle" and "--world" in shown.header["source"]
     assert shown.world_facts == frozenset()  # the failed run's reset left the arm at home, the obstacle in place
