@@ -132,3 +132,13 @@ def test_a_skill_the_library_lacks_is_taught_from_its_segment(tmp_path):
     first = skill.read_bytes(), (tmp_path / "grasp.toml").read_bytes()
     btuf(tmp_path, "learn", "grasp.toml", "grasp.jsonl", "--teach-missing", "--force")
     assert (skill.read_bytes(), (tmp_path / "grasp.toml").read_bytes()) == first
+
+
+def test_a_demonstration_without_timeline_or_joints_is_replayed_to_learn(shown, tmp_path):
+    lines = (shown / "pip.jsonl").read_text().splitlines()
+    header = {k: v for k, v in json.loads(lines[0]).items() if k not in ("conditions", "world_facts")}
+    rows = [{k: v for k, v in json.loads(line).items() if k not in ("facts", "joints")} for line in lines[1:]]
+    (tmp_path / "bare.jsonl").write_text("\n".join(json.dumps(x) for x in [header, *rows]) + "\n")
+    proc = btuf(tmp_path, "learn", "pip.toml", "bare.jsonl")
+    assert "replaying it in pick_place" in proc.stderr
+    assert (tmp_path / "pip.toml").read_bytes() == (shown / "pip.toml").read_bytes()

@@ -121,7 +121,7 @@ def facts_cmd(
     """Replay a demonstration in the simulator (joint targets through motor control, as a
     learned skill moves) and add its facts timeline: at every sample, which conditions hold."""
     from btuf_cli.document import outputs, store
-    from btuf_cli.learning import demo, replay, timeline
+    from btuf_cli.learning import demo, replay
 
     out = path if output is None else output
     # DEMO itself is the default output: a demonstration over a demonstration, its own kind
@@ -150,24 +150,8 @@ def facts_cmd(
     if saved is not None:
         worlds.fits(saved, str(world), simulator, name, scene_path)
     with simulator_output_to_stderr():
-        sim = make_world(registry, simulator, False)
-        try:
-            replay.require(sim, simulator)
-            if saved is not None:
-                worlds.require(sim, simulator)
-            worlds.begin(sim, saved, scene_path, seed, world and str(world), state["no_plugins"])
-            began = timeline.holding(sim)  # before the replay places the arm at the first sample
-            samples = replay.replay(sim, shown)
-            conditions = sorted(sim.demo_conditions())
-        finally:
-            release(sim)
-    header = {k: v for k, v in shown.header.items() if k not in ("format", "version", "vary")}
-    where = f"scene {name}, seed {seed}" + (f", world {world}" if world is not None else "")
-    was = f" (recorded in scene {header['scene']})" if header.get("scene") not in (None, name) else ""
-    source = header.get("source") if isinstance(header.get("source"), str) else "a demonstration"
-    # The timeline belongs to the world it was measured in: the header names that one (not varied).
-    header.update(scene=name, seed=seed, conditions=conditions, world_facts=began,
-                  source=f"{source}{was}; facts measured by btuf demo facts in {where}")
+        header, samples = replay.measured(registry, shown, simulator, (name, scene_path), seed, saved,
+                                          world and str(world), state["no_plugins"])
     with store.locked(store.target(out)):  # a link to DEMO stays a link
         store.write_atomic(store.target(out), demo.dumps(header, samples))
     changes = sum(a["facts"] != b["facts"] for a, b in zip(samples, samples[1:]))

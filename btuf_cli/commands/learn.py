@@ -70,6 +70,8 @@ def learn_cmd(
     demos: List[Path] = typer.Argument(..., help="Demonstrations of the task (JSON Lines with a facts timeline).",
                                        metavar="DEMO…"),
     scene: Optional[str] = SCENE_OPTION,
+    world: Optional[Path] = typer.Option(None, "--world", metavar="FILE", help="Measure the facts of a "
+                                         "demonstration without a timeline in the world a world file holds."),
     goal: Optional[List[str]] = typer.Option(None, "--goal", help="A condition the task achieves (repeatable; "
                                              "default: what every demonstration made hold)."),
     teach_missing: bool = typer.Option(False, "--teach-missing", help="Teach a skill from each segment no "
@@ -98,18 +100,15 @@ def learn_cmd(
         raise BtufError("--adapt prints the new ids, as an edit does: leave out --json (--explain shows the segments)")
     name = name or tree.stem
     model.check_text(name, "--name")
-    inputs = [(path, "a demonstration") for path in demos]
+    inputs = [(path, "a demonstration") for path in demos] + ([(world, "the world file")] if world else [])
     if plot is not None:
         _check_plot(plot, tree, inputs)
     read = [demofile.read(path) for path in demos]
-    for shown in read:
-        if not shown.conditions:
-            raise BtufError(f"{shown.where}: the demonstration has no facts timeline (measure it with "
-                            f"`btuf demo facts {shown.where}`)")
     registry = _registry()
     simulator, scene_name = lessons.origin(read, scene)
     if simulator not in registry.entries["simulators"]:
         raise BtufError(f"the demonstrations come from the simulator {simulator!r}, which is not installed")
+    read = _with_timelines(read, registry, simulator, scene_name, world)
     wanted = _check_goal(registry, goal or [], read)
     declared, _closed = start_facts(registry, simulator, scene_name)
     lesson = lessons.study(read, registry, simulator, scene_name, wanted, declared)
@@ -165,6 +164,40 @@ def _plot(lesson, plot: Optional[Path]) -> None:
     with store.locked(plot):
         store.write_atomic(plot, data)
     say(f"btuf: wrote {plot}")
+
+
+def _with_timelines(read: list, registry, simulator: str, scene: Optional[str], world: Optional[Path]) -> list:
+    """The demonstrations, each one without a facts timeline replayed in the simulator to
+    measure it (as `btuf demo facts` does; from the hand's poses by inverse kinematics
+    where it has no joint positions), in the world file's world where one is given."""
+    if all(shown.conditions for shown in read):
+        return read
+    import dataclasses
+
+    from btuf_cli.commands.base import simulator_output_to_stderr
+    from btuf_cli.learning import demo as demofile, replay
+    from btuf_cli.running import world as worlds
+    from btuf_cli.running.episodes import resolve_scene
+
+    saved = worlds.read_existing(world) if world is not None else None
+    if saved is not None and scene is None:
+        scene = saved.get("scene")
+    name, scene_path = resolve_scene(registry, simulator, scene)
+    if saved is not None:
+        worlds.fits(saved, str(world), simulator, name, scene_path)
+    out = []
+    for shown in read:
+        if not shown.conditions:
+            seed = saved["seed"] if saved is not None else shown.header.get("seed", 0)
+            seed = seed if isinstance(seed, int) and not isinstance(seed, bool) else 0
+            say(f"btuf: {shown.where} has no facts timeline: replaying it in {name} (seed {seed}) to measure it")
+            with simulator_output_to_stderr():
+                header, samples = replay.measured(registry, shown, simulator, (name, scene_path), seed, saved,
+                                                  world and str(world), state["no_plugins"])
+            measured = demofile.parse(demofile.dumps(header, samples).encode(), shown.where)
+            shown = dataclasses.replace(measured, sha256=shown.sha256)  # the history names the file as given
+        out.append(shown)
+    return out
 
 
 def _explained_steps(segments) -> list:

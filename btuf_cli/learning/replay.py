@@ -50,3 +50,34 @@ def replay(sim, demo) -> list[dict]:
             sim.step()
         out.append({**row, "facts": sim.demo_sample()["facts"]})
     return out
+
+
+def measured(registry, shown, simulator: str, scene: tuple, seed: int, saved=None, world: str | None = None,
+             no_plugins: bool = False) -> tuple[dict, list[dict]]:
+    """``shown`` replayed in a new world of ``scene`` (name, path) and ``seed``, or in the world
+    file ``saved`` (read from ``world``): the header and samples of the demonstration with its
+    facts timeline, ``world_facts`` measured before the replay placed the arm."""
+    from btuf_cli.learning import timeline
+    from btuf_cli.running import world as worlds
+    from btuf_cli.running.episodes import make_world, release
+
+    name, scene_path = scene
+    sim = make_world(registry, simulator, False)
+    try:
+        require(sim, simulator)
+        if saved is not None:
+            worlds.require(sim, simulator)
+        worlds.begin(sim, saved, scene_path, seed, world, no_plugins)
+        began = timeline.holding(sim)  # before the replay places the arm at the first sample
+        samples = replay(sim, shown)
+        conditions = sorted(sim.demo_conditions())
+    finally:
+        release(sim)
+    header = {k: v for k, v in shown.header.items() if k not in ("format", "version", "vary")}
+    where = f"scene {name}, seed {seed}" + (f", world {world}" if world is not None else "")
+    was = f" (recorded in scene {header['scene']})" if header.get("scene") not in (None, name) else ""
+    source = header.get("source") if isinstance(header.get("source"), str) else "a demonstration"
+    # The timeline belongs to the world it was measured in: the header names that one (not varied).
+    header.update(scene=name, seed=seed, conditions=conditions, world_facts=began,
+                  source=f"{source}{was}; facts measured by btuf demo facts in {where}")
+    return header, samples
