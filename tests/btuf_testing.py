@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import os
 import shutil
+import subprocess
 import sys
 import textwrap
 from pathlib import Path
@@ -37,6 +39,16 @@ def teach_reaches(btuf, folder, demo: str, names: dict[str, str]) -> None:
         btuf(folder, "new", f"{frame}.toml", "--from", "p2.toml")
         btuf(folder, "remove", f"{frame}.toml", "a2")
         btuf(folder, "add-action", f"{frame}.toml", name, "--at", "1")
+
+
+def btuf_subprocess(cwd, *args, check=0, env=None):
+    """One command line through the installed console script in ``cwd``; its exit code is
+    checked unless ``check`` is None."""
+    proc = subprocess.run([btuf_executable(), *map(str, args)], cwd=cwd, capture_output=True, text=True,
+                          env=env or dict(os.environ))
+    if check is not None:
+        assert proc.returncode == check, (args, proc.stdout, proc.stderr)
+    return proc
 
 
 def btuf_executable() -> str:

@@ -9,7 +9,7 @@ import json
 import pytest
 
 from btuf_testing import run_btuf
-from learnkit import CUBE, HOME, PICK_INSPECT_PLACE, PUSH, G, I, L, O, P, R, write
+from learnkit import HOME, PICK_INSPECT_PLACE, PUSH, G, I, L, O, P, R, write
 
 from btuf_cli.learning import demo as demofile
 from btuf_cli.treelearning import segments

@@ -5,25 +5,18 @@
 from __future__ import annotations
 
 import json
-import os
-import subprocess
 from pathlib import Path
 
 import pytest
 
-from btuf_testing import btuf_executable
+from btuf_testing import btuf_subprocess
 
 pytestmark = pytest.mark.slow
 REPO = Path(__file__).resolve().parent.parent
 KEYS = REPO / "examples"
 
 
-def btuf(cwd, *args, check=0):
-    proc = subprocess.run([btuf_executable(), *map(str, args)], cwd=cwd, capture_output=True, text=True,
-                          env=dict(os.environ))
-    if check is not None:
-        assert proc.returncode == check, (args, proc.stdout, proc.stderr)
-    return proc
+btuf = btuf_subprocess
 
 
 def _episodes(cwd, tree, seeds: int, *options) -> dict:

@@ -4,23 +4,16 @@ ReachObjectWithArm did at seed 0, teach it, put it in place of the hand-written 
 from __future__ import annotations
 
 import json
-import os
-import subprocess
 
 import pytest
 
-from btuf_testing import btuf_executable, build_phase2, teach_reaches
+from btuf_testing import btuf_subprocess, build_phase2, teach_reaches
 
 pytestmark = pytest.mark.slow
 
 
 
-def btuf(cwd, *args, check=0):
-    proc = subprocess.run([btuf_executable(), *map(str, args)], cwd=cwd, capture_output=True, text=True,
-                          env=dict(os.environ))
-    if check is not None:
-        assert proc.returncode == check, (args, proc.stdout, proc.stderr)
-    return proc
+btuf = btuf_subprocess
 
 
 def test_a_reach_taught_from_one_recorded_demonstration_generalises(tmp_path):

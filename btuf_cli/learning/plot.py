@@ -5,8 +5,6 @@ generalisation to another pose of the body it follows. Same inputs, same bytes.
 
 from __future__ import annotations
 
-import io
-
 from btuf_cli.learning import frames, timeline
 from btuf_cli.learning.primitive import Stepper, wxyz, xyzw
 
@@ -110,13 +108,9 @@ def picture(data: dict, kind: str, demo_name: str, skill_name: str | None) -> by
     follows = f"frame object ({data['body']})" if data["frame"] == "object" else "frame world"
     source = f"skill {data['name']} ({skill_name})" if skill_name else "a primitive fitted to it"
     fig.suptitle(f"{demo_name} against {source}, {follows}", fontsize=10)
-    buffer = io.BytesIO()
-    if kind == "svg":
-        fig.savefig(buffer, format="svg", metadata={"Date": None})
-    else:
-        fig.savefig(buffer, format="png", dpi=100, metadata={"Software": None})
-    plt.close(fig)
-    return buffer.getvalue()
+    from btuf_cli.pictures.charts import image
+
+    return image(fig, kind)
 
 
 def _draw_timeline(ax, facts) -> None:

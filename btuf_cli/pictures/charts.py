@@ -18,3 +18,18 @@ def pyplot():
     matplotlib.rcParams["svg.hashsalt"] = "btuf"
     matplotlib.rcParams["text.parse_math"] = False
     return plt
+
+
+def image(fig, kind: str) -> bytes:
+    """A figure's PNG or SVG bytes, the same for the same figure (no date, no software
+    stamp); the figure is closed."""
+    import io
+
+    plt = pyplot()
+    buffer = io.BytesIO()
+    if kind == "svg":
+        fig.savefig(buffer, format="svg", metadata={"Date": None})
+    else:
+        fig.savefig(buffer, format="png", dpi=100, metadata={"Software": None})
+    plt.close(fig)
+    return buffer.getvalue()

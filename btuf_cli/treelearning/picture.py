@@ -5,8 +5,6 @@ segmentation saw it). Same lesson, same bytes."""
 
 from __future__ import annotations
 
-import io
-
 from btuf_cli.learning import timeline
 
 COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:olive",
@@ -65,10 +63,6 @@ def picture(lesson, kind: str) -> bytes:
         facts.grid(axis="x", alpha=0.3)
     goal = ", ".join(lesson.conditions) if lesson.conditions else "—"
     fig.suptitle(f"btuf learn: segments explained by skills; goal checked: {goal}", fontsize=10)
-    buffer = io.BytesIO()
-    if kind == "svg":
-        fig.savefig(buffer, format="svg", metadata={"Date": None})
-    else:
-        fig.savefig(buffer, format="png", dpi=100, metadata={"Software": None})
-    plt.close(fig)
-    return buffer.getvalue()
+    from btuf_cli.pictures.charts import image
+
+    return image(fig, kind)
