@@ -42,7 +42,8 @@ def _unexplained(lesson) -> BtufError:
     shown, seg = lesson.unexplained[0]
     t0 = shown.samples[0].t
     changed = sorted(seg.made_true) + [f"!{f}" for f in sorted(seg.made_false)]
-    closest = "; ".join(f"{name} {why}" for name, why in seg.refused[:3])
+    near = [f"{name} {why}" for name, why in seg.refused if not why.startswith("does not achieve")]
+    closest = "; ".join(near[:3]) or f"no installed skill achieves {', '.join(sorted(seg.made_true)) or 'that'}"
     return BtufError(f"{shown.demo.where}: no skill explains the segment {shown.samples[seg.start].t - t0:.2f}–"
                      f"{shown.samples[seg.end].t - t0:.2f} s ({', '.join(changed)}): {closest}; teach a skill from "
                      f"it with --teach-missing")
