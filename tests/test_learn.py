@@ -187,6 +187,14 @@ def test_bad_input_writes_nothing(here):
     _refused(here, "t.toml", "cut.jsonl", says="truncated")
     _refused(here, "t.toml", "still.jsonl", says="no fact changes")
     _refused(here, "t.toml", "pip.jsonl", "other.jsonl", says="different scenes")
+    write(here / "null.jsonl", PICK_INSPECT_PLACE, simulator="null")
+    _refused(here, "t.toml", "pip.jsonl", "null.jsonl", says="different simulators")
+    _learn("t.toml", "pip.jsonl")
+    code, out, _ = run_btuf("learn", "t.toml", "pip.jsonl", "--json")
+    assert code == 2 and out == ""  # the tree exists: nothing learned, nothing printed
+    (here / "t.toml").unlink()
+    for leftover in (".t.toml.history", ".t.toml.lock", "null.jsonl"):
+        (here / leftover).unlink()
     _refused(here, "t.toml", "pip.jsonl", "--goal", "ArmBlockedByTable", says="no demonstration makes it hold")
     _refused(here, "t.toml", "pip.jsonl", "--goal", "ObjectPlaced", says="unknown condition")
     _refused(here, "t.toml", "pip.jsonl", "--scene", "pick_place_obstacle", says="recorded in scene pick_place")

@@ -138,10 +138,11 @@ def learn_cmd(
         _plot(lesson, plot)
         return
     lessons.conclude(lesson, registry, wanted)
-    _show(lesson, explain, as_json, tree)
+    _show(lesson, explain, False, tree)
     learned = build.new_tree(name, registry, lesson)
     create(ctx, tree, store.dumps(learned), force, inputs=tuple(inputs),
            learned_from=[{"file": d.where, "sha256": d.sha256} for d in read])
+    _show(lesson, False, as_json, tree)  # once the tree is written: a script reads what happened
     tell(f"{tree}: learned {name!r} from {len(read)} demonstration(s): {len(learned.nodes)} nodes")
     maybe_render(learned, render)
     _plot(lesson, plot)
