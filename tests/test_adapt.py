@@ -852,3 +852,31 @@ def test_into_a_guided_root_means_its_lists(built):
     assert children(tree, "S1")[0] == "sq1"
     tree, _ = adapt.move(built, "c2", into="R0")
     assert children(tree, "F0") == ["c1", "c2", "S1"]
+
+
+def test_replace_with_another_plugins_skill_keeps_the_parameters_it_declares(tmp_path, monkeypatch):
+    """`replace TREE a1 plugin:Name`: the old leaf's parameters that the new skill declares
+    stay (and fit its types); those it does not declare go; `--param` still wins."""
+    from btuf_testing import make_dist
+
+    site = tmp_path / "site"
+    site.mkdir()
+    make_dist(site, "btuf_waiter", '''
+        from btuf_cli.api import Param, Skill, hookimpl
+
+        @hookimpl
+        def btuf_register_skills(register):
+            register(Skill("Wait", "Another wait.", "btuf_waiter:nothing", simulators=("null",),
+                           params=(Param("ticks", int, 1, "ticks"), Param("note", str, "", "a note"))))
+    ''', "waiter")
+    monkeypatch.syspath_prepend(str(site))
+    monkeypatch.chdir(tmp_path)
+    assert run_btuf("new", "t.toml")[0] == 0
+    assert run_btuf("add-action", "t.toml", "Wait", "--param", "ticks=3", "--param", "result=FAILURE")[0] == 0
+    code, _, err = run_btuf("replace", "t.toml", "a1", "waiter:Wait", "--param", "note=hi")
+    assert code == 0, err
+    leaf = store.load(tmp_path / "t.toml").nodes["a1"]
+    assert (leaf.plugin, leaf.params) == ("waiter", {"ticks": 3, "note": "hi"})
+    code, _, err = run_btuf("replace", "t.toml", "a1", "builtin:Wait", "--param", "ticks=5")
+    assert code == 0, err
+    assert store.load(tmp_path / "t.toml").nodes["a1"].params == {"ticks": 5}

@@ -239,12 +239,22 @@ def edit_registry():
     return state["registry"]
 
 
-def checked_leaf(kind: str, text: str, params: dict) -> tuple[str, dict]:
+def checked_leaf(kind: str, text: str, params: dict, old: dict | None = None) -> tuple[str, dict]:
     """Validate a leaf's name and parameters against the installed plugins; the name comes
-    back as ``plugin:Name`` where the leaf is to record its plugin (Registry.pin)."""
+    back as ``plugin:Name`` where the leaf is to record its plugin (Registry.pin). ``old``:
+    the parameters of the leaf it replaces, kept where the new skill declares them and
+    accepts their values (``params`` given now win), so a swap of plugins loses no setting."""
     registry = edit_registry()
     entry, plugin = registry.pin("skills" if kind == "action" else "conditions", text)
-    return (f"{plugin}:" if plugin else "") + entry.name, registry.check_params(entry, params)
+    kept = {}
+    for key, value in (old or {}).items():
+        if key in params or key not in {p["name"] for p in entry.params}:
+            continue
+        try:
+            kept.update(registry.check_params(entry, {key: value}))
+        except BtufError as exc:
+            say(f"btuf: warning: {key} = {value!r} is not kept: {exc}")
+    return (f"{plugin}:" if plugin else "") + entry.name, {**kept, **registry.check_params(entry, params)}
 
 
 def parse_params(pairs):

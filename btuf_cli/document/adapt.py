@@ -228,8 +228,9 @@ def _configure_tree(tree: Tree, settings: dict, unset: Sequence[str]) -> Tree:
 def replace_leaf(tree: Tree, target: str, text: str, params: Mapping[str, Any] | None = None,
                  check: Callable | None = None):
     """Swap the skill of an action (or the condition of a check) in place: the id, the
-    position and the label stay; the parameters are the ones given (``check(kind, text,
-    params)`` validates them against the new skill). A chained branch named after its
+    position and the label stay; the parameters are the ones given, and those of the old
+    leaf that ``check(kind, text, params, old)`` keeps (it validates them against the new
+    skill, which may declare the same ones: another plugin's skill of that name). A chained branch named after its
     condition takes the new condition's name; an imported placeholder becomes a real leaf."""
     node = resolve(tree, target)
     if not node.is_leaf:
@@ -239,7 +240,7 @@ def replace_leaf(tree: Tree, target: str, text: str, params: Mapping[str, Any] |
         raise BtufError(f"{node.id} is part of the guided structure ({_describe(node)}) and cannot be replaced")
     params = dict(params or {})
     if check is not None:
-        text, params = check(node.kind, text, params)
+        text, params = check(node.kind, text, params, dict(node.params))
     plugin, name = split_name(text, node.kind)
     for key, value in params.items():
         check_value(value, f"--param {key}")
