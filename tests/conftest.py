@@ -23,7 +23,7 @@ if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
 @pytest.fixture(autouse=True)
 def _isolated_env(tmp_path_factory, monkeypatch):
     monkeypatch.setenv("BTUF_CACHE_DIR", str(tmp_path_factory.mktemp("cache")))
-    for name in ("BTUF_NO_PLUGINS", "BTUF_RENDER", "BTUF_DEBUG", "BTUF_TRACE_HOOKS", "BTUF_SKILLS_PATH",
+    for name in ("BTUF_NO_PLUGINS", "BTUF_DISABLE_PLUGINS", "BTUF_RENDER", "BTUF_DEBUG", "BTUF_TRACE_HOOKS", "BTUF_SKILLS_PATH",
                  "RAY_ADDRESS"):  # a sweep test starts its own local Ray cluster
         monkeypatch.delenv(name, raising=False)
 

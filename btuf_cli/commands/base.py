@@ -63,11 +63,20 @@ def _main(
     no_plugins: bool = typer.Option(
         False, "--no-plugins", help="Load no third-party plugins (also BTUF_NO_PLUGINS=1); built-ins stay."
     ),
+    disable_plugin: Optional[List[str]] = typer.Option(
+        None, "--disable-plugin", metavar="NAME",
+        help="Do not load this plugin (repeatable; also BTUF_DISABLE_PLUGINS=a,b)."),
     debug: bool = typer.Option(False, "--debug", help="Show tracebacks of internal errors and failing skills."),
 ):
     """btuf: build and adapt robot behaviour trees step by step."""
     if no_plugins:
         state["no_plugins"] = True
+    if disable_plugin:
+        from btuf_cli.plugins.registry import DISABLE_VARIABLE, disabled_names
+
+        # The variable is what the registry, its cache key and every worker process read;
+        # ``run`` puts it back when the command ends.
+        os.environ[DISABLE_VARIABLE] = ",".join(sorted({*disabled_names(), *disable_plugin}))
     state["registry"] = None
     state["debug"] = debug or bool(os.environ.get("BTUF_DEBUG"))
 
@@ -316,6 +325,7 @@ def run(argv: Optional[List[str]] = None) -> int:
     from typer.exceptions import Abort
 
     argv = sys.argv[1:] if argv is None else list(argv)
+    disabled = os.environ.get("BTUF_DISABLE_PLUGINS")  # --disable-plugin extends it for this line only
     try:
         code = _click_group(argv).main(args=argv, prog_name="btuf", standalone_mode=False)
     except ClickException as exc:  # usage errors
@@ -336,15 +346,24 @@ def run(argv: Optional[List[str]] = None) -> int:
             raise
         error(f"internal error: {type(exc).__name__}: {exc} (run with --debug for the traceback)")
         return 3
+    finally:
+        if disabled is None:
+            os.environ.pop("BTUF_DISABLE_PLUGINS", None)
+        else:
+            os.environ["BTUF_DISABLE_PLUGINS"] = disabled
     return code or 0
 
 
 def _command_named(argv: List[str]) -> Optional[str]:
-    """The command word of a command line: btuf's own options come first and take no value."""
-    for word in argv:
+    """The command word of a command line: btuf's own options come first, and only
+    ``--disable-plugin`` takes a value."""
+    words = iter(argv)
+    for word in words:
         if word == "--":
             return None
-        if not word.startswith("-"):
+        if word == "--disable-plugin":
+            next(words, None)
+        elif not word.startswith("-"):
             return word
     return None
 

@@ -85,7 +85,7 @@ def check_plugins(registry, as_json: bool) -> int:
                     "findings": [f.as_json("subject") for f in findings]}, ensure_ascii=False)
     else:
         print_findings(findings)
-        plugins = len(registry.plugins)
+        plugins = len([p for p in registry.plugins if not p.disabled])
         print(f"{plugins} plugin{'s' if plugins != 1 else ''} checked: {errors} error{'s' if errors != 1 else ''}, "
               f"{len(findings) - errors} warning{'s' if len(findings) - errors != 1 else ''}", file=sys.stderr)
     return 1 if errors else 0

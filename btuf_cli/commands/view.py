@@ -145,6 +145,7 @@ def plugins_json(registry) -> list[dict]:
             "version": info.version,
             "builtin": info.builtin,
             "error": info.error,
+            "disabled": info.disabled,
             "provides": info.provides,
             "incomplete": [f"simulator {s!r} has no Idler skill" for s in sims],
             "conflicts": [
@@ -163,7 +164,9 @@ def print_plugins(registry) -> None:
     table = Table("plugin", "version", "provides", box=None, header_style="bold")
     for item in plugins_json(registry):
         version = item["version"] or ""
-        if item["error"]:
+        if item["disabled"]:
+            provides = "[yellow]disabled[/] (--disable-plugin or BTUF_DISABLE_PLUGINS): not loaded"
+        elif item["error"]:
             provides = f"[red]broken: {markup(item['error'])}[/]"
         else:
             provides = "; ".join(f"{kind}: {', '.join(names)}" for kind, names in item["provides"].items()) or "nothing"

@@ -1,7 +1,9 @@
 """Finding plugins (entry-point group ``btuf``) and building the registry through pluggy.
 
 Order, as in pytest: built-in plugins first, then entry points (unless
-``--no-plugins`` / ``BTUF_NO_PLUGINS=1``). Each plugin's hooks are called on their
+``--no-plugins`` / ``BTUF_NO_PLUGINS=1``). One plugin is switched off by name, as pytest's
+``-p no:NAME``: ``--disable-plugin NAME`` or ``BTUF_DISABLE_PLUGINS=a,b`` (its module is
+never imported; ``btuf plugins`` lists it as disabled). Each plugin's hooks are called on their
 own, so a plugin that fails to import or raises is recorded and shown by
 ``btuf plugins`` while everything else keeps working.
 
@@ -40,11 +42,18 @@ HOOKS = {
     "simulators": "btuf_register_simulators",
     "scenes": "btuf_register_scenes",
 }
-CACHE_FORMAT = 3  # 2: start facts of simulators and scenes, parameter choices and bounds; 3: skips_when_achieved
+CACHE_FORMAT = 4  # 2: start facts of simulators and scenes, parameter choices and bounds; 3: skips_when_achieved; 4: disabled
+DISABLE_VARIABLE = "BTUF_DISABLE_PLUGINS"
 
 
 def plugins_disabled() -> bool:
     return os.environ.get("BTUF_NO_PLUGINS", "") not in ("", "0")
+
+
+def disabled_names() -> tuple[str, ...]:
+    """The plugins switched off one by one (BTUF_DISABLE_PLUGINS, which ``--disable-plugin``
+    extends for its command, so worker processes inherit it): sorted, without repeats."""
+    return tuple(sorted({n.strip() for n in os.environ.get(DISABLE_VARIABLE, "").split(",") if n.strip()}))
 
 
 @dataclass
@@ -57,6 +66,7 @@ class PluginInfo:
     error: str | None = None
     provides: dict = field(default_factory=dict)  # kind → [names]
     file: str | None = None
+    disabled: bool = False  # switched off by --disable-plugin / BTUF_DISABLE_PLUGINS: not loaded
 
 
 @dataclass
@@ -102,6 +112,10 @@ class Registry:
     def broken(self) -> list[PluginInfo]:
         return [p for p in self.plugins if p.error]
 
+    def active(self) -> list[PluginInfo]:
+        """The plugins whose registrations count: loaded, neither broken nor switched off."""
+        return [p for p in self.plugins if not p.error and not p.disabled]
+
     def incomplete_simulators(self) -> list[str]:
         """Simulators without an ``Idler`` skill (the guided structure needs one)."""
         idlers = self.entries["skills"].get("Idler", [])
@@ -114,6 +128,9 @@ class Registry:
         if plugin is None:
             return None
         found = [p for p in self.plugins if p.name == plugin]
+        if found and found[0].disabled:
+            return (f"plugin {plugin!r} is switched off (--disable-plugin or {DISABLE_VARIABLE}); "
+                    f"the tree's leaf {leaf} needs it")
         if found and found[0].error:
             return f"plugin {plugin!r} is broken (the tree's leaf {leaf} needs it): {found[0].error}"
         if found:
@@ -300,20 +317,27 @@ def load_registry(no_plugins: bool | None = None, extra: tuple = ()) -> Registry
         manager.enable_tracing()
     registry = Registry(live=True)
     loaded: list[tuple[PluginInfo, object]] = []
+    off = set(disabled_names())
     for name, module_name in BUILTIN_PLUGINS:
         import importlib
 
-        module = importlib.import_module(module_name)
-        loaded.append((PluginInfo(name, module_name, "btuf-cli", __version__, builtin=True), module))
+        info = PluginInfo(name, module_name, "btuf-cli", __version__, builtin=True, disabled=name in off)
+        if info.disabled:
+            registry.plugins.append(info)
+            continue
+        loaded.append((info, importlib.import_module(module_name)))
     for name, obj in extra:
         loaded.append((PluginInfo(name, getattr(obj, "__name__", repr(obj))), obj))
     if not no_plugins:
         from importlib.metadata import entry_points
 
         for ep in sorted(entry_points(group=GROUP), key=lambda ep: ep.name):
-            info = PluginInfo(ep.name, ep.value)
+            info = PluginInfo(ep.name, ep.value, disabled=ep.name in off)
             if ep.dist is not None:
                 info.distribution, info.version = ep.dist.name, ep.dist.version
+            if info.disabled:  # as pytest's -p no:NAME: never imported
+                registry.plugins.append(info)
+                continue
             try:
                 obj = ep.load()
                 info.file = getattr(sys.modules.get(ep.module), "__file__", None)
@@ -336,7 +360,7 @@ def load_registry(no_plugins: bool | None = None, extra: tuple = ()) -> Registry
     registry.plugins.sort(key=lambda p: (not p.builtin, p.name))
     all_plugins = manager.get_plugins()
     for info in registry.plugins:
-        if info.error:
+        if info.error or info.disabled:
             continue
         plugin = manager.get_plugin(info.name)
         others = [p for p in all_plugins if p is not plugin]
@@ -377,11 +401,13 @@ def warn_broken(registry: Registry) -> None:
 
 
 def _cache_for(no_plugins: bool) -> str:
-    """What a registry cache entry was made for: this environment, Python and btuf, and the
-    folders learned skills are read from (./skills/ depends on the current folder)."""
+    """What a registry cache entry was made for: this environment, Python and btuf, the
+    plugins switched off, and the folders learned skills are read from (./skills/ depends
+    on the current folder, skills/ beside the tree on the tree)."""
     from btuf_cli.learning.skillfile import folders
 
-    return f"{sys.prefix}|{sys.version}|{__version__}|{no_plugins}|{os.pathsep.join(map(str, folders()))}"
+    return (f"{sys.prefix}|{sys.version}|{__version__}|{no_plugins}|{','.join(disabled_names())}|"
+            f"{os.pathsep.join(map(str, folders()))}")
 
 
 def _cache_path(no_plugins: bool) -> Path:
