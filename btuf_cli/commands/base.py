@@ -79,6 +79,9 @@ def _main(
         os.environ[DISABLE_VARIABLE] = ",".join(sorted({*disabled_names(), *disable_plugin}))
     state["registry"] = None
     state["debug"] = debug or bool(os.environ.get("BTUF_DEBUG"))
+    from btuf_cli.learning import skillfile
+
+    skillfile.beside(())  # until the command's TREE says where it lies (``trees_given``)
 
 
 def command(name: str, on: Optional[typer.Typer] = None, **kwargs):
@@ -127,7 +130,17 @@ def tell(message: str) -> None:
 
 # --- shared options ---------------------------------------------------------
 
-TreeArg = typer.Argument(..., help="The tree file (TOML).", metavar="TREE")
+def trees_given(value):
+    """The callback of every TREE argument: learned skills are also found in the skills/
+    folder beside the tree (or each tree), whatever the current folder."""
+    from btuf_cli.learning import skillfile
+
+    if value is not None:
+        skillfile.beside(value if isinstance(value, (list, tuple)) else [value])
+    return value
+
+
+TreeArg = typer.Argument(..., help="The tree file (TOML).", metavar="TREE", callback=trees_given)
 
 
 def complete(kind: str):

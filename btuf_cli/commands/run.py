@@ -14,7 +14,7 @@ from typing import List, Optional
 
 import typer
 
-from btuf_cli.commands.base import SEED_OPTION, command, print_json, simulator_output_to_stderr, state
+from btuf_cli.commands.base import SEED_OPTION, command, print_json, simulator_output_to_stderr, state, trees_given
 from btuf_cli.errors import BtufError, SimulatorError
 from btuf_cli.text import markup, say
 
@@ -24,7 +24,8 @@ DEFAULT_TIMEOUT = 600.0
 @command("run")
 def run_cmd(
     ctx: typer.Context,
-    tree: Path = typer.Argument(..., help="The tree file (TOML); it is never changed.", metavar="TREE"),
+    tree: Path = typer.Argument(..., help="The tree file (TOML); it is never changed.", metavar="TREE",
+                                callback=trees_given),
     scene: Optional[str] = typer.Option(
         None, "--scene", help="A scene registered by a plugin, or a scene file (default: the simulator's first scene)."
     ),

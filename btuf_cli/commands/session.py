@@ -22,7 +22,7 @@ from typing import Optional
 
 import typer
 
-from btuf_cli.commands.base import command, error, run, state
+from btuf_cli.commands.base import command, error, run, state, trees_given
 from btuf_cli.errors import BtufError
 
 #: commands that take the tree as their first argument (the session inserts it)
@@ -92,7 +92,7 @@ def _readline(words: list[str]):
 @command("session")
 def session_cmd(
     tree: Path = typer.Argument(..., help="The tree file (TOML); it is edited through its history and lock.",
-                                metavar="TREE"),
+                                metavar="TREE", callback=trees_given),
     scene: Optional[str] = typer.Option(None, "--scene", help="The scene of the session's world (a new world)."),
     simulator: str = typer.Option("pybullet", "--simulator", help="The simulator of a new world."),
     seed: int = typer.Option(0, "--seed", help="Seed of a new world's randomization."),

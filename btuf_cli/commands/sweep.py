@@ -15,7 +15,7 @@ from typing import List, Optional
 
 import typer
 
-from btuf_cli.commands.base import command, state
+from btuf_cli.commands.base import command, state, trees_given
 from btuf_cli.errors import BtufError
 from btuf_cli.text import say
 
@@ -24,7 +24,8 @@ EXECUTORS = ("local", "ray")
 
 @command("sweep")
 def sweep_cmd(
-    trees: List[Path] = typer.Argument(..., help="The tree files to compare; none is changed.", metavar="TREE..."),
+    trees: List[Path] = typer.Argument(..., help="The tree files to compare; none is changed.", metavar="TREE...",
+                                       callback=trees_given),
     scene: Optional[str] = typer.Option(None, "--scene", help="A registered scene or a scene file."),
     simulator: str = typer.Option("pybullet", "--simulator", help="The simulator."),
     episodes: int = typer.Option(..., "--episodes", help="Episodes per tree (and per grid cell): seeds SEED…SEED+N-1."),

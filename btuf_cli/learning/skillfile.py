@@ -27,10 +27,33 @@ FACT = re.compile(r"^!?[A-Za-z_][A-Za-z0-9_]*\Z")
 GRIPPER_ACTIONS = ("open", "close")
 
 
+#: The trees the command works on (``beside``): the skills/ folder beside each is searched
+#: first, so that `btuf run DIR/TREE` finds the skills that came with the tree from any folder.
+_trees: list[Path] = []
+#: The folders a worker process was handed (``pin``), in place of its own.
+_pinned: list[Path] = []
+
+
+def beside(trees) -> None:
+    """Make the skills/ folder beside each of ``trees`` a skill folder (before the others)
+    for the rest of this command; ``beside(())`` forgets them."""
+    _trees[:] = [Path(os.path.abspath(Path(tree))).parent for tree in trees]
+    _pinned.clear()
+
+
+def pin(found) -> None:
+    """Use exactly the folders ``found`` (a worker: those of the command that started it)."""
+    _pinned[:] = [Path(f) for f in found]
+
+
 def folders(cwd: str | None = None) -> list[Path]:
-    """The skill folders, in order: ./skills/, then every folder in BTUF_SKILLS_PATH."""
+    """The skill folders, in order: skills/ beside the command's tree (each tree's, in the
+    order given), ./skills/, then every folder in BTUF_SKILLS_PATH; each once. A tree in the
+    current folder adds nothing."""
+    if _pinned and cwd is None:
+        return list(_pinned)
     here = Path(cwd or os.getcwd())
-    found = [here / "skills"]
+    found = [tree / "skills" for tree in _trees] + [here / "skills"]
     for part in os.environ.get("BTUF_SKILLS_PATH", "").split(os.pathsep):
         if part:
             found.append(Path(part) if os.path.isabs(part) else here / part)

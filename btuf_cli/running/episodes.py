@@ -9,7 +9,7 @@ blackboard is process-global: it is cleared at the start of every episode.
 from __future__ import annotations
 
 import traceback
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Iterable
 
@@ -45,6 +45,14 @@ class Spec:
     video_camera: str = "wide"
     run_options: tuple = ()  # the run's options as words, kept in the `btuf run` commands it suggests
     debug: bool = False  # --debug is on: tracebacks are printed, so it is not suggested
+    # The learned-skill folders of the command (skills/ beside its tree too), for its workers.
+    skill_folders: tuple = field(default_factory=lambda: _skill_folders())
+
+
+def _skill_folders() -> tuple:
+    from btuf_cli.learning import skillfile
+
+    return tuple(str(f) for f in skillfile.folders())
 
 
 #: Simulators kept alive between runs (``btuf session``: one world and its window), by
@@ -371,6 +379,9 @@ def worker_episode(task: tuple) -> dict:
         return {"seed": seed, "skipped": True}
     try:
         if "registry" not in _WORKER:
+            from btuf_cli.learning import skillfile
+
+            skillfile.pin(spec.skill_folders)
             registry = load_registry(spec.no_plugins)
             _WORKER["registry"], _WORKER["plans"] = registry, {}
             _WORKER["sim"] = sim = make_world(registry, spec.simulator, False, spec.sim_options,
