@@ -137,7 +137,7 @@ def _leaves(tree: Tree, registry, simulator: str, findings: list, target: str = 
         if key not in looked_up:
             looked_up[key] = _lookup(registry, kind, node.name, node.plugin, simulator)
         entry, problem = looked_up[key]
-        missing = registry.missing(node.plugin, f"{node.id} {node.display_name}") if problem is not None else None
+        missing = registry.missing(node.plugin, f"{node.id} {node.display_name}", node.name) if problem is not None else None
         if missing is not None:
             problem = ("unknown-leaf", missing, "")
         if problem is not None:

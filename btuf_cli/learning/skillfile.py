@@ -41,6 +41,11 @@ def beside(trees) -> None:
     _pinned.clear()
 
 
+def tree_folders() -> list[Path]:
+    """The folders of the command's trees (``beside``)."""
+    return list(_trees)
+
+
 def pin(found) -> None:
     """Use exactly the folders ``found`` (a worker: those of the command that started it)."""
     _pinned[:] = [Path(f) for f in found]

@@ -121,10 +121,11 @@ class Registry:
         idlers = self.entries["skills"].get("Idler", [])
         return [name for name in self.names("simulators") if not any(e.works_with(name) for e in idlers)]
 
-    def missing(self, plugin: str | None, leaf: str) -> str | None:
-        """Why the plugin a leaf records cannot serve it (not installed, or broken), naming
-        the leaf (``"a1 Knock"``), and the distribution to install where btuf remembers it;
-        None if it can."""
+    def missing(self, plugin: str | None, leaf: str, name: str | None = None) -> str | None:
+        """Why the plugin a leaf records cannot serve it (not installed, switched off or broken),
+        naming the leaf (``"a1 Knock"``) and how to get it (``pip install 'DIST>=X.Y'``, where
+        btuf knows the distribution); for a learned skill ``name`` whose file is not found, that
+        it must be unpacked or taught. None if it can."""
         if plugin is None:
             return None
         found = [p for p in self.plugins if p.name == plugin]
@@ -133,12 +134,22 @@ class Registry:
                     f"the tree's leaf {leaf} needs it")
         if found and found[0].error:
             return f"plugin {plugin!r} is broken (the tree's leaf {leaf} needs it): {found[0].error}"
+        if found and plugin == "learned" and name is not None and not any(
+                e.plugin == plugin for e in self.entries["skills"].get(name, [])):
+            from btuf_cli.learning.skillfile import folders
+
+            return (f"learned skill {name} missing (the tree's leaf {leaf} needs it): unpack the bundle or teach "
+                    f"it (`btuf teach {name} DEMO…`); btuf looks for skills/{name}.toml in "
+                    f"{', '.join(str(f) for f in folders())}")
         if found:
             return None
+        from btuf_cli.sharing.requirements import hint, pip_command
+
         message = f"plugin {plugin!r} is not installed (the tree's leaf {leaf} needs it)"
-        distribution = remembered_distributions().get(plugin)
-        if distribution:
-            message += f"; it comes with the distribution {distribution}: pip install {distribution}"
+        distribution, spec = hint(plugin)
+        command = pip_command(distribution, spec)
+        if command:
+            message += f"; it comes with the distribution {distribution}: {command}"
         return message
 
     def find(self, kind: str, name: str, plugin: str | None = None, simulator: str | None = None) -> Entry:
@@ -244,6 +255,13 @@ class Registry:
 
 
 _WHAT = {"skills": "skill", "conditions": "condition", "simulators": "simulator", "scenes": "scene"}
+
+
+def software(plugins) -> dict:
+    """Distribution (or plugin name) → version of every plugin in use (neither broken nor
+    switched off), sorted: what a sweep's results file and a bundle's manifest record."""
+    used = [p for p in plugins if not p.error and not getattr(p, "disabled", False)]
+    return dict(sorted({info.distribution or info.name: info.version for info in used}.items()))
 
 
 def _overlap(entries: list[Entry]) -> bool:

@@ -277,7 +277,7 @@ def plan(tree: Tree, registry, simulator: str) -> Plan:
         if node.is_leaf:
             kind = _LEAF_KIND[node.kind]
             what = _LEAF_WHAT[node.kind]
-            missing = registry.missing(node.plugin, f"{node.id} {node.display_name}")
+            missing = registry.missing(node.plugin, f"{node.id} {node.display_name}", node.name)
             if missing is not None:
                 raise BtufError(missing)
             if node.name not in registry.entries[kind]:

@@ -177,8 +177,9 @@ def provenance(scene_path: str | None, registry) -> dict:
     episodes of an edited scene or of other software with those already run."""
     from btuf_cli.running.world import scene_fingerprint
 
-    software = {info.distribution or info.name: info.version for info in registry.active()}
-    return {"scene_sha256": scene_fingerprint(scene_path), "software": dict(sorted(software.items()))}
+    from btuf_cli.plugins.registry import software
+
+    return {"scene_sha256": scene_fingerprint(scene_path), "software": software(registry.plugins)}
 
 
 class Finished:
