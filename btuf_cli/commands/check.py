@@ -54,8 +54,9 @@ def check_cmd(
     registry = registry_cached(state["no_plugins"])
     warn_broken(registry)
     if simulator not in registry.entries["simulators"]:
-        known = ", ".join(registry.names("simulators")) or "none"
-        raise BtufError(f"unknown simulator {simulator!r}; installed simulators: {known}")
+        from btuf_cli.sharing.requirements import unknown_simulator
+
+        raise BtufError(unknown_simulator(simulator, registry))
     scene_name = resolve_scene(registry, simulator, scene)[0] if scene is not None else None
     report = check.check(document, registry, simulator, scene_name, target=str(tree), ignore=ignored)
     counts = {s: report.count(s) for s in check.SEVERITIES}

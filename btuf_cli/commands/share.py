@@ -105,3 +105,22 @@ def unpack_cmd(
     scenes = [s for s in done.manifest["requires"]["scenes"] if isinstance(s, dict) and s.get("file")]
     for scene in scenes:
         say(f"btuf: its runs used the scene {done.folder / scene['file']} (--scene)")
+
+
+@command("init-plugin")
+def init_plugin_cmd(
+    name: str = typer.Argument(..., help="The plugin's name (lowercase): package btuf_NAME, distribution btuf-NAME.",
+                               metavar="NAME"),
+    simulator: str = typer.Option("null", "--simulator", help="Start from the example for this simulator: null or pybullet."),
+    output: Optional[Path] = typer.Option(None, "--output", "-o", help="A new (or empty) folder; default: btuf-NAME."),
+):
+    """Write a ready plugin package made from btuf's example plugins (pyproject with the
+    entry point, a skill, a condition with facts, a test that runs the skill, a README);
+    prints its folder."""
+    from btuf_cli.sharing import scaffold
+
+    folder = output if output is not None else Path("btuf-" + name.replace("_", "-"))
+    files = scaffold.write(folder, name, simulator, edit_registry())
+    print(printable(folder))
+    say(f"btuf: wrote {len(files)} files into {folder}; next: pip install -e {folder} && btuf plugins --check "
+        f"&& python -m pytest {folder / 'tests'}")

@@ -95,12 +95,9 @@ def _start_world(registry, simulator: str, gui: bool, options: dict | None = Non
     from btuf_cli.running.compile import resolve_factory
 
     if simulator not in registry.entries["simulators"]:
-        known = ", ".join(registry.names("simulators")) or "none"
-        hint = " (install btuf-pybullet: pip install btuf-pybullet)" if simulator == "pybullet" else ""
-        raise BtufError(
-            f"unknown simulator {simulator!r}{hint}; installed simulators: {known} "
-            "(`--simulator null` dry-runs a tree's logic)"
-        )
+        from btuf_cli.sharing.requirements import unknown_simulator
+
+        raise BtufError(f"{unknown_simulator(simulator, registry)} (`--simulator null` dry-runs a tree's logic)")
     entry = registry.find("simulators", simulator)
     factory = resolve_factory(entry.record.factory if entry.record else entry.factory, f"simulator {simulator!r}")
     try:

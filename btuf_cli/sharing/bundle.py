@@ -13,7 +13,8 @@ repeats), member kinds (no link, no special file), sizes (declared and real, eac
 all together: a zip bomb is refused while it is read), the manifest against the members
 (the same set, the same fingerprints), the tree, the learned skills, and the version of
 every required plugin that is installed. The members then go into a new folder beside the
-target, renamed into place in one step, so a refused or interrupted unpack leaves nothing.
+target, renamed into place in one step (``newfolder``), so a refused or interrupted unpack
+leaves nothing.
 """
 
 from __future__ import annotations
@@ -21,7 +22,6 @@ from __future__ import annotations
 import hashlib
 import io
 import json
-import os
 import re
 import stat
 import zipfile
@@ -31,7 +31,7 @@ from pathlib import Path
 from btuf_cli import __version__
 from btuf_cli.document import outputs, store
 from btuf_cli.errors import BtufError
-from btuf_cli.sharing import requirements
+from btuf_cli.sharing import newfolder, requirements
 
 FORMAT = "btuf-bundle"
 VERSION = 1
@@ -313,66 +313,6 @@ def unpack(bundle: Path, folder: Path, registry) -> Unpacked:
     doc = _manifest(members, where)
     _check_contents(members, doc, where)
     to_install = _check_versions(doc, registry, where)
-    _check_target(folder)
-    _write_folder(folder, members)
+    newfolder.check(folder)
+    newfolder.write(folder, members)
     return Unpacked(folder, folder / doc["tree"], doc, to_install)
-
-
-def _check_target(folder: Path) -> None:
-    if os.path.islink(folder):
-        raise BtufError(f"{folder}: is a symbolic link; unpack into a new folder")
-    if folder.exists():
-        if not folder.is_dir():
-            raise BtufError(f"{folder}: exists and is not a folder; unpack into a new folder")
-        if any(folder.iterdir()):
-            raise BtufError(f"{folder}: is not empty; unpack into a new or an empty folder")
-    if not folder.parent.is_dir():
-        raise BtufError(f"{folder.parent}: no such folder")
-
-
-def _write_folder(folder: Path, members: dict) -> None:
-    """Write every member into a new hidden folder beside ``folder``, then rename it into
-    place (over an empty ``folder``): all of the bundle or nothing."""
-    import shutil
-    import tempfile
-
-    umask = os.umask(0)
-    os.umask(umask)
-    try:
-        fresh = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", suffix=".unpack", dir=folder.parent))
-    except OSError as exc:
-        raise store.os_error(folder.parent, exc, "write here") from None
-    try:
-        for name, data in sorted(members.items()):
-            target = fresh / name
-            if not target.parent.is_dir():
-                os.mkdir(target.parent, 0o777 & ~umask)
-            fd = os.open(target, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW | os.O_CLOEXEC,
-                         0o666 & ~umask)
-            try:
-                store.write_all(fd, data)
-                os.fsync(fd)
-            finally:
-                os.close(fd)
-        os.chmod(fresh, 0o777 & ~umask)
-        os.rename(fresh, folder)
-    except BaseException as exc:
-        shutil.rmtree(fresh, ignore_errors=True)
-        if isinstance(exc, OSError):
-            raise store.os_error(folder, exc, "unpack into it") from None
-        raise
-    _sync(folder.parent)
-
-
-def _sync(folder: Path) -> None:
-    """Make the rename itself survive a power cut."""
-    try:
-        fd = os.open(folder, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import re
 from pathlib import Path
 
@@ -180,3 +179,13 @@ def pip_command(distribution: str | None, spec: str | None) -> str | None:
     if not distribution or not _DISTRIBUTION.match(distribution):
         return None
     return f"pip install '{distribution}{spec}'" if spec else f"pip install {distribution}"
+
+
+def unknown_simulator(simulator: str, registry) -> str:
+    """The message for a simulator that is not installed: the distribution that brings it
+    and its pip command, where btuf knows them (the plugin of that name)."""
+    known = ", ".join(registry.names("simulators")) or "none"
+    distribution, spec = hint(simulator)
+    command = pip_command(distribution, spec)
+    how = f" (it comes with the distribution {distribution}: {command})" if command else ""
+    return f"unknown simulator {simulator!r}{how}; installed simulators: {known}"
