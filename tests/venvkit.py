@@ -110,9 +110,10 @@ def fresh_env(base: Path, wheels, modules=DEPENDENCIES) -> dict:
     work = base / "work"
     work.mkdir()
 
-    def run(*args, extra_env=None, timeout=180):
+    def run(*args, extra_env=None, timeout=180, folder=None):
+        """``args`` in the work folder (or its subfolder ``folder``)."""
         return subprocess.run(
-            [str(a) for a in args], cwd=work, env={**environ, **(extra_env or {})},
+            [str(a) for a in args], cwd=work / (folder or ""), env={**environ, **(extra_env or {})},
             capture_output=True, text=True, timeout=timeout,
         )
 
