@@ -143,6 +143,9 @@ def test_pack_then_unpack_elsewhere_gives_the_same_files(project):
     assert set(manifest["files"]) == {"t.toml", "skills/Reach.toml", ".t.toml.history", "t.xml", "scenes/custom.toml"}
     assert (got / "scenes" / "custom.toml").read_bytes() == (project / "custom.toml").read_bytes()
     assert "its runs used the scene got/scenes/custom.toml" in proc.stderr
+    needs = json.loads(btuf(elsewhere, "requires", "got/t.toml", "--json").stdout)
+    assert needs["scenes"][0]["file"] == "got/scenes/custom.toml" and needs["scenes"][0]["installed"]
+    assert needs["skills"][0]["file"] == str(got / "skills" / "Reach.toml")
     # the unpacked tree finds its skill from any folder, and its log replays
     assert btuf(elsewhere, "add-action", "got/t.toml", "Reach").returncode == 0
     assert btuf(elsewhere, "log", "got/t.toml").stdout.count("\n") >= 3

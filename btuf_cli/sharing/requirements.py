@@ -76,8 +76,9 @@ def _runs(tree_path: Path) -> list[dict]:
 
 
 def scene_file(scene: str, tree_path: Path) -> Path | None:
-    """The file a run's ``--scene`` named, as given (from the current folder) or beside the tree."""
-    for path in (Path(scene), tree_path.parent / scene):
+    """The file a run's ``--scene`` named, as given (from the current folder), beside the tree,
+    or in scenes/ beside it (where ``unpack`` puts a bundle's scene files)."""
+    for path in (Path(scene), tree_path.parent / scene, tree_path.parent / "scenes" / Path(scene).name):
         if path.is_file():
             return path
     return None
