@@ -207,13 +207,14 @@ def zipped(members: dict, manifest: dict | None = None, fix=True, infos=()) -> b
 MANIFEST = "manifest.json"
 
 
-def _link(name: str):
+def _special(name: str, kind=None):
+    """A member that unpacks as a symbolic link (or another kind of file: a FIFO, a device)."""
     import stat
     import zipfile
 
     info = zipfile.ZipInfo(name)
     info.create_system = 3
-    info.external_attr = (stat.S_IFLNK | 0o777) << 16
+    info.external_attr = ((kind or stat.S_IFLNK) | 0o777) << 16
     return info
 
 
@@ -244,7 +245,10 @@ def _spoiled(members: dict):
     yield "zip slip", zipped({**members, "../evil.toml": tree}), "leads outside the folder"
     yield "deep slip", zipped({**members, "skills/../../evil.toml": tree}), "leads outside the folder"
     yield "absolute", zipped({**members, "/tmp/evil.toml": tree}), "has an absolute path"
-    yield "link", zipped(members, infos=[(_link("skills/Link.toml"), b"/etc/passwd")]), "is a symbolic link"
+    yield "link", zipped(members, infos=[(_special("skills/Link.toml"), b"/etc/passwd")]), "is a symbolic link"
+    import stat
+
+    yield "fifo", zipped(members, infos=[(_special("pipe.json", stat.S_IFIFO), b"")]), "is not a plain file"
     yield "folder", zipped({**members, "bin/run.sh": b"rm -rf /"}), "is no member a bundle has"
     yield "twice", zipped(members, infos=[(zipfile_info("t.toml"), tree)]), "is there twice"
     yield "member over the limit", _lie(zipped({**members, "big.json": b"{}"}), "big.json", 65 * 2**20), \
@@ -319,3 +323,20 @@ def test_a_plugin_missing_where_the_bundle_is_unpacked_is_named_with_its_pip_com
         "the distribution btuf_knocker: pip install 'btuf_knocker>=0.3'\n")
     proc = btuf(tmp_path, "requires", "got/t.toml", env=there)
     assert proc.returncode == 1 and "plugin knocker: not installed: pip install 'btuf_knocker>=0.3'" in proc.stdout
+
+
+def test_an_unpack_that_fails_while_writing_leaves_nothing(good_bundle, tmp_path, monkeypatch):
+    from btuf_cli.sharing import newfolder
+    from btuf_testing import run_btuf
+
+    (tmp_path / "in" / "x.btuf").write_bytes(zipped(good_bundle))
+    monkeypatch.chdir(tmp_path)
+    before = listing(tmp_path)
+
+    def full_disk(*args):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(newfolder.os, "rename", full_disk)
+    code, out, err = run_btuf("unpack", "in/x.btuf", "-d", "out")
+    assert code == 2 and err == "btuf: error: out: cannot write it: No space left on device\n"
+    assert listing(tmp_path) == before
