@@ -75,6 +75,10 @@ def test_a_packed_tree_runs_the_same_where_it_is_unpacked(envs, bundle):
     run = env["run"](env["btuf"], "run", "../empty/t.toml", "--scene", "../empty/scenes/custom.toml",
                      "--seed", SEED, "--json", folder="elsewhere")
     assert outcome(run) == bundle[1]
+    # worker processes find the learned skill beside the tree too
+    jobs = env["run"](env["btuf"], "run", "../empty/t.toml", "--scene", "../empty/scenes/custom.toml",
+                      "--seed", SEED, "--episodes", "2", "--jobs", "2", "--json", folder="elsewhere")
+    assert jobs.returncode in (0, 1) and json.loads(jobs.stdout)["episodes"] == 2, jobs.stderr
     needs = json.loads(check(env["run"](env["btuf"], "requires", "empty/t.toml", "--json"), "requires").stdout)
     assert [s["name"] for s in needs["skills"]] == ["LearnedReach"]
 
