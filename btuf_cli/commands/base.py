@@ -70,13 +70,25 @@ def _main(
     no_plugins: bool = typer.Option(
         False, "--no-plugins", help="Load no third-party plugins (also BTUF_NO_PLUGINS=1); built-ins stay."
     ),
+    disable_plugin: Optional[List[str]] = typer.Option(
+        None, "--disable-plugin", metavar="NAME",
+        help="Do not load this plugin (repeatable; also BTUF_DISABLE_PLUGINS=a,b)."),
     debug: bool = typer.Option(False, "--debug", help="Show tracebacks of internal errors and failing skills."),
 ):
     """btuf: build and adapt robot behaviour trees step by step."""
     if no_plugins:
         state["no_plugins"] = True
+    if disable_plugin:
+        from btuf_cli.plugins.registry import DISABLE_VARIABLE, disabled_names
+
+        # The variable is what the registry, its cache key and every worker process read;
+        # ``run`` puts it back when the command ends.
+        os.environ[DISABLE_VARIABLE] = ",".join(sorted({*disabled_names(), *disable_plugin}))
     state["registry"] = None
     state["debug"] = debug or bool(os.environ.get("BTUF_DEBUG"))
+    from btuf_cli.learning import skillfile
+
+    skillfile.beside(())  # until the command's TREE says where it lies (``trees_given``)
 
 
 def command(name: str, on: Optional[typer.Typer] = None, **kwargs):
@@ -125,7 +137,17 @@ def tell(message: str) -> None:
 
 # --- shared options ---------------------------------------------------------
 
-TreeArg = typer.Argument(..., help="The tree file (TOML).", metavar="TREE")
+def trees_given(value):
+    """The callback of every TREE argument: learned skills are also found in the skills/
+    folder beside the tree (or each tree), whatever the current folder."""
+    from btuf_cli.learning import skillfile
+
+    if value is not None:
+        skillfile.beside(value if isinstance(value, (list, tuple)) else [value])
+    return value
+
+
+TreeArg = typer.Argument(..., help="The tree file (TOML).", metavar="TREE", callback=trees_given)
 
 
 def complete(kind: str):
@@ -246,12 +268,22 @@ def edit_registry():
     return state["registry"]
 
 
-def checked_leaf(kind: str, text: str, params: dict) -> tuple[str, dict]:
+def checked_leaf(kind: str, text: str, params: dict, old: dict | None = None) -> tuple[str, dict]:
     """Validate a leaf's name and parameters against the installed plugins; the name comes
-    back as ``plugin:Name`` where the leaf is to record its plugin (Registry.pin)."""
+    back as ``plugin:Name`` where the leaf is to record its plugin (Registry.pin). ``old``:
+    the parameters of the leaf it replaces, kept where the new skill declares them and
+    accepts their values (``params`` given now win), so a swap of plugins loses no setting."""
     registry = edit_registry()
     entry, plugin = registry.pin("skills" if kind == "action" else "conditions", text)
-    return (f"{plugin}:" if plugin else "") + entry.name, registry.check_params(entry, params)
+    kept = {}
+    for key, value in (old or {}).items():
+        if key in params or key not in {p["name"] for p in entry.params}:
+            continue
+        try:
+            kept.update(registry.check_params(entry, {key: value}))
+        except BtufError as exc:
+            say(f"btuf: warning: {key} = {value!r} is not kept: {exc}")
+    return (f"{plugin}:" if plugin else "") + entry.name, {**kept, **registry.check_params(entry, params)}
 
 
 def parse_params(pairs):
@@ -316,6 +348,7 @@ def run(argv: Optional[List[str]] = None) -> int:
     from typer.exceptions import Abort
 
     argv = sys.argv[1:] if argv is None else list(argv)
+    disabled = os.environ.get("BTUF_DISABLE_PLUGINS")  # --disable-plugin extends it for this line only
     try:
         code = _click_group(argv).main(args=argv, prog_name="btuf", standalone_mode=False)
     except ClickException as exc:  # usage errors
@@ -336,15 +369,24 @@ def run(argv: Optional[List[str]] = None) -> int:
             raise
         error(f"internal error: {type(exc).__name__}: {exc} (run with --debug for the traceback)")
         return 3
+    finally:
+        if disabled is None:
+            os.environ.pop("BTUF_DISABLE_PLUGINS", None)
+        else:
+            os.environ["BTUF_DISABLE_PLUGINS"] = disabled
     return code or 0
 
 
 def _command_named(argv: List[str]) -> Optional[str]:
-    """The command word of a command line: btuf's own options come first and take no value."""
-    for word in argv:
+    """The command word of a command line: btuf's own options come first, and only
+    ``--disable-plugin`` takes a value."""
+    words = iter(argv)
+    for word in words:
         if word == "--":
             return None
-        if not word.startswith("-"):
+        if word == "--disable-plugin":
+            next(words, None)
+        elif not word.startswith("-"):
             return word
     return None
 

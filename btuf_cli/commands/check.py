@@ -54,8 +54,9 @@ def check_cmd(
     registry = registry_cached(state["no_plugins"])
     warn_broken(registry)
     if simulator not in registry.entries["simulators"]:
-        known = ", ".join(registry.names("simulators")) or "none"
-        raise BtufError(f"unknown simulator {simulator!r}; installed simulators: {known}")
+        from btuf_cli.sharing.requirements import unknown_simulator
+
+        raise BtufError(unknown_simulator(simulator, registry))
     scene_name = resolve_scene(registry, simulator, scene)[0] if scene is not None else None
     report = check.check(document, registry, simulator, scene_name, target=str(tree), ignore=ignored)
     counts = {s: report.count(s) for s in check.SEVERITIES}
@@ -85,7 +86,7 @@ def check_plugins(registry, as_json: bool) -> int:
                     "findings": [f.as_json("subject") for f in findings]}, ensure_ascii=False)
     else:
         print_findings(findings)
-        plugins = len(registry.plugins)
+        plugins = len([p for p in registry.plugins if not p.disabled])
         print(f"{plugins} plugin{'s' if plugins != 1 else ''} checked: {errors} error{'s' if errors != 1 else ''}, "
               f"{len(findings) - errors} warning{'s' if len(findings) - errors != 1 else ''}", file=sys.stderr)
     return 1 if errors else 0

@@ -1,7 +1,9 @@
 """Finding plugins (entry-point group ``btuf``) and building the registry through pluggy.
 
 Order, as in pytest: built-in plugins first, then entry points (unless
-``--no-plugins`` / ``BTUF_NO_PLUGINS=1``). Each plugin's hooks are called on their
+``--no-plugins`` / ``BTUF_NO_PLUGINS=1``). One plugin is switched off by name, as pytest's
+``-p no:NAME``: ``--disable-plugin NAME`` or ``BTUF_DISABLE_PLUGINS=a,b`` (its module is
+never imported; ``btuf plugins`` lists it as disabled). Each plugin's hooks are called on their
 own, so a plugin that fails to import or raises is recorded and shown by
 ``btuf plugins`` while everything else keeps working.
 
@@ -41,11 +43,18 @@ HOOKS = {
     "scenes": "btuf_register_scenes",
 }
 CACHE_FORMAT = 4  # 2: start facts of simulators and scenes, parameter choices and bounds; 3: skips_when_achieved;
-# 4: how a parameter shows in a demonstration
+# 4: plugins switched off, and how a parameter shows in a demonstration
+DISABLE_VARIABLE = "BTUF_DISABLE_PLUGINS"
 
 
 def plugins_disabled() -> bool:
     return os.environ.get("BTUF_NO_PLUGINS", "") not in ("", "0")
+
+
+def disabled_names() -> tuple[str, ...]:
+    """The plugins switched off one by one (BTUF_DISABLE_PLUGINS, which ``--disable-plugin``
+    extends for its command, so worker processes inherit it): sorted, without repeats."""
+    return tuple(sorted({n.strip() for n in os.environ.get(DISABLE_VARIABLE, "").split(",") if n.strip()}))
 
 
 @dataclass
@@ -58,6 +67,7 @@ class PluginInfo:
     error: str | None = None
     provides: dict = field(default_factory=dict)  # kind → [names]
     file: str | None = None
+    disabled: bool = False  # switched off by --disable-plugin / BTUF_DISABLE_PLUGINS: not loaded
 
 
 @dataclass
@@ -103,26 +113,44 @@ class Registry:
     def broken(self) -> list[PluginInfo]:
         return [p for p in self.plugins if p.error]
 
+    def active(self) -> list[PluginInfo]:
+        """The plugins whose registrations count: loaded, neither broken nor switched off."""
+        return [p for p in self.plugins if not p.error and not p.disabled]
+
     def incomplete_simulators(self) -> list[str]:
         """Simulators without an ``Idler`` skill (the guided structure needs one)."""
         idlers = self.entries["skills"].get("Idler", [])
         return [name for name in self.names("simulators") if not any(e.works_with(name) for e in idlers)]
 
-    def missing(self, plugin: str | None, leaf: str) -> str | None:
-        """Why the plugin a leaf records cannot serve it (not installed, or broken), naming
-        the leaf (``"a1 Knock"``), and the distribution to install where btuf remembers it;
-        None if it can."""
+    def missing(self, plugin: str | None, leaf: str, name: str | None = None) -> str | None:
+        """Why the plugin a leaf records cannot serve it (not installed, switched off or broken),
+        naming the leaf (``"a1 Knock"``) and how to get it (``pip install 'DIST>=X.Y'``, where
+        btuf knows the distribution); for a learned skill ``name`` whose file is not found, that
+        it must be unpacked or taught. None if it can."""
         if plugin is None:
             return None
         found = [p for p in self.plugins if p.name == plugin]
+        if found and found[0].disabled:
+            return (f"plugin {plugin!r} is switched off (--disable-plugin or {DISABLE_VARIABLE}); "
+                    f"the tree's leaf {leaf} needs it")
         if found and found[0].error:
             return f"plugin {plugin!r} is broken (the tree's leaf {leaf} needs it): {found[0].error}"
+        if found and plugin == "learned" and name is not None and not any(
+                e.plugin == plugin for e in self.entries["skills"].get(name, [])):
+            from btuf_cli.learning.skillfile import folders
+
+            return (f"learned skill {name} missing (the tree's leaf {leaf} needs it): unpack the bundle or teach "
+                    f"it (`btuf teach {name} DEMO…`); btuf looks for skills/{name}.toml in "
+                    f"{', '.join(str(f) for f in folders())}")
         if found:
             return None
+        from btuf_cli.sharing.requirements import hint, pip_command
+
         message = f"plugin {plugin!r} is not installed (the tree's leaf {leaf} needs it)"
-        distribution = remembered_distributions().get(plugin)
-        if distribution:
-            message += f"; it comes with the distribution {distribution}: pip install {distribution}"
+        distribution, spec = hint(plugin)
+        command = pip_command(distribution, spec)
+        if command:
+            message += f"; it comes with the distribution {distribution}: {command}"
         return message
 
     def find(self, kind: str, name: str, plugin: str | None = None, simulator: str | None = None) -> Entry:
@@ -230,6 +258,13 @@ class Registry:
 _WHAT = {"skills": "skill", "conditions": "condition", "simulators": "simulator", "scenes": "scene"}
 
 
+def software(plugins) -> dict:
+    """Distribution (or plugin name) → version of every plugin in use (neither broken nor
+    switched off), sorted: what a sweep's results file and a bundle's manifest record."""
+    used = [p for p in plugins if not p.error and not getattr(p, "disabled", False)]
+    return dict(sorted({info.distribution or info.name: info.version for info in used}.items()))
+
+
 def _overlap(entries: list[Entry]) -> bool:
     """Two registrations clash unless they declare disjoint simulators."""
     for i, a in enumerate(entries):
@@ -303,20 +338,27 @@ def load_registry(no_plugins: bool | None = None, extra: tuple = ()) -> Registry
         manager.enable_tracing()
     registry = Registry(live=True)
     loaded: list[tuple[PluginInfo, object]] = []
+    off = set(disabled_names())
     for name, module_name in BUILTIN_PLUGINS:
         import importlib
 
-        module = importlib.import_module(module_name)
-        loaded.append((PluginInfo(name, module_name, "btuf-cli", __version__, builtin=True), module))
+        info = PluginInfo(name, module_name, "btuf-cli", __version__, builtin=True, disabled=name in off)
+        if info.disabled:
+            registry.plugins.append(info)
+            continue
+        loaded.append((info, importlib.import_module(module_name)))
     for name, obj in extra:
         loaded.append((PluginInfo(name, getattr(obj, "__name__", repr(obj))), obj))
     if not no_plugins:
         from importlib.metadata import entry_points
 
         for ep in sorted(entry_points(group=GROUP), key=lambda ep: ep.name):
-            info = PluginInfo(ep.name, ep.value)
+            info = PluginInfo(ep.name, ep.value, disabled=ep.name in off)
             if ep.dist is not None:
                 info.distribution, info.version = ep.dist.name, ep.dist.version
+            if info.disabled:  # as pytest's -p no:NAME: never imported
+                registry.plugins.append(info)
+                continue
             try:
                 obj = ep.load()
                 info.file = getattr(sys.modules.get(ep.module), "__file__", None)
@@ -339,7 +381,7 @@ def load_registry(no_plugins: bool | None = None, extra: tuple = ()) -> Registry
     registry.plugins.sort(key=lambda p: (not p.builtin, p.name))
     all_plugins = manager.get_plugins()
     for info in registry.plugins:
-        if info.error:
+        if info.error or info.disabled:
             continue
         plugin = manager.get_plugin(info.name)
         others = [p for p in all_plugins if p is not plugin]
@@ -380,11 +422,13 @@ def warn_broken(registry: Registry) -> None:
 
 
 def _cache_for(no_plugins: bool) -> str:
-    """What a registry cache entry was made for: this environment, Python and btuf, and the
-    folders learned skills are read from (./skills/ depends on the current folder)."""
+    """What a registry cache entry was made for: this environment, Python and btuf, the
+    plugins switched off, and the folders learned skills are read from (./skills/ depends
+    on the current folder, skills/ beside the tree on the tree)."""
     from btuf_cli.learning.skillfile import folders
 
-    return f"{sys.prefix}|{sys.version}|{__version__}|{no_plugins}|{os.pathsep.join(map(str, folders()))}"
+    return (f"{sys.prefix}|{sys.version}|{__version__}|{no_plugins}|{','.join(disabled_names())}|"
+            f"{os.pathsep.join(map(str, folders()))}")
 
 
 def _cache_path(no_plugins: bool) -> Path:
