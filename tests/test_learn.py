@@ -235,3 +235,14 @@ def test_teach_missing_writes_a_skill_and_the_tree_uses_it(here):
     (here / ".t.toml.history").unlink()
     _learn("t.toml", "grab.jsonl", "--teach-missing")  # the taught skill explains it now
     assert (skill.read_bytes(), (here / "t.toml").read_bytes()) == first
+
+
+def test_a_taught_skill_goes_beside_the_tree_and_is_found_from_anywhere(here):
+    phases = [(s, f - {R}, a, b, g) for s, f, a, b, g in PICK_INSPECT_PLACE if R not in f or G in f]
+    write(here / "grab.jsonl", phases)
+    (here / "out").mkdir()
+    _learn("out/t.toml", "grab.jsonl", "--teach-missing")
+    assert (here / "out" / "skills" / "TaughtObjectGraspedWithGripper.toml").exists()
+    assert not (here / "skills").exists()
+    code, _out, err = run_btuf("check", "out/t.toml", "--scene", "pick_place")
+    assert code == 0, err  # the tree's skill is found beside it

@@ -76,7 +76,7 @@ def learn_cmd(
     goal: Optional[List[str]] = typer.Option(None, "--goal", help="A condition the task achieves (repeatable; "
                                              "default: what every demonstration made hold)."),
     teach_missing: bool = typer.Option(False, "--teach-missing", help="Teach a skill from each segment no "
-                                       "skill explains (into ./skills/)."),
+                                       "skill explains (into skills/ beside TREE)."),
     adapt: bool = typer.Option(False, "--adapt", help="Add to the existing TREE what the demonstrations show "
                                "that it lacks (one edit)."),
     explain: bool = typer.Option(False, "--explain", help="Print the segmentation: each segment, the skill "
@@ -116,7 +116,8 @@ def learn_cmd(
     if lesson.unexplained and not teach_missing:
         raise _unexplained(lesson)
     if lesson.unexplained:
-        taught = missing.teach(lesson, explaining.candidates(registry, simulator), registry)
+        folder = tree.parent / "skills"  # beside the tree, where btuf looks first
+        taught = missing.teach(lesson, explaining.candidates(registry, simulator), registry, folder)
         _write_taught(taught, demos, force)
         registry = _registry()  # the taught skills are installed now: learn again with them
         lesson = lessons.study(read, registry, simulator, scene_name, wanted, declared)

@@ -26,7 +26,7 @@ def _name(seg, taken: set) -> str:
     return name
 
 
-def teach(lesson, skills, registry) -> list[tuple[Path, str, str]]:
+def teach(lesson, skills, registry, folder: Path) -> list[tuple[Path, str, str]]:
     """(file, text, skill name) for every unexplained segment of the lesson."""
     from btuf_cli.learning import skillfile
     from btuf_cli.learning.teach import fit
@@ -51,6 +51,6 @@ def teach(lesson, skills, registry) -> list[tuple[Path, str, str]]:
                                   f"{', '.join(sorted(seg.made_true)) or 'no fact'} made true.",
                       requires=held, achieves=sorted(seg.made_true), violates=sorted(seg.made_false),
                       simulator=lesson.simulator)
-            path = Path("skills") / f"{name}{skillfile.SUFFIX}"
+            path = folder / f"{name}{skillfile.SUFFIX}"
             out.append((path, skillfile.dumps(doc), name))
     return out
