@@ -20,6 +20,17 @@ if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
     signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
+def pytest_collection_modifyitems(items):
+    """Each worker of `make test` (``-n 2``) builds the module-scoped fixtures it uses: a
+    ``make demo``, a plugin installed, a PyBullet world. So the tests of a module that uses
+    one share a worker (``--dist loadgroup`` in pyproject.toml) and the fixture is built once."""
+    for item in items:
+        definitions = getattr(item, "_fixtureinfo", None)
+        definitions = definitions.name2fixturedefs.values() if definitions else ()
+        if any(d.scope == "module" for defs in definitions for d in defs):
+            item.add_marker(pytest.mark.xdist_group(item.module.__name__))
+
+
 @pytest.fixture(autouse=True)
 def _isolated_env(tmp_path_factory, monkeypatch):
     monkeypatch.setenv("BTUF_CACHE_DIR", str(tmp_path_factory.mktemp("cache")))
