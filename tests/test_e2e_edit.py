@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import textwrap
@@ -39,10 +40,19 @@ def run_script(folder, script=SCRIPT):
     return subprocess.run(["bash", "-c", textwrap.dedent(script)], cwd=folder, env=env, capture_output=True, text=True)
 
 
-def test_script_of_edits_builds_the_tree(tmp_path, btuf):
-    proc = run_script(tmp_path)
+@pytest.fixture(scope="module")
+def scripted(tmp_path_factory):
+    """The folder SCRIPT built, and what it printed: run once, read by the tests below."""
+    folder = tmp_path_factory.mktemp("script")
+    proc = run_script(folder)
     assert proc.returncode == 0, proc.stderr
-    assert proc.stdout.strip().splitlines()[-1] == "a1=a1 bc=bc1"
+    return folder, proc.stdout
+
+
+def test_script_of_edits_builds_the_tree(scripted, tmp_path, btuf):
+    built, stdout = scripted
+    shutil.copytree(built, tmp_path, dirs_exist_ok=True)  # the undo below changes the copy only
+    assert stdout.strip().splitlines()[-1] == "a1=a1 bc=bc1"
     data = json.loads(btuf("show", "pick.toml", "--json", check=0).stdout)
     top = [c["id"] for c in data["root"]["children"]]
     assert top == ["S0", "p1", "I0"]
@@ -52,25 +62,21 @@ def test_script_of_edits_builds_the_tree(tmp_path, btuf):
     assert len(btuf("log", "pick.toml").stdout.splitlines()) == 12
 
 
-def test_the_scripts_trees_are_rebuilt_from_their_logs(tmp_path):
+def test_the_scripts_trees_are_rebuilt_from_their_logs(scripted, tmp_path):
     """`btuf log` lines, pasted into a fresh folder, build the same bytes (README: History)."""
     from btuf_testing import replay_log
 
-    built = tmp_path / "built"
-    built.mkdir()
-    assert run_script(built).returncode == 0
+    built, _ = scripted
     for name in ("further.toml", "pick.toml"):
         fresh = tmp_path / f"fresh-{name}"
         fresh.mkdir()
         assert replay_log(built / name, fresh, sources=built).read_bytes() == (built / name).read_bytes(), name
 
 
-def test_same_commands_give_byte_identical_files(tmp_path):
-    one, two = tmp_path / "one", tmp_path / "two"
-    one.mkdir(), two.mkdir()
-    assert run_script(one).returncode == 0
-    assert run_script(two).returncode == 0
-    assert (one / "pick.toml").read_bytes() == (two / "pick.toml").read_bytes()
+def test_same_commands_give_byte_identical_files(scripted, tmp_path):
+    built, _ = scripted
+    assert run_script(tmp_path).returncode == 0
+    assert (tmp_path / "pick.toml").read_bytes() == (built / "pick.toml").read_bytes()
 
 
 def test_parallel_edits_lose_nothing(tmp_path, btuf):
