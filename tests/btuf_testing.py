@@ -28,6 +28,13 @@ def build_phase2(btuf, folder, tree="p2.toml") -> None:
         btuf(folder, "add-action", tree, skill)
 
 
+def btuf_ok(_folder, *args) -> None:
+    """One command line in this process (its paths absolute), which must succeed: a
+    ``btuf`` for build_phase2 that costs milliseconds, not an interpreter's start."""
+    code, _, err = run_btuf(*args)
+    assert code == 0, (args, err)
+
+
 def teach_reaches(btuf, folder, demo: str, names: dict[str, str]) -> None:
     """For each frame of ``names`` (frame -> skill name), teach the reach recorded in ``demo``
     with ReachObjectWithArm's facts and put it in place of p2.toml's reach (a2): FRAME.toml."""

@@ -7,7 +7,7 @@ import shlex
 
 import pytest
 
-from btuf_testing import build_phase2
+from btuf_testing import btuf_ok, build_phase2
 
 pytest.importorskip("btuf_pybullet")
 pytest.importorskip("pybullet")
@@ -15,9 +15,10 @@ pytest.importorskip("pybullet")
 pytestmark = pytest.mark.slow
 
 @pytest.fixture
-def pick(btuf, tmp_path):
+def pick(tmp_path):
+    """The phase-2 tree, built in this process: the runs below are the installed btuf's."""
     path = tmp_path / "pick.toml"
-    build_phase2(lambda _folder, *args: btuf(*args, check=0), tmp_path, path)
+    build_phase2(btuf_ok, tmp_path, path)
     return path
 
 
