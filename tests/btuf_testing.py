@@ -125,7 +125,7 @@ def modules_loaded(argv, cwd, modules) -> tuple:
     return proc, report.split()[1:], before
 
 
-def episode_counts(full: int = 20, quick: int = 5) -> list:
+def episode_counts(full: int = 20, quick: int = 3) -> list:
     """Parameters for a test that measures a rate over randomized episodes: a quick run of
     ``quick`` episodes, which `make test` runs so the code path is always exercised, and the
     full measurement of ``full`` episodes, marked ``acceptance`` (run by `make acceptance`)."""

@@ -64,9 +64,10 @@ def test_the_chained_obstacle_branch_succeeds_on_both_scenes(world, scene, episo
     assert rate(results) >= 0.95, [r.failure for r in results if not r.ok]
 
 
-def test_remove_obstacle_as_a_plain_action_also_repairs_the_tree(world):
+@pytest.mark.parametrize("episodes", episode_counts())
+def test_remove_obstacle_as_a_plain_action_also_repairs_the_tree(world, episodes):
     actions = [treekit.PICK_INSPECT_PLACE[0], "RemoveObstacleWithGripper"] + treekit.PICK_INSPECT_PLACE[1:]
-    results = [episode(world, OBSTACLE, s, actions) for s in SEEDS[:5]]
+    results = [episode(world, OBSTACLE, s, actions) for s in SEEDS[:episodes]]
     assert all(r.ok for r in results), [r.failure for r in results]
 
 
