@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import subprocess
 
 import pytest
@@ -794,29 +793,6 @@ def test_pybullet_names_by_prefix(tmp_path):
         assert code == 2 and err == f"btuf: error: unknown skill {typed!r}; did you mean {meant}?\n"
     code, _, err = run_btuf("add-condition", path, "Grasped")
     assert code == 2 and "did you mean ObjectGraspedWithGripper?" in err
-
-
-EXPERIMENT = ["pick_inspect_place", "pick_inspect_place_obstacle", "subtask1", "subtask1_fixed", "subtask2",
-              "subtask2_fixed", "subtask3", "subtask3_fixed"]
-
-
-def test_the_experiments_trees_are_rebuilt_from_their_logs(tmp_path):
-    """trees/Makefile's edits (without its PyBullet runs), then each tree from its `btuf log`
-    alone in a fresh folder: the same bytes (the slow test_experiment.py does it after the runs)."""
-    from pathlib import Path
-
-    pytest.importorskip("btuf_pybullet")
-    built = tmp_path / "trees"
-    built.mkdir()
-    shutil.copy(Path(__file__).resolve().parent.parent / "trees" / "Makefile", built / "Makefile")
-    proc = subprocess.run(["make", "-o", "pick_inspect_place.obstacle.trace.jsonl", f"BTUF={btuf_executable()}",
-                           *(f"{name}.toml" for name in EXPERIMENT)], cwd=built, capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
-    for name in EXPERIMENT:
-        fresh = tmp_path / f"fresh-{name}"
-        fresh.mkdir()
-        rebuilt = replay_log(built / f"{name}.toml", fresh, sources=built)
-        assert rebuilt.read_bytes() == (built / f"{name}.toml").read_bytes(), name
 
 
 def test_ids_of_an_undone_attach_are_not_reused(tmp_path):

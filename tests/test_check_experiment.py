@@ -1,6 +1,7 @@
-"""`btuf check` on the thesis's experiment, the trees built by trees/Makefile's own recipes
-(without their PyBullet runs): phases 2 and 3 and the fixed subtasks check clean (no error,
-no warning), and each broken subtask names the intended fix of the thesis's Table 4.4."""
+"""The thesis's experiment, the trees built by trees/Makefile's own recipes (without their
+PyBullet runs): `btuf check` finds phases 2 and 3 and the fixed subtasks clean (no error,
+no warning) and names the intended fix of the thesis's Table 4.4 for each broken subtask;
+each tree is rebuilt from its `btuf log` alone."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from btuf_testing import btuf_executable
+from btuf_testing import btuf_executable, replay_log
 
 ROOT = Path(__file__).resolve().parent.parent
 TREES = ["pick_inspect_place", "pick_inspect_place_obstacle", "subtask1", "subtask1_fixed", "subtask2",
@@ -105,3 +106,13 @@ def test_a_second_obstacle_removal_after_the_reach_undoes_nothing(folder):
     for scene in (None, "pick_place", "pick_place_obstacle"):
         code, report = check(folder, "twice", *(("--scene", scene) if scene else ()))
         assert code == 0 and report["errors"] == report["warnings"] == 0, report["findings"]
+
+
+def test_the_experiments_trees_are_rebuilt_from_their_logs(folder, tmp_path):
+    """Each tree from its `btuf log` alone in a fresh folder: the same bytes (the slow
+    test_experiment.py does it after the runs)."""
+    for name in TREES:
+        fresh = tmp_path / f"fresh-{name}"
+        fresh.mkdir()
+        rebuilt = replay_log(folder / f"{name}.toml", fresh, sources=folder)
+        assert rebuilt.read_bytes() == (folder / f"{name}.toml").read_bytes(), name
