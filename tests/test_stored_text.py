@@ -78,7 +78,7 @@ def test_an_attached_branchs_name(tmp_path, text):
 
 @SETTINGS
 @given(text=TEXT.filter(lambda s: "/" not in s and "\x00" not in s and s not in ("", ".", "..")
-                        and len(s.encode("utf-8", "surrogateescape")) < 200))
+                        and len(s.encode("utf-8", "surrogatepass")) < 200))
 def test_the_file_an_attached_branch_came_from(tmp_path, text):
     folder = fresh(tmp_path, "t.toml", "o.toml")
     try:
