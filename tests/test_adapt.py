@@ -555,7 +555,7 @@ def test_eight_parallel_sets_and_moves_from_make_lose_none(tmp_path):
     assert path.read_bytes() == start
 
 
-# --- acceptance: random adaptations, undone, redone and replayed ------------------------------
+# --- random adaptations, undone, redone and replayed (the full count in make acceptance) -------
 
 ADAPTING = ("move", "set", "replace", "undo", "redo")
 
@@ -603,17 +603,20 @@ def _argv(rng, tree, last=None) -> list[str]:
     return ["set", "t.toml", node.id, *[w for p in picked for w in (p.split("=", 1) if p.startswith("--") else [p])]]
 
 
-def test_200_random_adaptations_stay_valid_exact_and_replayable(tmp_path, monkeypatch):
+def random_adaptations(tmp_path, monkeypatch, seeds) -> set:
+    """One seeded script of adapting commands per seed: every tree stays valid, undo and
+    redo are byte-exact, and the log replays to the same bytes. Returns the pairs of
+    consecutive successful adapting commands seen, e.g. ("move", "redo")."""
     import random
 
     # What is checked here is what the edits do, not what a power cut leaves (the crash
     # and fault-injection tests do that): syncing 4,000 files to disk would be most of its time.
     monkeypatch.setattr(os, "fsync", lambda fd: None)
 
-    pairs = set()  # consecutive successful adapting commands seen, e.g. ("move", "redo")
+    pairs = set()
     cwd = os.getcwd()
     try:
-        for seed in range(200):
+        for seed in seeds:
             rng = random.Random(seed)
             folder = tmp_path / f"s{seed}"
             folder.mkdir()
@@ -658,6 +661,18 @@ def test_200_random_adaptations_stay_valid_exact_and_replayable(tmp_path, monkey
             assert replay_log(path, fresh).read_bytes() == path.read_bytes(), seed
     finally:
         os.chdir(cwd)
+    return pairs
+
+
+def test_random_adaptations_stay_valid_exact_and_replayable(tmp_path, monkeypatch):
+    """50 seeded scripts: what each one checks, in seconds."""
+    random_adaptations(tmp_path, monkeypatch, range(50))
+
+
+@pytest.mark.acceptance
+def test_200_random_adaptations_stay_valid_exact_and_replayable(tmp_path, monkeypatch):
+    """The full count, which meets every pair of adapting commands (129 seeds do, today)."""
+    pairs = random_adaptations(tmp_path, monkeypatch, range(200))
     # Every combination, but an edit followed by a redo: the edit dropped what could be redone.
     every = {(a, b) for a in ADAPTING for b in ADAPTING if not (a in ("move", "set", "replace") and b == "redo")}
     assert pairs == every, sorted(every - pairs)
