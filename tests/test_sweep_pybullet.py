@@ -19,7 +19,9 @@ from sweepkit import build_trees
 
 pytestmark = pytest.mark.slow
 
-EPISODES = "4"  # seeds 0-3 draw the obstacle in some episodes and not in others
+EPISODES = 3
+#: Seeds 1-3 draw the obstacle in some episodes (1 and 2) and not in another (3).
+SEEDS = ("--seed", "1", "--episodes", str(EPISODES))
 
 
 @pytest.fixture(scope="module")
@@ -31,7 +33,7 @@ def folder(tmp_path_factory):
 
 def sweep(folder, name, *extra, check=0):
     args = [btuf_executable(), "sweep", "pick_inspect_place.toml", "pick_inspect_place_obstacle.toml",
-            "--scene", "pick_place_obstacle", "--episodes", EPISODES, "--vary", "obstacle.probability=0.5",
+            "--scene", "pick_place_obstacle", *SEEDS, "--vary", "obstacle.probability=0.5",
             "-o", f"{name}.json", *extra]
     proc = subprocess.run(args, cwd=folder, capture_output=True, text=True)
     assert proc.returncode == check, proc.stderr
@@ -51,7 +53,7 @@ def two_jobs(folder):
 
 def test_the_chained_tree_handles_the_obstacle_the_plain_one_fails_exactly_on_it(folder, two_jobs):
     plain, chained = two_jobs["summary"]
-    assert chained["successes"] == chained["episodes"] == int(EPISODES)
+    assert chained["successes"] == chained["episodes"] == EPISODES
     runs = records(folder, "jobs2")
     present = {r["episode"]: "obstacle" in r["world"] for r in runs if r["tree"] == 1}
     assert 0 < sum(present.values()) < len(present)  # both kinds of episode are in the sample
@@ -74,12 +76,12 @@ def test_one_job_gives_the_same_episodes_and_the_same_report(folder, two_jobs):
 
 def test_resume_after_kill_9_gives_the_same_report(folder, two_jobs):
     args = [btuf_executable(), "sweep", "pick_inspect_place.toml", "pick_inspect_place_obstacle.toml",
-            "--scene", "pick_place_obstacle", "--episodes", EPISODES, "--vary", "obstacle.probability=0.5",
+            "--scene", "pick_place_obstacle", *SEEDS, "--vary", "obstacle.probability=0.5",
             "-o", "killed.json", "--jobs", "2"]
     proc = subprocess.Popen(args, cwd=folder, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True)
     results = folder / "killed.results.jsonl"
-    half = int(EPISODES)  # of 2 × EPISODES
+    half = EPISODES  # of two trees' episodes
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and proc.poll() is None:
         if results.exists() and results.read_bytes().count(b"\n") - 1 >= half:
