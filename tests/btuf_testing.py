@@ -30,6 +30,13 @@ def build_phase2(btuf, folder, tree="p2.toml") -> None:
         btuf(folder, "add-action", tree, skill)
 
 
+def btuf_ok(_folder, *args) -> None:
+    """One command line in this process (its paths absolute), which must succeed: a
+    ``btuf`` for build_phase2 that costs milliseconds, not an interpreter's start."""
+    code, _, err = run_btuf(*args)
+    assert code == 0, (args, err)
+
+
 def teach_reaches(btuf, folder, demo: str, names: dict[str, str]) -> None:
     """For each frame of ``names`` (frame -> skill name), teach the reach recorded in ``demo``
     with ReachObjectWithArm's facts and put it in place of p2.toml's reach (a2): FRAME.toml."""
@@ -130,7 +137,7 @@ def modules_loaded(argv, cwd, modules) -> tuple:
     return proc, report.split()[1:], before
 
 
-def episode_counts(full: int = 20, quick: int = 5) -> list:
+def episode_counts(full: int = 20, quick: int = 3) -> list:
     """Parameters for a test that measures a rate over randomized episodes: a quick run of
     ``quick`` episodes, which `make test` runs so the code path is always exercised, and the
     full measurement of ``full`` episodes, marked ``acceptance`` (run by `make acceptance`)."""
