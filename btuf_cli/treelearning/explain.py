@@ -16,6 +16,11 @@ from dataclasses import dataclass, field
 
 from btuf_cli.analysis.factflow import literal
 
+#: The most changes one segment may span: a place (lowering, release, retreat) spans three
+#: or four, a flickering one a few more; the bound keeps a long demonstration's
+#: segmentation linear in its changes instead of quadratic.
+MAX_RUN = 64
+
 
 @dataclass(frozen=True)
 class Candidate:
@@ -124,7 +129,7 @@ def segment(samples, cuts, skills, measured: frozenset) -> list[Segment]:
         before = facts[i - 1]
         start = out[-1].end if out else 0
         found = None
-        for j in range(len(cuts), i - 1, -1):
+        for j in range(min(len(cuts), i + MAX_RUN - 1), i - 1, -1):
             if facts[j] != before:
                 fits = _explained(skills, before, facts[j], measured)
                 if fits:
