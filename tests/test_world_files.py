@@ -169,6 +169,24 @@ def test_a_child_that_crashes_hangs_or_fails_means_a_damaged_world_file(world, t
     assert f"damaged world file {world}: " in err
 
 
+def test_the_world_restored_is_the_one_the_child_saved_not_the_files(world, tree, monkeypatch):
+    # A damaged state may crash native code in one process and not in another: btuf
+    # restores the state the child's simulator saved from what it restored, never the file's.
+    world.write_text(forged(good(world)))
+    monkeypatch.setattr(world_check, "_CHILD", (
+        "import json, sys\n"
+        "job = json.loads(sys.stdin.read())\n"
+        "json.dump({**job['state'], 'facts': {'saved_by_the_child': True}}, open(job['result'], 'w'))\n"))
+    assert run_btuf("run", tree, "--world", world)[0] == 0
+    assert worlds.decode(world.read_text(), "w")["state"]["facts"].get("saved_by_the_child") is True
+
+
+def test_a_child_that_saves_no_world_means_a_damaged_world_file(world, tree, monkeypatch):
+    world.write_text(forged(good(world)))
+    monkeypatch.setattr(world_check, "_CHILD", "import sys; sys.stdin.read()")
+    refused(world, "run", tree, "--world", world, says="the test process saved no world")
+
+
 def test_the_child_is_isolated_and_starts_in_the_root_folder(world, tree, monkeypatch):
     monkeypatch.chdir(world.parent)
     (world.parent / "btuf_cli").mkdir()  # a planted package in the current folder is never imported

@@ -311,19 +311,21 @@ def capture(sim, simulator: str, scene_name: str | None, scene_path: str | None,
 def restore(sim, doc: dict, scene_path: str | None, where: str, no_plugins: bool = False) -> None:
     """Put ``sim`` and the blackboard in the world ``doc`` holds (after a cleared blackboard).
     A file this machine did not write is checked first: by the simulator's own
-    ``check_state`` (optional), then by restoring it in a child process (``world_check``)."""
+    ``check_state`` (optional), then by restoring it in a child process (``world_check``),
+    whose saved world is then restored here."""
     from py_trees.blackboard import Blackboard
 
     from btuf_cli.errors import SimulatorError
 
+    state = doc["state"]
     if not marked(doc):
         from btuf_cli.running import world_check
 
         check_state(sim, doc, where)
-        world_check.check(doc, scene_path, where, no_plugins)
+        state = world_check.check(doc, scene_path, where, no_plugins)  # as the child saved it
     Blackboard.clear()
     try:
-        sim.restore(scene_path, doc["seed"], doc["state"])
+        sim.restore(scene_path, doc["seed"], state)
     except BtufError as exc:
         if exc.code == 2:
             raise BtufError(f"{where}: {exc}") from None

@@ -5,7 +5,9 @@ native code (PyBullet's restoreState) or make it hang. So before btuf restores i
 a child ``python -I`` (no environment variables, no user site, no current folder on its
 path) started in ``/`` restores the same state in a fresh simulator of the same kind,
 with a timeout. A child that dies by a signal, runs out of time or fails means a damaged
-world file (exit 2); one that finishes means btuf itself may restore the state.
+world file (exit 2). One that finishes saves the world it restored (``save()``), and btuf
+restores that state, not the file's: a damaged state may crash native code in one
+process and not in another, but the child's is one the simulator wrote itself.
 """
 
 from __future__ import annotations
@@ -31,22 +33,30 @@ _CHILD = (
 )
 
 
-def check(doc: dict, scene_path: str | None, where: str, no_plugins: bool = False) -> None:
-    """Restore ``doc``'s state in a child process; BtufError when that does not end well."""
-    job = {"path": [p for p in sys.path if p], "simulator": doc["simulator"], "seed": doc["seed"],
-           "scene": None if scene_path is None else os.path.abspath(scene_path), "state": doc["state"],
-           "no_plugins": no_plugins}
-    with tempfile.TemporaryFile() as out:  # the simulator's own chatter, not read back
-        try:
-            proc = subprocess.run([sys.executable, "-I", "-c", _CHILD], input=json.dumps(job).encode(),
-                                  stdout=out, stderr=subprocess.PIPE, cwd="/", timeout=TIMEOUT)
-        except subprocess.TimeoutExpired:
-            raise BtufError(f"damaged world file {where}: restoring its simulator state did not finish "
-                            f"in {TIMEOUT:.0f} s") from None
-        except OSError as exc:
-            raise BtufError(f"damaged world file {where}: cannot start a process to check it: {exc.strerror}") from None
-    if proc.returncode == 0:
-        return
+def check(doc: dict, scene_path: str | None, where: str, no_plugins: bool = False) -> dict:
+    """Restore ``doc``'s state in a child process: the state the child saved from the world
+    it restored; BtufError when that does not end well."""
+    with tempfile.TemporaryDirectory(prefix="btuf-world-check-") as folder:
+        result = os.path.join(folder, "state.json")
+        job = {"path": [p for p in sys.path if p], "simulator": doc["simulator"], "seed": doc["seed"],
+               "scene": None if scene_path is None else os.path.abspath(scene_path), "state": doc["state"],
+               "no_plugins": no_plugins, "result": result}
+        with tempfile.TemporaryFile() as out:  # the simulator's own chatter, not read back
+            try:
+                proc = subprocess.run([sys.executable, "-I", "-c", _CHILD], input=json.dumps(job).encode(),
+                                      stdout=out, stderr=subprocess.PIPE, cwd="/", timeout=TIMEOUT)
+            except subprocess.TimeoutExpired:
+                raise BtufError(f"damaged world file {where}: restoring its simulator state did not finish "
+                                f"in {TIMEOUT:.0f} s") from None
+            except OSError as exc:
+                raise BtufError(f"damaged world file {where}: cannot start a process to check it: "
+                                f"{exc.strerror}") from None
+        if proc.returncode == 0:
+            try:
+                with open(result, encoding="utf-8") as saved:
+                    return json.load(saved)
+            except (OSError, ValueError):
+                raise BtufError(f"damaged world file {where}: the test process saved no world") from None
     if proc.returncode < 0:
         name = signal.Signals(-proc.returncode).name if -proc.returncode in signal.valid_signals() else -proc.returncode
         raise BtufError(f"damaged world file {where}: restoring its simulator state crashed a test process "
@@ -57,7 +67,8 @@ def check(doc: dict, scene_path: str | None, where: str, no_plugins: bool = Fals
 
 
 def child(job: dict) -> int:
-    """In the child: restore the state in a fresh simulator; 0 when that worked."""
+    """In the child: restore the state in a fresh simulator and save the world it made; 0
+    when that worked."""
     from btuf_cli.errors import SimulatorError
     from btuf_cli.plugins.registry import load_registry
     from btuf_cli.running.episodes import close_world, make_world
@@ -67,6 +78,8 @@ def child(job: dict) -> int:
         sim = make_world(registry, job["simulator"], False, pictures=False)
         try:
             sim.restore(job["scene"], job["seed"], job["state"])
+            with open(job["result"], "w", encoding="utf-8") as out:
+                json.dump(sim.save(), out)
         finally:
             close_world(sim)
     except (BtufError, SimulatorError) as exc:
