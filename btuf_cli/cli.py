@@ -11,7 +11,8 @@ from __future__ import annotations
 import sys
 
 from btuf_cli.commands import (  # noqa: F401 - importing a command module registers its commands
-    adapt, catalog, check, demo, edit, inspect, interchange, render, run as run_cmd, session, sweep, teach, world,
+    adapt, catalog, check, demo, edit, inspect, interchange, render, repair, run as run_cmd, session, sweep, teach,
+    world,
 )
 from btuf_cli.commands.base import app, run, state  # noqa: F401 - what callers of btuf_cli.cli use
 

@@ -36,7 +36,7 @@ app = typer.Typer(
     context_settings={"help_option_names": ["-h", "--help"]},
 )
 
-state = {"no_plugins": None, "debug": False, "registry": None}
+state = {"no_plugins": None, "debug": False, "registry": None, "made_by": None}
 
 # Options that mean the same in the commands that start a world from a scene.
 SCENE_OPTION = typer.Option(None, "--scene", help="A scene registered by a plugin, or a scene file.")
@@ -180,6 +180,9 @@ def edit(ctx: typer.Context, path: Path, change, render: Optional[Path], inputs:
     check_render_target(render, path, *inputs)
     with changing(path) as tx:
         before = tx.read()
+        made_by = state["made_by"]
+        if made_by is not None and before != made_by["before"]:
+            raise BtufError(f"{path} was changed while btuf {made_by['by']} ran; the edit was not made")
         tree = store.loads(before, str(path))
         tree = dataclasses.replace(tree, spent=history.spent(tx.entries))  # ids are never reused
         new_tree, created = change(tree)
@@ -190,6 +193,8 @@ def edit(ctx: typer.Context, path: Path, change, render: Optional[Path], inputs:
         after, doc = store.serialize(new_tree)
         moved_on = {k: n for k, n in new_tree.counters.items() if n > tree.counters.get(k, 0)}
         entry = history.edit_entry(invocation(ctx), created, before, after, moved_on)
+        if made_by is not None:  # `btuf log` names the command that chose the edit
+            entry["by"] = made_by["by"]
         tx.commit(after, entry, before, deliver=lambda: _deliver(created))
     cache.keep_parsed_tree(after, doc)  # so the next command on a large tree skips parsing
     tell(f"{path}: {ctx.info_name} done" + (f" ({', '.join(created)})" if created else ""))
@@ -297,6 +302,17 @@ def step_back(ctx: typer.Context, tree: Path, force: bool, render: Optional[Path
 
 
 # --- running one command line -------------------------------------------------
+
+
+@contextlib.contextmanager
+def made_by(command: str, before: str):
+    """Edits made meanwhile are recorded as chosen by ``command`` (``"by"`` in the history
+    entry), and only on a tree whose text is still ``before``: what that command evaluated."""
+    state["made_by"] = {"by": command, "before": before}
+    try:
+        yield
+    finally:
+        state["made_by"] = None
 
 
 def run(argv: Optional[List[str]] = None) -> int:

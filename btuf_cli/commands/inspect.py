@@ -56,6 +56,8 @@ def log(
                 fields += (f"undid {item.get('undid', -1) + 1}: {item['undid_command']}",)
             elif "redid_command" in item:
                 fields += (f"redid {item.get('redid', -1) + 1}: {item['redid_command']}",)
+            elif "by" in item:  # an edit another btuf command chose (btuf repair)
+                fields += (f"made by btuf {item['by']}",)
         print(f"{number}\t" + "\t".join(printable(str(f)) for f in fields))
 
 

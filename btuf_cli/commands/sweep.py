@@ -21,29 +21,39 @@ from btuf_cli.text import say
 
 EXECUTORS = ("local", "ray")
 
+# The options of the commands that run a tree over planned episodes (sweep, repair).
+SCENE = typer.Option(None, "--scene", help="A registered scene or a scene file.")
+SIMULATOR = typer.Option("pybullet", "--simulator", help="The simulator.")
+VARY = typer.Option(None, "--vary", help="PATH=VALUE or PATH=LOW..HIGH (drawn per episode from its seed); repeatable.")
+DISTURB = typer.Option(
+    None, "--disturb", help="A disturbance during every episode, e.g. obstacle.appear@ReachObjectWithArm.")
+EXECUTOR = typer.Option("local", "--executor", help="local (this machine) or ray (a Ray cluster).")
+ADDRESS = typer.Option(
+    None, "--address", help="With --executor ray: the cluster (default: $RAY_ADDRESS, else a new local one).")
+MAX_TICKS = typer.Option(None, "--max-ticks", help="Stop (and fail) an episode after N ticks.")
+TIMEOUT = typer.Option(600.0, "--timeout", help="Stop (and fail) an episode after this many SIMULATED seconds.")
+
 
 @command("sweep")
 def sweep_cmd(
     trees: List[Path] = typer.Argument(..., help="The tree files to compare; none is changed.", metavar="TREE..."),
-    scene: Optional[str] = typer.Option(None, "--scene", help="A registered scene or a scene file."),
-    simulator: str = typer.Option("pybullet", "--simulator", help="The simulator."),
+    scene: Optional[str] = SCENE,
+    simulator: str = SIMULATOR,
     episodes: int = typer.Option(..., "--episodes", help="Episodes per tree (and per grid cell): seeds SEED…SEED+N-1."),
     seed: int = typer.Option(0, "--seed", help="The first episode's seed."),
-    vary: Optional[List[str]] = typer.Option(
-        None, "--vary", help="PATH=VALUE or PATH=LOW..HIGH (drawn per episode from its seed); repeatable."),
+    vary: Optional[List[str]] = VARY,
     grid: Optional[List[str]] = typer.Option(None, "--grid", help="PATH=V1,V2,…: every value, a grid axis (at most two)."),
-    disturb: Optional[List[str]] = typer.Option(
-        None, "--disturb", help="A disturbance during every episode, e.g. obstacle.appear@ReachObjectWithArm."),
+    disturb: Optional[List[str]] = DISTURB,
     output: Path = typer.Option(..., "--output", "-o", help="The report (JSON)."),
     results: Optional[Path] = typer.Option(
         None, "--results", help="The results file (JSON Lines; default: REPORT's name with .results.jsonl)."),
     picture: Optional[Path] = typer.Option(None, "--picture", help="The picture (PNG; default: REPORT's name with .png)."),
     resume: bool = typer.Option(False, "--resume", help="Continue the sweep its results file holds."),
     jobs: int = typer.Option(1, "--jobs", "-j", help="Worker processes (or Ray tasks at once); same results as --jobs 1."),
-    executor: str = typer.Option("local", "--executor", help="local (this machine) or ray (a Ray cluster)."),
-    address: Optional[str] = typer.Option(None, "--address", help="With --executor ray: the cluster (default: $RAY_ADDRESS, else a new local one)."),
-    max_ticks: Optional[int] = typer.Option(None, "--max-ticks", help="Stop (and fail) an episode after N ticks."),
-    timeout: float = typer.Option(600.0, "--timeout", help="Stop (and fail) an episode after this many SIMULATED seconds."),
+    executor: str = EXECUTOR,
+    address: Optional[str] = ADDRESS,
+    max_ticks: Optional[int] = MAX_TICKS,
+    timeout: float = TIMEOUT,
     as_json: bool = typer.Option(False, "--json", help="Print the report on stdout too."),
 ):
     """Run every TREE over the same varied episodes; write the report (success rate with
@@ -54,29 +64,12 @@ def sweep_cmd(
     from btuf_cli.commands.base import simulator_output_to_stderr
     from btuf_cli.commands.run import _capped_jobs
     from btuf_cli.document import store
-    from btuf_cli.running.episodes import Spec, make_world, resolve_scene
-    from btuf_cli.running.tally import checked_count
-    from btuf_cli.plugins.registry import load_registry, warn_broken
+    from btuf_cli.running.episodes import Spec
     from btuf_cli.sweeps import executor as executors
     from btuf_cli.sweeps import report as reports
     from btuf_cli.sweeps import results as stored
-    from btuf_cli.sweeps import variation as variations
 
-    if episodes < 1:
-        raise BtufError("--episodes must be at least 1")
-    checked_count(episodes, "--episodes")
-    if jobs < 1:
-        raise BtufError("--jobs must be at least 1")
-    if executor not in EXECUTORS:
-        raise BtufError(f"--executor must be one of {', '.join(EXECUTORS)}")
-    if address is not None and executor != "ray":
-        raise BtufError("--address is for --executor ray")
-    if max_ticks is not None and max_ticks < 1:
-        raise BtufError("--max-ticks must be at least 1")
-    if not 0 < timeout < float("inf"):
-        raise BtufError("--timeout must be a positive, finite number of simulated seconds")
-    if executor == "ray":
-        executors.ray_module()  # exit 2 with the install command, before any work
+    check_options(episodes, jobs, executor, address, max_ticks, timeout)
     results = results or output.with_name(output.stem + ".results.jsonl")
     picture = picture or output.with_name(output.stem + ".png")
     if len({Path(p).resolve() for p in (output, results, picture)}) < 3:
@@ -90,14 +83,7 @@ def sweep_cmd(
     if len(set(names)) < len(names):
         raise BtufError("a tree is given twice")
 
-    registry = load_registry(state["no_plugins"])
-    warn_broken(registry)
-    if simulator not in registry.entries["simulators"]:
-        make_world(registry, simulator, False)  # raises the explained error
-    scene_name, scene_path = resolve_scene(registry, simulator, scene)
-    variables, _ = variations.simulator_offers(registry, simulator)
-    variation = variations.parse(vary, grid, disturb, variables, simulator)
-    variations.check(variation, registry, simulator, scene_path)
+    registry, scene_name, scene_path, variation = episodes_world(simulator, scene, vary, grid, disturb)
     from btuf_cli.running import compile as compiler
     from btuf_cli.document.cache import fingerprint
 
@@ -207,6 +193,48 @@ def sweep_cmd(
     say(f"btuf: wrote {output} and {picture}")
     if as_json:
         print(text, end="")
+
+
+def check_options(episodes: int, jobs: int, executor: str, address: str | None, max_ticks: int | None,
+                  timeout: float) -> None:
+    """Exit 2, before any work, for the counts and executor options a sweep refuses
+    (``sweep`` and ``repair`` take the same)."""
+    from btuf_cli.running.tally import checked_count
+    from btuf_cli.sweeps import executor as executors
+
+    if episodes < 1:
+        raise BtufError("--episodes must be at least 1")
+    checked_count(episodes, "--episodes")
+    if jobs < 1:
+        raise BtufError("--jobs must be at least 1")
+    if executor not in EXECUTORS:
+        raise BtufError(f"--executor must be one of {', '.join(EXECUTORS)}")
+    if address is not None and executor != "ray":
+        raise BtufError("--address is for --executor ray")
+    if max_ticks is not None and max_ticks < 1:
+        raise BtufError("--max-ticks must be at least 1")
+    if not 0 < timeout < float("inf"):
+        raise BtufError("--timeout must be a positive, finite number of simulated seconds")
+    if executor == "ray":
+        executors.ray_module()  # exit 2 with the install command, before any work
+
+
+def episodes_world(simulator: str, scene: str | None, vary, grid, disturb):
+    """The registry, the scene (name, path) and the variation of a sweep's episodes;
+    exit 2 for a simulator, scene or variation that cannot be, before any world starts."""
+    from btuf_cli.plugins.registry import load_registry, warn_broken
+    from btuf_cli.running.episodes import make_world, resolve_scene
+    from btuf_cli.sweeps import variation as variations
+
+    registry = load_registry(state["no_plugins"])
+    warn_broken(registry)
+    if simulator not in registry.entries["simulators"]:
+        make_world(registry, simulator, False)  # raises the explained error
+    scene_name, scene_path = resolve_scene(registry, simulator, scene)
+    variables, _ = variations.simulator_offers(registry, simulator)
+    variation = variations.parse(vary, grid, disturb, variables, simulator)
+    variations.check(variation, registry, simulator, scene_path)
+    return registry, scene_name, scene_path, variation
 
 
 def _refuse_outputs(trees, scene, output, results, picture) -> None:

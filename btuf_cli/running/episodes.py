@@ -358,6 +358,17 @@ def worker_init(specs: list[dict], stop) -> None:
     _WORKER["stop"] = stop
 
 
+def worker_add(spec: dict) -> int:
+    """The index of the tree ``spec`` among a worker's, added when it is new: a command
+    that tries many trees one after another (btuf repair) keeps the same workers, and
+    each worker its world, for all of them."""
+    spec = Spec(**spec)
+    specs = _WORKER["specs"]
+    if spec not in specs:
+        specs.append(spec)
+    return specs.index(spec)
+
+
 def worker_episode(task: tuple) -> dict:
     """One episode in a worker: ``task`` is (spec index, seed, episode index, scene overrides)."""
     from btuf_cli.running import compile as compiler

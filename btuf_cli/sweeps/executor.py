@@ -162,6 +162,14 @@ def _first_answer(peer) -> bytes | None:
 
 
 def _ray(specs, tasks, jobs, on_done, address) -> bool:
+    with ray_session(address, jobs) as ray:
+        return _ray_tasks(ray, specs, iter(enumerate(tasks)), jobs, on_done)
+
+
+@contextlib.contextmanager
+def ray_session(address: str, jobs: int):
+    """Ray, connected to the cluster ``address`` (``ray_address``'s) for as long as the
+    block runs, and shut down quietly after it: exit 2 for a cluster that is not there."""
     import os
     import sys
 
@@ -184,7 +192,7 @@ def _ray(specs, tasks, jobs, on_done, address) -> bool:
             raise BtufError(f"--executor ray: cannot start or reach Ray{'' if local else ' at ' + address}: "
                             f"{type(exc).__name__}: {exc}") from None
         try:
-            return _ray_tasks(ray, specs, iter(enumerate(tasks)), jobs, on_done)
+            yield ray
         finally:
             sys.stdout.flush()
             with open(os.devnull, "w") as quiet:
