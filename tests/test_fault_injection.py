@@ -35,24 +35,27 @@ COMMANDS = {
     "run": ["run", "{t}", "--simulator", "null"],
     "run --world": ["run", "{t}", "--world", "{d}/w.json"],
     "run --world (a new world)": ["run", "{t}", "--simulator", "null", "--world", "{d}/fresh.json"],
+    "repair": ["repair", "{d}/broken.toml", "--simulator", "null", "--episodes", "1"],
 }
 
 
 def TREES(folder: Path) -> list[Path]:
-    return [folder / name for name in ("t.toml", "other.toml", "fresh.toml", "copy.toml", "r.toml")]
+    return [folder / name for name in ("t.toml", "other.toml", "fresh.toml", "copy.toml", "r.toml", "broken.toml")]
 
 
 @pytest.fixture(scope="module")
 def base(tmp_path_factory):
-    """A folder with a tree of a few edits (and its history), a saved tree to attach, and
-    a tree whose last change is an undo (to redo)."""
+    """A folder with a tree of a few edits (and its history), a saved tree to attach, a
+    tree whose last change is an undo (to redo), and one that `repair` sets right (its
+    goal's fact is set false)."""
     import py_trees  # noqa: F401 - imported once here, so forked children do not each pay for it
 
     folder = tmp_path_factory.mktemp("base") / "work"
     folder.mkdir()
-    t, o, r = folder / "t.toml", folder / "other.toml", folder / "r.toml"
+    t, o, r, b = folder / "t.toml", folder / "other.toml", folder / "r.toml", folder / "broken.toml"
     for argv in (["new", t], ["add-action", t, "Wait"], ["add-condition", t, "FactHolds"], ["add-action", t, "SetFact"],
-                 ["new", o], ["add-action", o, "SetFact"], ["new", r], ["add-action", r, "Wait"], ["undo", r]):
+                 ["new", o], ["add-action", o, "SetFact"], ["new", r], ["add-action", r, "Wait"], ["undo", r],
+                 ["new", b], ["add-condition", b, "FactHolds"], ["add-action", b, "SetFact", "--param", "value=false"]):
         assert cli.run([str(a) for a in argv]) == 0
     assert cli.run(["run", str(t), "--simulator", "null", "--world", str(folder / "w.json")]) in (0, 1)
     return folder

@@ -346,3 +346,32 @@ def test_a_missing_tree_and_an_unknown_skill_are_bad_input(tmp_path, broken):
     store.write_atomic(broken, text)
     code, _, err = run_btuf("repair", broken, "--simulator", "null")
     assert code == 2 and err.count("\n") == 1 and "NoSuchSkill" in err
+
+
+@pytest.mark.parametrize("jobs", ["1", "2"])
+def test_ctrl_c_while_searching_is_exit_130_with_every_byte_kept(tmp_path, btuf, jobs):
+    """Interrupted while it measures (long null-world episodes), in this process or with
+    workers: one line, exit 130, the tree and its history as they were, no scratch copy left."""
+    import os
+    import signal
+    import subprocess
+    import time
+
+    from btuf_testing import btuf_executable
+
+    path = tmp_path / "t.toml"
+    for argv in (["new", path], ["add-condition", path, "FactHolds"], ["add-action", path, "Wait", "-p", "ticks=2000"],
+                 ["add-action", path, "SetFact", "-p", "value=false"]):
+        btuf(*argv, check=0)
+    scratch = tmp_path / "tmp"
+    scratch.mkdir()
+    files = _files(tmp_path)
+    proc = subprocess.Popen([btuf_executable(), "repair", path, "--simulator", "null", "--episodes", "400",
+                             "--jobs", jobs], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "TMPDIR": str(scratch)})
+    time.sleep(3)
+    assert proc.poll() is None, proc.communicate()
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and out == "" and err == "btuf: interrupted\n", (proc.returncode, err)
+    assert _files(tmp_path) == files and list(scratch.iterdir()) == []
