@@ -30,6 +30,7 @@ def test_only_edits_of_the_tree_itself_are_candidates():
     assert parse("btuf run t.toml --max-ticks N", "t.toml", "run") is None
     assert parse("btuf add-action other.toml FetchKey", "t.toml", "run") is None
     assert parse("btuf skills", "t.toml", "run") is None
+    assert parse("btuf add-action t.toml FetchKey --render t.png", "t.toml", "run") is None  # writes a file
     assert parse("btuf add-action 't.toml", "t.toml", "run") is None  # unbalanced quote
     # shlex words, never a shell: what looks like a command substitution is one word
     odd = parse("btuf add-action 'my tree.toml' '$(touch x)'", "my tree.toml", "run")
@@ -326,7 +327,7 @@ def test_a_tree_changed_while_repairing_is_not_written(broken, monkeypatch):
     (["--address", "x:1"], "--address is for --executor ray"),
     (["--timeout", "inf"], "--timeout must be a positive, finite number"),
     (["--max-ticks", "0"], "--max-ticks must be at least 1"),
-    (["--seed", "-1"], "--seed must be at least 0"),
+    (["--seed", str(2**63 - 25)], "--seed must leave room for 6 blocks of 10 seeds"),
     (["--vary", "object.mass=1"], "cannot vary scene fields"),
     (["--ask", "--dry-run"], "--ask and --dry-run cannot be combined"),
     (["--scene", "nowhere"], "unknown scene 'nowhere'"),

@@ -72,8 +72,8 @@ def repair_cmd(
     if ask and dry_run:
         raise BtufError("--ask and --dry-run cannot be combined (a dry run applies nothing)")
     check_options(episodes, jobs, executor, address, max_ticks, timeout)
-    if not 0 <= seed <= MOST - episodes * (budget + 1):
-        raise BtufError(f"--seed must be at least 0 and leave room for {budget + 1} blocks of {episodes} seeds")
+    if seed > MOST - episodes * (budget + 1):  # the search's seeds and a fresh block for each kept edit
+        raise BtufError(f"--seed must leave room for {budget + 1} blocks of {episodes} seeds below {MOST} (2**63-1)")
     where = str(tree)
     text = store.read_text(tree)
     document = store.loads(text, where)
@@ -86,8 +86,8 @@ def repair_cmd(
     address = executors.ray_address(address) if executor == "ray" else None
     edits = _Edits(tree, text, registry, simulator, scene_name, dry_run, ask)
     start = time.perf_counter()
-    with Evaluator(base, lambda s: variation.overrides(s, {}), edits.has_goal, workers, executor, address) as evaluator, \
-            simulator_output_to_stderr(), edits:
+    with simulator_output_to_stderr(), edits, \
+            Evaluator(base, lambda s: variation.overrides(s, {}), edits.has_goal, workers, executor, address) as evaluator:
         hooks = search.Hooks(evaluator.score, edits.gather, edits.make, edits.keep, tell)
         outcome = search.repair(text, hooks, seed, episodes, target, budget, lambda: evaluator.episodes)
     about = {"tree": where, "simulator": simulator, "scene": scene_name, "seed": seed, "episodes": episodes,

@@ -42,6 +42,8 @@ def parse(command: str, target: str, source: str) -> Candidate | None:
         return None
     if len(words) < 3 or words[0] != "btuf" or words[1] not in EDITS or words[2] != target:
         return None
+    if any(w == "--render" or w.startswith("--render=") for w in words):
+        return None  # a picture is a file of the user's, and no part of the edit
     return Candidate(tuple(words[1:]), source)
 
 
