@@ -61,13 +61,16 @@ def subtasks(folder: Path) -> dict:
     return {name: repair(folder, f"{name}.toml", *options) for name, options in SUBTASKS.items()}
 
 
-def fault_set(folder: Path, subset: int | None, seed: int, log=None) -> list[tuple]:
+def fault_set(folder: Path, subset: int | None, seed: int, log=None, offset: int = 0) -> list[tuple]:
+    """The mutants' repairs; with ``subset``, that many, after the first ``offset`` of the
+    stratified draw (so that two runs with offsets 0 and N cover disjoint mutants)."""
     import mutants
 
     bases = mutants.build_bases(folder)
     chosen = mutants.mutants(bases, seed)
-    if subset is not None and subset < len(chosen):
-        chosen = sorted(stratified(chosen, subset, seed), key=chosen.index)
+    if subset is not None or offset:
+        drawn = stratified(chosen, len(chosen), seed)[offset:]
+        chosen = sorted(drawn[:subset], key=chosen.index)
     out = []
     for mutant in chosen:
         path = mutant.build(folder, bases)
@@ -118,7 +121,8 @@ def lowered(report: dict) -> bool:
     return any(s["fresh_after"]["successes"] <= s["fresh_before"]["successes"] for s in report["steps"])
 
 
-def run(subset: int | None = None, seed: int = 0, with_subtasks: bool = True, log=None) -> list[dict]:
+def run(subset: int | None = None, seed: int = 0, with_subtasks: bool = True, log=None, with_faults: bool = True,
+        offset: int = 0) -> list[dict]:
     rows, reports = [], []
     load = "load average %.1f %.1f %.1f" % os.getloadavg()
     with tempfile.TemporaryDirectory(prefix="btuf-bench-repair-") as folder:
@@ -126,6 +130,8 @@ def run(subset: int | None = None, seed: int = 0, with_subtasks: bool = True, lo
         if with_subtasks:
             for name, report in subtasks(Path(folder)).items():
                 reports.append(report)
+                if log is not None:
+                    print(json.dumps({"subtask": name, **report}), file=log, flush=True)
                 rows.append({"name": f"{name} repair wall time over {LIMIT:.0f} s", "ratio": report["wall_time"] / LIMIT,
                              "goal": 1.0, "detail": f"{report['wall_time']:.1f} s, {report['episodes_spent']} "
                                                     f"episodes, {report['kept']} kept: "
@@ -133,13 +139,16 @@ def run(subset: int | None = None, seed: int = 0, with_subtasks: bool = True, lo
                 rows.append({"name": f"{name} kept edits", "ratio": report["kept"] if report["reached"] else 99,
                              "goal": 1.0, "detail": f"goal rate {report['before']['goal_rate']:.0%} -> "
                                                     f"{report['after']['goal_rate']:.0%}"})
-        results = fault_set(Path(folder), subset, seed, log)
+        results = fault_set(Path(folder), subset, seed, log, offset) if with_faults else []
     reports += [r for _, r in results]
+    if not with_faults:
+        return _overhead(rows, reports, load)
     for line in table(results):
         print(line, file=sys.stderr)
     needed = [r for _, r in results if r["before"]["goal_rate"] < r["target"]]
     fixed = [r for r in needed if r["reached"]]
-    ran = f"{len(results)} mutants" + (f" (a subset drawn from seed {seed})" if subset is not None else "")
+    ran = f"{len(results)} mutants" + (f" (a subset drawn from seed {seed}, after {offset})" if subset is not None
+                                       or offset else "")
     rows.append({"name": "fault set: share of the mutants needing repair that were repaired",
                  "ratio": len(fixed) / max(1, len(needed)), "goal": 0.9, "higher_is_better": True,
                  "detail": f"{len(fixed)} of {len(needed)} needing repair; {ran}"})
@@ -149,6 +158,10 @@ def run(subset: int | None = None, seed: int = 0, with_subtasks: bool = True, lo
                            f"mean wall {sum(r['wall_time'] for r in needed) / max(1, len(needed)):.1f} s"})
     rows.append({"name": "fault set: repairs that lowered a goal rate on fresh seeds",
                  "ratio": sum(lowered(r) for r in reports), "goal": 0.0, "detail": ran})
+    return _overhead(rows, reports, load)
+
+
+def _overhead(rows: list[dict], reports: list[dict], load: str) -> list[dict]:
     wall = sum(r["wall_time"] for r in reports)
     overhead = sum(r["search_overhead"] for r in reports)
     rows.append({"name": "repair: the search's own time over its whole time", "ratio": overhead / max(wall, 1e-9),
@@ -162,10 +175,13 @@ if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--subset", type=int, default=None, help="run this many mutants (drawn from --seed)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--offset", type=int, default=0, help="skip this many mutants of the draw first")
     parser.add_argument("--no-subtasks", action="store_true")
+    parser.add_argument("--no-fault-set", action="store_true")
     parser.add_argument("--log", type=Path, default=None, help="append each mutant's report here (JSON Lines)")
     options = parser.parse_args()
     with open(options.log, "a") if options.log else open(os.devnull, "w") as log:
-        for row in run(options.subset, options.seed, not options.no_subtasks, log):
+        for row in run(options.subset, options.seed, not options.no_subtasks, log, not options.no_fault_set,
+                       options.offset):
             print(f"{row['name']}: {row['ratio']:.3f}x (goal {'>=' if row.get('higher_is_better') else '<='} "
                   f"{row['goal']})  {row['detail']}", flush=True)
