@@ -340,6 +340,18 @@ def test_bad_input_is_one_line_and_changes_nothing(broken, argv, says):
     assert _files(broken.parent) == files
 
 
+def test_a_read_only_tree_is_refused_before_the_search(broken):
+    broken.chmod(0o444)
+    try:
+        files = _files(broken.parent)
+        code, _, err = run_btuf("repair", broken, *NULL)
+        assert code == 2 and err == f"btuf: error: {broken} is read-only; make it writable (chmod u+w) to repair it\n"
+        assert _files(broken.parent) == files
+        assert run_btuf("repair", broken, *NULL, "--dry-run")[0] == 0  # a dry run writes nothing
+    finally:
+        broken.chmod(0o644)
+
+
 def test_a_missing_tree_and_an_unknown_skill_are_bad_input(tmp_path, broken):
     code, _, err = run_btuf("repair", tmp_path / "none.toml", "--simulator", "null")
     assert code == 2 and err.count("\n") == 1

@@ -77,6 +77,8 @@ def repair_cmd(
     where = str(tree)
     text = store.read_text(tree)
     document = store.loads(text, where)
+    if not dry_run:  # said now, not after the search
+        store.refuse_read_only(store.target(tree), tree, "repair it")
     registry, scene_name, scene_path, variation = episodes_world(simulator, scene, vary, None, disturb)
     compiler.plan(document, registry, simulator)  # unknown leaves: exit 2 now
 
