@@ -72,5 +72,7 @@ def _measures(step: dict) -> list[str]:
     if step["fresh_before"]:
         first, last = step["fresh_seeds"]
         out.append(f"     on fresh seeds {first}..{last}: {shown(step['fresh_before'])} -> {shown(step['fresh_after'])}")
-    out.append(f"     {len(step['candidates'])} candidates tried, {step['episodes']} episodes, {step['wall_time']:.1f} s")
+    tried = len(step["candidates"])
+    out.append(f"     {tried} candidate{'' if tried == 1 else 's'} tried, {step['episodes']} episodes, "
+               f"{step['wall_time']:.1f} s")
     return out
