@@ -388,3 +388,12 @@ def test_ctrl_c_while_searching_is_exit_130_with_every_byte_kept(tmp_path, btuf,
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 130 and out == "" and err == "btuf: interrupted\n", (proc.returncode, err)
     assert _files(tmp_path) == files and list(scratch.iterdir()) == []
+
+
+def test_ask_works_in_a_session_too(broken, monkeypatch):
+    monkeypatch.chdir(broken.parent)
+    monkeypatch.setattr("sys.stdin", io.StringIO("repair --episodes 3 --ask\ny\nquit\n"))
+    code, _out, err = run_btuf("session", broken.name, "--simulator", "null")
+    assert code == 0, err
+    assert f"btuf repair: keep `btuf add-action {broken.name} FetchKey --at 0`?" in err
+    assert history.entries(broken)[-1].get("by") == "repair"

@@ -27,9 +27,9 @@ from btuf_cli.errors import BtufError
 
 #: commands that take the tree as their first argument (the session inserts it)
 TREE_COMMANDS = ("add-action", "add-condition", "add-node", "chain", "remove", "attach", "show", "undo", "log",
-                 "stats", "run", "check", "render", "export")
+                 "stats", "run", "check", "render", "export", "repair")
 #: commands that change the tree (a --render picture is redrawn after each)
-EDITS = ("add-action", "add-condition", "add-node", "chain", "remove", "attach", "undo")
+EDITS = ("add-action", "add-condition", "add-node", "chain", "remove", "attach", "undo", "repair")
 WORLD_COMMANDS = ("show", "set", "snapshot")
 QUIT = ("quit", "exit")
 #: The longest line a session reads: far more than any command needs, and splitting a line
@@ -39,6 +39,7 @@ HELP = """commands (as on the command line, without `btuf TREE`):
   add-action SKILL …  add-condition C …  add-node KIND …  chain …  remove ID  attach OTHER …  undo
   show  log  stats  check  render -o FILE  export -o FILE.xml
   run [--max-ticks N] [--json] …      continues the session's world
+  repair [--ask] [--episodes N] …     tries btuf's proposed edits over new worlds of the session's scene
   world show [--json]  world set SETTING…  world snapshot -o PNG
   help  quit (or Ctrl-D)"""
 
@@ -64,6 +65,8 @@ def argv_for(line: str, tree: str, world: str, new_world: bool, start: list[str]
         raise BtufError(f"unknown command {name!r} in a session (`help` lists them)")
     if name == "run":
         return ["run", tree, "--world", world, *(start if new_world else []), *rest]
+    if name == "repair":  # its episodes are new worlds of the session's simulator and scene
+        return ["repair", tree, *(w for w in start if w != "--gui"), *rest]
     return [name, tree, *rest]
 
 
