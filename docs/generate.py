@@ -61,6 +61,7 @@ WALL_CLOCK = [
     re.compile(r"\d+(?:\.\d+)? s wall"),
     re.compile(r"\d+(?:\.\d+)? episodes/s"),
     re.compile(r"in \d+(?:\.\d+)? s\b"),
+    re.compile(r"episodes, \d+(?:\.\d+)? s\b"),  # `btuf repair`: what one kept edit cost
     re.compile(r"\d+(?:\.\d+)? ms\b"),
     re.compile(r"\d+:\d\d (?:elapsed|remaining)"),
     re.compile(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d[+-]\d{4}"),  # `btuf log`: when each change was made
