@@ -404,3 +404,22 @@ def test_rendering_onto_a_full_disk_is_one_line_and_exit_2(tmp_path, full_disk, 
     code, _, err = run_btuf("render", tree, "-o", full_disk / f"p.{suffix}")
     assert f"full: cannot write p.{suffix}: No space left on device" in _one_line_error(code, err)
     assert sorted(p.name for p in full_disk.iterdir()) == ["fill"]
+
+
+def test_ctrl_c_that_python_wraps_in_another_error_is_still_an_interruption(tmp_path, monkeypatch):
+    # Ctrl-C during a class's creation reaches btuf as RuntimeError("Error calling
+    # __set_name__ …") caused by the KeyboardInterrupt: exit 130, not an internal error.
+    from btuf_cli.commands import edit as edit_commands
+    from btuf_testing import run_btuf
+
+    def wrapped(*args, **kwargs):
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as exc:
+            raise RuntimeError("Error calling __set_name__ on 'Field' instance") from exc
+
+    monkeypatch.chdir(tmp_path)
+    assert run_btuf("new", "t.toml")[0] == 0
+    monkeypatch.setattr(edit_commands, "checked_leaf", wrapped)
+    code, _out, err = run_btuf("add-action", "t.toml", "Wait")
+    assert code == 130 and "btuf: interrupted" in err and "internal error" not in err

@@ -357,6 +357,17 @@ def made_by(command: str, before: str):
         state["made_by"] = None
 
 
+def _interrupted(exc: BaseException) -> bool:
+    """Whether a KeyboardInterrupt is among the causes of ``exc``."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
+
+
 def run(argv: Optional[List[str]] = None) -> int:
     """Parse and execute one command line; its exit code: 0 ok, 1 a failed run, 2 bad
     input or usage (one line on stderr), 3 an internal error, 130 interrupted."""
@@ -381,6 +392,9 @@ def run(argv: Optional[List[str]] = None) -> int:
         sys.stderr.close()
         return 1
     except Exception as exc:
+        if _interrupted(exc):  # Ctrl-C inside an import: Python may wrap it (RuntimeError from __set_name__)
+            say("btuf: interrupted")
+            return 130
         if state["debug"]:
             raise
         error(f"internal error: {type(exc).__name__}: {exc} (run with --debug for the traceback)")
