@@ -53,7 +53,7 @@ def _learn(paths: list[Path], registry) -> tuple[float, int]:
     wall = time.perf_counter()
     shown = [demo.read(p) for p in paths]
     declared, _ = start_facts(registry, "pybullet", "pick_place")
-    learned = lesson.conclude(lesson.study(shown, registry, "pybullet", "pick_place", [], declared), registry, [])
+    learned = lesson.conclude(lesson.study(shown, registry, "pybullet", "pick_place", declared), [])
     tree = build.new_tree("bench", registry, learned)
     return time.perf_counter() - wall, len(tree.nodes)
 

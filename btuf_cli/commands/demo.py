@@ -145,8 +145,7 @@ def facts_cmd(
     wanted = scene or shown.header.get("scene")
     name, scene_path = resolve_scene(registry, simulator, wanted if isinstance(wanted, str) else None)
     if seed is None:
-        seed = shown.header.get("seed", 0)
-        seed = seed if isinstance(seed, int) and not isinstance(seed, bool) else 0
+        seed = shown.header.get("seed", 0)  # a whole number: the reader checks it
     if saved is not None:
         worlds.fits(saved, str(world), simulator, name, scene_path)
     with simulator_output_to_stderr():

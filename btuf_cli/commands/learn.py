@@ -93,7 +93,7 @@ def learn_cmd(
     from btuf_cli.analysis.factflow import start_facts
     from btuf_cli.document import model, store
     from btuf_cli.learning import demo as demofile
-    from btuf_cli.treelearning import build, explain as explaining, lesson as lessons, missing
+    from btuf_cli.treelearning import build, lesson as lessons, missing, plan
 
     if adapt and (name is not None or force):
         raise BtufError("--adapt edits TREE as it is: leave out --name and --force")
@@ -112,15 +112,15 @@ def learn_cmd(
     read = _with_timelines(read, registry, simulator, scene_name, world)
     wanted = _check_goal(registry, goal or [], read)
     declared, _closed = start_facts(registry, simulator, scene_name)
-    lesson = lessons.study(read, registry, simulator, scene_name, wanted, declared)
+    lesson = lessons.study(read, registry, simulator, scene_name, declared)
     if lesson.unexplained and not teach_missing:
         raise _unexplained(lesson)
     if lesson.unexplained:
         folder = tree.parent / "skills"  # beside the tree, where btuf looks first
-        taught = missing.teach(lesson, explaining.candidates(registry, simulator), registry, folder)
+        taught = missing.teach(lesson, registry, folder)
         _write_taught(taught, demos, force)
         registry = _registry()  # the taught skills are installed now: learn again with them
-        lesson = lessons.study(read, registry, simulator, scene_name, wanted, declared)
+        lesson = lessons.study(read, registry, simulator, scene_name, declared)
         taught_names = {n: str(p) for p, _t, n in taught}
         for shown in lesson.shown:
             for seg in shown.segments:
@@ -129,8 +129,8 @@ def learn_cmd(
         if lesson.unexplained:
             raise BtufError("a taught skill does not explain the segment it was taught from", 3)
     if adapt:
-        steps = [s for shown in lesson.shown for s in _explained_steps(shown.segments)]
-        _show(lesson, explain, as_json, tree)
+        steps = [plan.step_of(seg) for shown in lesson.shown for seg in shown.segments]
+        _show(lesson, explain, False, tree)
         lacking = build.lacking(store.load(tree), steps)
         if not lacking:
             tell(f"{tree}: unchanged (it has every action the demonstrations show)")
@@ -138,7 +138,7 @@ def learn_cmd(
         edit(ctx, tree, lambda t: build.adapt(t, registry, build.lacking(t, steps)), render, tuple(inputs))
         _plot(lesson, plot)
         return
-    lessons.conclude(lesson, registry, wanted)
+    lessons.conclude(lesson, wanted)
     _show(lesson, explain, False, tree)
     learned = build.new_tree(name, registry, lesson)
     create(ctx, tree, store.dumps(learned), force, inputs=tuple(inputs),
@@ -191,8 +191,8 @@ def _with_timelines(read: list, registry, simulator: str, scene: Optional[str], 
     out = []
     for shown in read:
         if not shown.conditions:
+            # a whole number: the reader checks it
             seed = saved["seed"] if saved is not None else shown.header.get("seed", 0)
-            seed = seed if isinstance(seed, int) and not isinstance(seed, bool) else 0
             say(f"btuf: {shown.where} has no facts timeline: replaying it in {name} (seed {seed}) to measure it")
             with simulator_output_to_stderr():
                 header, samples = replay.measured(registry, shown, simulator, (name, scene_path), seed, saved,
@@ -201,12 +201,6 @@ def _with_timelines(read: list, registry, simulator: str, scene: Optional[str], 
             shown = dataclasses.replace(measured, sha256=shown.sha256)  # the history names the file as given
         out.append(shown)
     return out
-
-
-def _explained_steps(segments) -> list:
-    from btuf_cli.treelearning.plan import Step
-
-    return [Step(s.chosen, dict(s.params), s.made_true, s, s.why) for s in segments]
 
 
 def _show(lesson, explain: bool, as_json: bool, tree: Path) -> None:

@@ -12,8 +12,6 @@ from btuf_cli.treelearning import plan
 
 def leaf_text(registry, kind: str, entry) -> str:
     """The name an edit takes for a registry entry, ``plugin:Name`` where the leaf records its plugin."""
-    if entry is None:
-        return ""
     typed = registry.typed(kind, entry)
     found, plugin = registry.pin(kind, typed)
     return f"{plugin}:{found.name}" if plugin else found.name
@@ -111,9 +109,8 @@ def adapt(tree, registry, steps: list):
                 break
         if into is None and not tree.guided:
             into = tree.root
-        defaults = {p["name"]: p["default"] for p in step.skill.entry.params}
-        params = {k: v for k, v in step.params.items() if v != defaults.get(k)}
-        tree, ids = edits.chain(tree, condition_text(registry, fact), [(skill_text(registry, step.skill), params)],
-                                at=at, into=into)
+        # fitted parameters are only those off their default (fitting.py)
+        tree, ids = edits.chain(tree, condition_text(registry, fact),
+                                [(skill_text(registry, step.skill), dict(step.params))], at=at, into=into)
         created += ids
     return tree, created

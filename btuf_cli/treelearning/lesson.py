@@ -24,6 +24,7 @@ class Shown:
 class Lesson:
     simulator: str
     scene: str | None
+    skills: list  # explain.Candidate: the simulator's skills, in the plugins' order
     shown: list
     goal: list = field(default_factory=list)
     conditions: list = field(default_factory=list)  # the guided goal's conditions
@@ -53,16 +54,15 @@ def world_start(demo, declared: dict) -> dict:
     """fact → bool as the world began: what the recording measured there (header
     ``world_facts``), and the scene's declared start facts for the rest."""
     start = {fact: value == "T" for fact, value in declared.items() if value in ("T", "F")}
-    measured = getattr(demo, "world_facts", None)
-    if measured is not None:
-        start.update({name: name in measured for name in demo.conditions})
+    if demo.world_facts is not None:
+        start.update({name: name in demo.world_facts for name in demo.conditions})
     return start
 
 
-def study(demos: list, registry, simulator: str, scene: str | None, goal: list[str], declared: dict) -> Lesson:
-    """Segment and explain every demonstration; the goal and the merged plan when all is explained."""
+def study(demos: list, registry, simulator: str, scene: str | None, declared: dict) -> Lesson:
+    """Segment and explain every demonstration (``conclude`` plans from the lesson)."""
     skills = explain.candidates(registry, simulator)
-    lesson = Lesson(simulator, scene, [])
+    lesson = Lesson(simulator, scene, skills, [])
     for demo in demos:
         samples = segments.smoothed(demo)
         cuts = segments.changes(samples)
@@ -76,12 +76,12 @@ def study(demos: list, registry, simulator: str, scene: str | None, goal: list[s
     return lesson
 
 
-def conclude(lesson: Lesson, registry, given_goal: list[str]) -> Lesson:
+def conclude(lesson: Lesson, given_goal: list[str]) -> Lesson:
     """The goal, and the plan: each demonstration's actions with their prerequisites, merged."""
-    skills = explain.candidates(registry, lesson.simulator)
     triples = [(s.demo, s.samples, s.segments) for s in lesson.shown]
     lesson.goal = plan.goal_facts(triples, given_goal)
-    plans = [plan.with_prerequisites(skills, plan.steps_of(s.segments, lesson.goal), s.start) for s in lesson.shown]
+    plans = [plan.with_prerequisites(lesson.skills, plan.steps_of(s.segments, lesson.goal), s.start)
+             for s in lesson.shown]
     lesson.items = plan.merge(plans)
     lesson.conditions = plan.goal_conditions(lesson.items, lesson.goal)
     return lesson

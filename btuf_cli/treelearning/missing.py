@@ -26,12 +26,13 @@ def _name(seg, taken: set) -> str:
     return name
 
 
-def teach(lesson, skills, registry, folder: Path) -> list[tuple[Path, str, str]]:
+def teach(lesson, registry, folder: Path) -> list[tuple[Path, str, str]]:
     """(file, text, skill name) for every unexplained segment of the lesson."""
     from btuf_cli.learning import skillfile
     from btuf_cli.learning.teach import fit
 
     taken = set(registry.entries["skills"]) | set(registry.entries["conditions"])
+    achievable = {t for s in lesson.skills for t in s.achieves}
     out = []
     for shown in lesson.shown:
         conditions = set(shown.demo.conditions)
@@ -40,7 +41,6 @@ def teach(lesson, skills, registry, folder: Path) -> list[tuple[Path, str, str]]
                 continue
             name = _name(seg, taken)
             taken.add(name)
-            achievable = {t for s in skills for t in s.achieves}
             held = [f for f in sorted(seg.before & seg.after) if f in achievable]
             held += [f"!{f}" for f in sorted(conditions - seg.before - seg.after) if f"!{f}" in achievable]
             part = replace(shown.demo, samples=shown.demo.samples[seg.start:seg.until + 1],

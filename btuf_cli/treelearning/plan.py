@@ -69,12 +69,17 @@ def goal_facts(shown: list, given: list[str]) -> list[str]:
     return sorted(common)
 
 
+def step_of(segment) -> Step:
+    """The action an explained segment shows."""
+    return Step(segment.chosen, dict(segment.params), segment.made_true, segment, segment.why)
+
+
 def steps_of(segments, goal: list[str]) -> list[Step]:
     """The explained segments' actions up to the last one that made a goal fact hold."""
     last = max((k for k, s in enumerate(segments) if s.made_true & set(goal)), default=None)
     if last is None:
         raise BtufError(f"no segment achieves the goal ({', '.join(goal)})")
-    return [Step(s.chosen, dict(s.params), s.made_true, s, s.why) for s in segments[:last + 1]]
+    return [step_of(s) for s in segments[:last + 1]]
 
 
 def _achiever(skills, text: str, state: dict, depth: int):

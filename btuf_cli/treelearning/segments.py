@@ -42,9 +42,8 @@ def _steady(values: list[bool], times: list[float]) -> list[bool]:
         if not short:
             break
         k = min(short, key=lambda k: (times[runs[k][2] - 1] - times[runs[k][1]], k))
-        before, run, after = runs[k - 1], runs[k], runs[k + 1]
+        before, after = runs[k - 1], runs[k + 1]
         runs[k - 1:k + 2] = [[before[0], before[1], after[2]]]  # its neighbours hold the same value
-        del run
     out: list[bool] = []
     for value, first, end in runs:
         out += [value] * (end - first)
